@@ -1,0 +1,81 @@
+"""Output files that appear complete or not at all.
+
+Every writer in fapcodec goes through :func:`atomic_output`: it writes to a temporary
+sibling and renames it over the destination only when the writer finished, so an
+interrupted or failed run never leaves a half-written file, and an existing output is
+only ever replaced by a completed one.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+
+from fapcodec.errors import InputError
+
+
+def check_not_an_input(output: Path, inputs: Sequence[Path]) -> None:
+    """Refuse to write over a file the user gave as input."""
+    out = Path(output).resolve()
+    for given in inputs:
+        if Path(given).resolve() == out:
+            raise InputError(f"output {output} is also an input; choose another output path")
+
+
+@contextlib.contextmanager
+def atomic_output(path: Path | str, directory: bool = False) -> Iterator[Path]:
+    """Yield a temporary path to write to; move it to ``path`` on success.
+
+    With ``directory=True`` the temporary path is a fresh directory. An existing output
+    directory is replaced only if it holds nothing but files a previous run wrote
+    (``frame_*.png``); anything else in it is the user's and the write is refused.
+    """
+    path = Path(path)
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(f"cannot write {path}: directory {parent} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise InputError(f"cannot write {path}: directory {parent} is not writable")
+    if directory and path.exists():
+        if not path.is_dir():
+            raise InputError(f"cannot write frames to {path}: it exists and is not a directory")
+        foreign = [p.name for p in path.iterdir() if not p.name.startswith("frame_")]
+        if foreign:
+            raise InputError(
+                f"refusing to replace directory {path}: it holds files fapcodec did not write"
+            )
+    elif not directory and path.is_dir():
+        raise InputError(f"cannot write {path}: it is a directory")
+    if directory:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent))
+    else:
+        fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent)
+        os.close(fd)
+        tmp = Path(name)
+    try:
+        yield tmp
+        if directory:
+            _replace_directory(tmp, path)
+        else:
+            os.replace(tmp, path)
+    except BaseException:
+        if tmp.is_dir():
+            shutil.rmtree(tmp, ignore_errors=True)
+        else:
+            tmp.unlink(missing_ok=True)
+        raise
+
+
+def _replace_directory(new: Path, path: Path) -> None:
+    if not path.exists():
+        os.replace(new, path)
+        return
+    old = path.with_name(f".{path.name}.old")
+    shutil.rmtree(old, ignore_errors=True)
+    os.replace(path, old)
+    os.replace(new, path)
+    shutil.rmtree(old, ignore_errors=True)

@@ -1,0 +1,252 @@
+"""The one table of animation parameters, and the parameter CSV shared by every command.
+
+A parameter vector holds, in this order, the head translation ``tx, ty, tz`` (millimetres
+from the neutral placement, along the model's axes: x the face's left, y up, z towards the
+camera) and then the FAPs the head model implements, in FAP-number order, each normalised
+to [-1, 1] by its range (the paper's Table 1 convention). A FAP's value in MPEG-4 units is
+``normalised * range``; one unit moves its feature point by one FAPU (or 1e-5 rad for AU).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fapcodec.errors import InputError
+from fapcodec.fileio import atomic_output
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One animation parameter: an MPEG-4 FAP, or a head translation (``fap is None``)."""
+
+    fap: int | None
+    name: str
+    unit: str  # FAPU name (MNS, MW, ENS, ES, IRISD, AU) or "mm" for head translation
+    direction: str  # the MPEG-4 direction of positive values
+    range: float  # largest magnitude, in units of ``unit``; normalised values are value / range
+    step: int  # MPEG-4 default quantiser step, in units of ``unit``
+
+    @property
+    def column(self) -> str:
+        """The parameter's column name in the parameter CSV."""
+        return self.name if self.fap is None else f"fap{self.fap}"
+
+
+def _fap(number: int, name: str, unit: str, direction: str, step: int, rng: float):
+    return ParameterSpec(number, name, unit, direction, rng, step)
+
+
+# Ranges are this project's choice (MPEG-4 leaves them to the application): large enough for
+# strong expressions, small enough that the generic mesh does not fold. Lips and jaw: a full
+# range is 6-20 mm; eyelids: 1024 IRISD closes the eye; rotations: 0.3 rad (17 degrees).
+PARAMETER_TABLE: tuple[ParameterSpec, ...] = (
+    ParameterSpec(None, "tx", "mm", "left", 100.0, 1),
+    ParameterSpec(None, "ty", "mm", "up", 100.0, 1),
+    ParameterSpec(None, "tz", "mm", "forward", 200.0, 1),
+    _fap(1, "viseme", "-", "-", 1, 1),
+    _fap(2, "expression", "-", "-", 1, 1),
+    _fap(3, "open_jaw", "MNS", "down", 4, 1024),
+    _fap(4, "lower_t_midlip", "MNS", "down", 2, 300),
+    _fap(5, "raise_b_midlip", "MNS", "up", 2, 300),
+    _fap(6, "stretch_l_cornerlip", "MW", "left", 2, 200),
+    _fap(7, "stretch_r_cornerlip", "MW", "right", 2, 200),
+    _fap(8, "lower_t_lip_lm", "MNS", "down", 2, 300),
+    _fap(9, "lower_t_lip_rm", "MNS", "down", 2, 300),
+    _fap(10, "raise_b_lip_lm", "MNS", "up", 2, 300),
+    _fap(11, "raise_b_lip_rm", "MNS", "up", 2, 300),
+    _fap(12, "raise_l_cornerlip", "MNS", "up", 2, 300),
+    _fap(13, "raise_r_cornerlip", "MNS", "up", 2, 300),
+    _fap(14, "thrust_jaw", "MNS", "forward", 1, 300),
+    _fap(15, "shift_jaw", "MW", "right", 1, 200),
+    _fap(16, "push_b_lip", "MNS", "forward", 1, 300),
+    _fap(17, "push_t_lip", "MNS", "forward", 1, 300),
+    _fap(18, "depress_chin", "MNS", "up", 1, 300),
+    _fap(19, "close_t_l_eyelid", "IRISD", "down", 1, 1024),
+    _fap(20, "close_t_r_eyelid", "IRISD", "down", 1, 1024),
+    _fap(21, "close_b_l_eyelid", "IRISD", "up", 1, 512),
+    _fap(22, "close_b_r_eyelid", "IRISD", "up", 1, 512),
+    _fap(23, "yaw_l_eyeball", "AU", "left", 128, 30000),
+    _fap(24, "yaw_r_eyeball", "AU", "left", 128, 30000),
+    _fap(25, "pitch_l_eyeball", "AU", "down", 128, 30000),
+    _fap(26, "pitch_r_eyeball", "AU", "down", 128, 30000),
+    _fap(27, "thrust_l_eyeball", "ES", "forward", 1, 100),
+    _fap(28, "thrust_r_eyeball", "ES", "forward", 1, 100),
+    _fap(29, "dilate_l_pupil", "IRISD", "growing", 1, 300),
+    _fap(30, "dilate_r_pupil", "IRISD", "growing", 1, 300),
+    _fap(31, "raise_l_i_eyebrow", "ENS", "up", 2, 300),
+    _fap(32, "raise_r_i_eyebrow", "ENS", "up", 2, 300),
+    _fap(33, "raise_l_m_eyebrow", "ENS", "up", 2, 300),
+    _fap(34, "raise_r_m_eyebrow", "ENS", "up", 2, 300),
+    _fap(35, "raise_l_o_eyebrow", "ENS", "up", 2, 300),
+    _fap(36, "raise_r_o_eyebrow", "ENS", "up", 2, 300),
+    _fap(37, "squeeze_l_eyebrow", "ES", "right", 1, 200),
+    _fap(38, "squeeze_r_eyebrow", "ES", "left", 1, 200),
+    _fap(39, "puff_l_cheek", "ES", "left", 2, 200),
+    _fap(40, "puff_r_cheek", "ES", "right", 2, 200),
+    _fap(41, "lift_l_cheek", "ENS", "up", 2, 300),
+    _fap(42, "lift_r_cheek", "ENS", "up", 2, 300),
+    _fap(43, "shift_tongue_tip", "MW", "right", 1, 200),
+    _fap(44, "raise_tongue_tip", "MNS", "up", 1, 300),
+    _fap(45, "thrust_tongue_tip", "MW", "forward", 1, 200),
+    _fap(46, "raise_tongue", "MNS", "up", 1, 300),
+    _fap(47, "tongue_roll", "AU", "concave upward", 512, 30000),
+    _fap(48, "head_pitch", "AU", "down", 170, 30000),
+    _fap(49, "head_yaw", "AU", "left", 170, 30000),
+    _fap(50, "head_roll", "AU", "right", 170, 30000),
+    _fap(51, "lower_t_midlip_o", "MNS", "down", 2, 300),
+    _fap(52, "raise_b_midlip_o", "MNS", "up", 2, 300),
+    _fap(53, "stretch_l_cornerlip_o", "MW", "left", 2, 200),
+    _fap(54, "stretch_r_cornerlip_o", "MW", "right", 2, 200),
+    _fap(55, "lower_t_lip_lm_o", "MNS", "down", 2, 300),
+    _fap(56, "lower_t_lip_rm_o", "MNS", "down", 2, 300),
+    _fap(57, "raise_b_lip_lm_o", "MNS", "up", 2, 300),
+    _fap(58, "raise_b_lip_rm_o", "MNS", "up", 2, 300),
+    _fap(59, "raise_l_cornerlip_o", "MNS", "up", 2, 300),
+    _fap(60, "raise_r_cornerlip_o", "MNS", "up", 2, 300),
+    _fap(61, "stretch_l_nose", "ENS", "left", 1, 200),
+    _fap(62, "stretch_r_nose", "ENS", "right", 1, 200),
+    _fap(63, "raise_nose", "ENS", "up", 1, 200),
+    _fap(64, "bend_nose", "ENS", "right", 1, 200),
+    _fap(65, "raise_l_ear", "ENS", "up", 1, 200),
+    _fap(66, "raise_r_ear", "ENS", "up", 1, 200),
+    _fap(67, "pull_l_ear", "ENS", "left", 1, 200),
+    _fap(68, "pull_r_ear", "ENS", "right", 1, 200),
+)
+
+TRANSLATIONS: tuple[ParameterSpec, ...] = tuple(p for p in PARAMETER_TABLE if p.fap is None)
+FAPS: dict[int, ParameterSpec] = {p.fap: p for p in PARAMETER_TABLE if p.fap is not None}
+HEAD_ROTATION_FAPS = (48, 49, 50)
+# Unit vectors of the MPEG-4 directions in the model frame (x = face's left, y up, z forward).
+DIRECTION_VECTORS: dict[str, tuple[float, float, float]] = {
+    "left": (1.0, 0.0, 0.0),
+    "right": (-1.0, 0.0, 0.0),
+    "up": (0.0, 1.0, 0.0),
+    "down": (0.0, -1.0, 0.0),
+    "forward": (0.0, 0.0, 1.0),
+}
+
+
+class ParameterLayout:
+    """The order of parameters in a vector: head translation, then the implemented FAPs."""
+
+    def __init__(self, faps: Sequence[int]):
+        unknown = [f for f in faps if f not in FAPS]
+        if unknown:
+            raise ValueError(f"unknown FAP numbers {unknown}")
+        self.faps: tuple[int, ...] = tuple(sorted(faps))
+        self.specs: tuple[ParameterSpec, ...] = TRANSLATIONS + tuple(FAPS[f] for f in self.faps)
+        self.columns: tuple[str, ...] = tuple(s.column for s in self.specs)
+        self._index = {c: i for i, c in enumerate(self.columns)}
+        self.ranges = np.array([s.range for s in self.specs])
+
+    def __len__(self) -> int:
+        return len(self.specs)
+
+    def index(self, column: str) -> int:
+        """Position of a parameter (``"tx"`` or ``"fap3"``) in the vector."""
+        return self._index[column]
+
+    def fap_index(self, fap: int) -> int:
+        return self._index[f"fap{fap}"]
+
+    def zeros(self, frames: int | None = None) -> np.ndarray:
+        shape = (len(self),) if frames is None else (frames, len(self))
+        return np.zeros(shape)
+
+    def to_fap_units(self, values: np.ndarray) -> np.ndarray:
+        """Normalised FAP values -> MPEG-4 units (translations stay in millimetres)."""
+        units = np.asarray(values, dtype=float).copy()
+        units[..., len(TRANSLATIONS) :] *= self.ranges[len(TRANSLATIONS) :]
+        return units
+
+
+# Six decimals: 1e-6 of a FAP's range, far below any quantiser step; values are rounded to
+# this before rendering so that a CSV written and read back is exactly what was rendered.
+CSV_DECIMALS = 6
+
+
+def round_for_csv(values: np.ndarray) -> np.ndarray:
+    return np.round(np.asarray(values, dtype=float), CSV_DECIMALS)
+
+
+def write_parameter_csv(path: Path | str, layout: ParameterLayout, values: np.ndarray) -> None:
+    """Write one row per frame: ``frame, tx, ty, tz, fap3, ...`` (the layout's columns)."""
+    values = np.atleast_2d(np.asarray(values, dtype=float))
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(("frame", *layout.columns))
+    for frame, row in enumerate(round_for_csv(values)):
+        writer.writerow((frame, *(f"{v:.{CSV_DECIMALS}f}" for v in row)))
+    with atomic_output(path) as tmp:
+        tmp.write_text(buffer.getvalue())
+
+
+def read_parameter_csv(path: Path | str, layout: ParameterLayout) -> np.ndarray:
+    """Read a parameter CSV into a (frames, parameters) array.
+
+    Any subset of the layout's columns may be present (missing ones are 0). Frames must be
+    numbered 0, 1, 2, ... in order. Every problem is an :class:`InputError` naming the line.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read parameter file {path}: {exc}") from None
+    rows = [r for r in csv.reader(io.StringIO(text))]
+    if not rows or not any(cell.strip() for cell in rows[0]):
+        raise InputError(f"{path}: empty parameter file (expected a header 'frame,tx,ty,...')")
+    header = [cell.strip() for cell in rows[0]]
+    if header[0] != "frame":
+        raise InputError(f"{path}:1: the first column must be 'frame', not '{header[0]}'")
+    columns = header[1:]
+    for name in columns:
+        if name not in layout.columns:
+            raise InputError(f"{path}:1: unknown column '{name}' (the model has {_known(layout)})")
+    duplicates = sorted({c for c in columns if columns.count(c) > 1})
+    if duplicates:
+        raise InputError(f"{path}:1: column '{duplicates[0]}' appears twice")
+    targets = [layout.index(c) for c in columns]
+    fap_columns = {layout.index(s.column) for s in layout.specs if s.fap is not None}
+    data = []
+    for line, row in enumerate(rows[1:], start=2):
+        if not any(cell.strip() for cell in row):
+            continue
+        if len(row) != len(header):
+            raise InputError(f"{path}:{line}: {len(row)} fields, the header has {len(header)}")
+        frame = _number(path, line, "frame", row[0])
+        if frame != len(data):
+            raise InputError(
+                f"{path}:{line}: frame {row[0].strip()} where {len(data)} was expected"
+            )
+        values = np.zeros(len(layout))
+        for target, name, cell in zip(targets, columns, row[1:], strict=True):
+            value = _number(path, line, name, cell)
+            limit = 1.0 if target in fap_columns else layout.specs[target].range
+            if abs(value) > limit:
+                raise InputError(f"{path}:{line}: {name} = {value} is outside [-{limit}, {limit}]")
+            values[target] = value
+        data.append(values)
+    if not data:
+        raise InputError(f"{path}: no frames after the header")
+    return np.array(data)
+
+
+def _number(path: Path, line: int, name: str, cell: str) -> float:
+    try:
+        value = float(cell)
+    except ValueError:
+        raise InputError(f"{path}:{line}: {name} = '{cell.strip()}' is not a number") from None
+    if not math.isfinite(value):
+        raise InputError(f"{path}:{line}: {name} = '{cell.strip()}' is not a finite number")
+    return value
+
+
+def _known(layout: ParameterLayout) -> str:
+    return f"{layout.columns[0]} ... {layout.columns[-1]}"

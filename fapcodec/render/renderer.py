@@ -1,0 +1,137 @@
+"""Headless rendering of the head model: colour plus the geometry the analysis needs.
+
+One call gives the colour image, the depth z of eq. (9), and per pixel the rendered
+triangle and the barycentric coordinates of the visible surface point in it (eq. 6),
+interpolated perspective-correctly, so they are the 3D barycentrics of that point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from importlib import resources
+
+import numpy as np
+
+from fapcodec.model.assets import HeadModel
+from fapcodec.render.camera import Camera
+from fapcodec.render.context import gl_context
+
+NEAR, FAR = 100.0, 5000.0  # mm; the head sits about 1 m from the camera
+LIGHT_DIRECTION = np.array([0.35, 0.45, -0.82])  # camera frame: from the viewer's upper right
+AMBIENT, DIFFUSE = 0.55, 0.5
+BACKGROUND = (0.42, 0.45, 0.5)
+
+
+@dataclass(frozen=True)
+class RenderedFrame:
+    colour: np.ndarray  # (H, W, 3) float32 RGB in [0, 255], unrounded
+    depth: np.ndarray  # (H, W) float32 camera z in mm, 0 where no model is visible
+    triangle: np.ndarray  # (H, W) int32 rendered triangle index, -1 on the background
+    barycentric: np.ndarray  # (H, W, 3) float32
+
+    @property
+    def silhouette(self) -> np.ndarray:
+        """Pixels covered by the model."""
+        return self.triangle >= 0
+
+    def colour_uint8(self) -> np.ndarray:
+        return np.clip(np.rint(self.colour), 0, 255).astype(np.uint8)
+
+
+def vertex_normals(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Area-weighted vertex normals (unnormalised: the shader normalises)."""
+    face = np.cross(
+        vertices[triangles[:, 1]] - vertices[triangles[:, 0]],
+        vertices[triangles[:, 2]] - vertices[triangles[:, 0]],
+    )
+    normals = np.zeros_like(vertices)
+    for corner in range(3):
+        np.add.at(normals, triangles[:, corner], face)
+    return normals
+
+
+def _shader(name: str) -> str:
+    return (resources.files("fapcodec.render") / "shaders" / name).read_text()
+
+
+class Renderer:
+    """Renders one model at one picture size; reuse it for every frame of a sequence."""
+
+    def __init__(self, model: HeadModel, camera: Camera, background=BACKGROUND):
+        import moderngl
+
+        self.model = model
+        self.camera = camera
+        self.background = tuple(background)
+        self.triangles = model.basis.triangles
+        ctx = gl_context()
+        self._ctx = ctx
+        self._program = ctx.program(
+            vertex_shader=_shader("head.vert.glsl"), fragment_shader=_shader("head.frag.glsl")
+        )
+        self._program["intrinsics"].value = (camera.fx, camera.fy, camera.X0, camera.Y0)
+        self._program["image_size"].value = (camera.width, camera.height)
+        self._program["depth_range"].value = (NEAR, FAR)
+        light = LIGHT_DIRECTION / np.linalg.norm(LIGHT_DIRECTION)
+        self._program["light_direction"].value = tuple(light)
+        self._program["light_mix"].value = (AMBIENT, DIFFUSE)
+        texture = model.texture
+        self._texture = ctx.texture((texture.shape[1], texture.shape[0]), 3, texture.tobytes())
+        self._texture.build_mipmaps()
+        self._texture.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        self._texture.anisotropy = 8.0
+        self._texture.repeat_x = self._texture.repeat_y = False
+        corners = self.triangles.reshape(-1)
+        uv = (model.basis.N @ model.texture_coordinates)[corners].astype("f4")
+        n = len(corners)
+        self._positions = ctx.buffer(reserve=n * 12)
+        self._normals = ctx.buffer(reserve=n * 12)
+        self._uv = ctx.buffer(uv.tobytes())
+        self._vao = ctx.vertex_array(
+            self._program,
+            [
+                (self._positions, "3f", "in_position"),
+                (self._normals, "3f", "in_normal"),
+                (self._uv, "2f", "in_uv"),
+            ],
+        )
+        size = (camera.width, camera.height)
+        self._colour = ctx.texture(size, 4, dtype="f4")
+        self._geometry = ctx.texture(size, 4, dtype="f4")
+        self._depth = ctx.depth_renderbuffer(size)
+        self._fbo = ctx.framebuffer([self._colour, self._geometry], self._depth)
+
+    def render(self, vertices_camera: np.ndarray) -> RenderedFrame:
+        """Render rendered-mesh vertices given in the camera frame (mm)."""
+        import moderngl
+
+        ctx = self._ctx
+        v = np.asarray(vertices_camera, dtype=np.float64)
+        normals = vertex_normals(v, self.triangles)
+        self._positions.write(v[self.triangles.reshape(-1)].astype("f4").tobytes())
+        self._normals.write(normals[self.triangles.reshape(-1)].astype("f4").tobytes())
+        self._fbo.use()
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.disable(moderngl.CULL_FACE)
+        self._fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        self._texture.use(0)
+        self._program["albedo"].value = 0
+        self._vao.render(moderngl.TRIANGLES)
+        w, h = self.camera.width, self.camera.height
+        colour = np.frombuffer(self._fbo.read(components=4, attachment=0, dtype="f4"), "f4")
+        geometry = np.frombuffer(self._fbo.read(components=4, attachment=1, dtype="f4"), "f4")
+        colour = colour.reshape(h, w, 4)[::-1, :, :3] * 255.0
+        geometry = geometry.reshape(h, w, 4)[::-1]
+        triangle = np.rint(geometry[..., 3]).astype(np.int32) - 1  # cleared to 0: -1 = none
+        bary = np.empty((h, w, 3), np.float32)
+        bary[..., :2] = geometry[..., :2]
+        bary[..., 2] = 1.0 - geometry[..., 0] - geometry[..., 1]
+        background = triangle < 0
+        bary[background] = 0.0
+        colour[background] = np.array(self.background, np.float32) * 255.0
+        return RenderedFrame(
+            colour=np.ascontiguousarray(colour),
+            depth=np.where(background, 0.0, geometry[..., 2]).astype(np.float32),
+            triangle=triangle,
+            barycentric=bary,
+        )

@@ -1,0 +1,29 @@
+#version 330
+// Camera-frame positions (x to the image's left, y up, z depth) projected by eq. (2);
+// clip coordinates are chosen so that GL's rasteriser reproduces X = X0 - fx x / z exactly.
+uniform vec4 intrinsics;   // fx, fy, X0, Y0
+uniform vec2 image_size;   // width, height
+uniform vec2 depth_range;  // near, far (mm)
+in vec3 in_position;
+in vec3 in_normal;
+in vec2 in_uv;
+out vec3 v_normal;
+out vec2 v_uv;
+out vec3 v_bary;
+out float v_depth;
+flat out int v_triangle;
+void main() {
+    float z = in_position.z;
+    float n = depth_range.x, f = depth_range.y;
+    gl_Position = vec4(
+        (2.0 * (intrinsics.z + 0.5) / image_size.x - 1.0) * z - 2.0 * intrinsics.x / image_size.x * in_position.x,
+        (1.0 - 2.0 * (intrinsics.w + 0.5) / image_size.y) * z + 2.0 * intrinsics.y / image_size.y * in_position.y,
+        (f + n) / (f - n) * z - 2.0 * f * n / (f - n),
+        z);
+    int corner = gl_VertexID % 3;
+    v_bary = vec3(corner == 0, corner == 1, corner == 2);
+    v_triangle = gl_VertexID / 3;
+    v_normal = in_normal;
+    v_uv = in_uv;
+    v_depth = z;
+}

@@ -1,0 +1,128 @@
+"""H.264 .mp4 output and reading any container FFmpeg knows, both through PyAV.
+
+The writer converts with fapcodec's own BT.601 matrix and tags the stream as BT.601
+limited range, so players and :func:`read_video` decode it with the same matrix.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+from typing import TypeVar
+
+import av
+import numpy as np
+
+from fapcodec.errors import InputError
+from fapcodec.video.base import Planes, Video, VideoWriter, check_frame_size
+from fapcodec.video.colour import rgb_to_yuv420
+
+# H.264 VUI code points (ITU-T H.273): SMPTE 170M is BT.601 at 525 lines; 1 is limited range.
+_BT601 = 6
+_LIMITED_RANGE = 1
+
+_Frame = TypeVar("_Frame")
+
+
+@contextlib.contextmanager
+def _av_errors(action: str, path: Path) -> Iterator[None]:
+    """Turn FFmpeg's failures, which carry errno-style reasons, into one-line InputErrors."""
+    try:
+        yield
+    except (av.error.FFmpegError, OSError) as error:
+        reason = getattr(error, "strerror", None) or str(error)
+        raise InputError(f"cannot {action} {path}: {reason}") from error
+
+
+class Mp4Writer(VideoWriter):
+    """H.264 at x264's constant quality ``crf``; 18 is about visually lossless."""
+
+    def __init__(
+        self, path: Path | str, width: int, height: int, fps: Fraction, crf: int = 18
+    ) -> None:
+        super().__init__(path, width, height, fps)
+        if not 0 <= crf <= 51:
+            raise InputError(f"{self.path}: x264 crf {crf} is not within 0..51")
+        self.crf = crf
+
+    def _open(self, temporary: Path, stack: contextlib.ExitStack) -> None:
+        with _av_errors("write", self.path):
+            # The temporary name ends in .tmp, so the container cannot come from the suffix.
+            self._container = av.open(str(temporary), "w", format="mp4")
+            stack.callback(self._container.close)  # on abort; closing twice is harmless
+            self._stream = self._container.add_stream("libx264", rate=self.fps)
+            self._stream.width = self.width
+            self._stream.height = self.height
+            self._stream.pix_fmt = "yuv420p"
+            self._stream.options = {"crf": str(self.crf)}
+            context = self._stream.codec_context
+            context.time_base = 1 / self.fps
+            context.colorspace = context.color_primaries = context.color_trc = _BT601
+            context.color_range = _LIMITED_RANGE
+
+    def _write_rgb(self, rgb: np.ndarray) -> None:
+        planes = np.concatenate([plane.ravel() for plane in rgb_to_yuv420(rgb)])
+        frame = av.VideoFrame.from_ndarray(
+            planes.reshape(self.height * 3 // 2, self.width), format="yuv420p"
+        )
+        frame.pts = self.frames_written
+        frame.time_base = 1 / self.fps
+        with _av_errors("write", self.path):
+            self._container.mux(self._stream.encode(frame))
+
+    def _finish(self) -> None:
+        with _av_errors("write", self.path):
+            self._container.mux(self._stream.encode(None))  # drain x264's look-ahead
+            self._container.close()  # writes the index; an error here must abort the output
+
+
+@dataclass
+class AvVideo(Video):
+    """A video decoded by FFmpeg; the first video stream is the one read.
+
+    Planes and luma come from the decoded picture itself rather than through RGB, so
+    they carry none of swscale's YUV-to-RGB rounding (about half a level, biased down).
+    """
+
+    def frames_rgb(self) -> Iterator[np.ndarray]:
+        return self._decode(lambda frame: frame.to_ndarray(format="rgb24"))
+
+    def frames_yuv(self) -> Iterator[Planes]:
+        check_frame_size(self.width, self.height, self.path)
+        return self._decode(self._planes)
+
+    def frames_luma(self) -> Iterator[np.ndarray]:
+        return (Y.astype(np.float32) for Y, _, _ in self.frames_yuv())
+
+    def _planes(self, frame: av.VideoFrame) -> Planes:
+        # Full-range (yuvj) and non-4:2:0 sources are converted; ours pass through untouched.
+        picture = frame.reformat(format="yuv420p", dst_color_range="MPEG").to_ndarray()
+        chroma = picture[self.height :].reshape(2, self.height // 2, self.width // 2)
+        return picture[: self.height], chroma[0], chroma[1]
+
+    def _decode(self, convert: Callable[[av.VideoFrame], _Frame]) -> Iterator[_Frame]:
+        with _av_errors("decode", self.path), av.open(str(self.path)) as container:
+            stream = container.streams.video[0]
+            stream.thread_type = "AUTO"
+            for frame in container.decode(stream):
+                if (frame.width, frame.height) != (self.width, self.height):
+                    raise InputError(f"{self.path}: frame size changes within the video")
+                yield convert(frame)
+
+
+def read_video(path: Path | str) -> AvVideo:
+    """Open a video file with PyAV; counts frames by decoding when the container cannot say."""
+    path = Path(path)
+    with _av_errors("read", path), av.open(str(path)) as container:
+        if not container.streams.video:
+            raise InputError(f"{path}: holds no video stream")
+        stream = container.streams.video[0]
+        rate = stream.average_rate or stream.guessed_rate
+        if not rate:
+            raise InputError(f"{path}: the video stream declares no frame rate")
+        frame_count = stream.frames or sum(1 for _ in container.decode(stream))
+        width, height = stream.codec_context.width, stream.codec_context.height
+    return AvVideo(path, width, height, Fraction(rate), frame_count)
