@@ -1,0 +1,69 @@
+"""Options and error handling shared by the commands."""
+
+from __future__ import annotations
+
+import re
+import sys
+from fractions import Fraction
+
+import click
+
+from fapcodec.errors import FapcodecError
+
+EXIT_BAD_INPUT = 2
+
+
+class FapcodecGroup(click.Group):
+    """Every user error ends as one line on stderr and exit code 2, never a traceback."""
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except FapcodecError as exc:
+            click.echo(f"fapcodec: error: {exc}", err=True)
+            sys.exit(EXIT_BAD_INPUT)
+        except OSError as exc:
+            click.echo(f"fapcodec: error: {exc.strerror or exc}: {exc.filename or ''}", err=True)
+            sys.exit(EXIT_BAD_INPUT)
+
+
+def parse_size(_ctx, _param, value: str | None):
+    if value is None:
+        return None
+    match = re.fullmatch(r"(\d+)x(\d+)", value.strip())
+    if not match:
+        raise click.BadParameter(f"'{value}' is not WIDTHxHEIGHT, e.g. 352x288")
+    width, height = int(match[1]), int(match[2])
+    if not (64 <= width <= 4096 and 48 <= height <= 4096):
+        raise click.BadParameter(f"{width}x{height} is outside 64x48 .. 4096x4096")
+    if width % 2 or height % 2:
+        raise click.BadParameter(f"{width}x{height}: width and height must be even (4:2:0)")
+    return width, height
+
+
+def parse_fps(_ctx, _param, value: str | None):
+    if value is None:
+        return None
+    try:
+        fps = Fraction(value.strip()).limit_denominator(1001)
+    except (ValueError, ZeroDivisionError):
+        raise click.BadParameter(f"'{value}' is not a frame rate (e.g. 12.5 or 30000/1001)")
+    if not 0 < fps <= 240:
+        raise click.BadParameter(f"{value} is outside (0, 240] frames per second")
+    return fps
+
+
+model_option = click.option(
+    "--model",
+    "model_path",
+    type=click.Path(file_okay=False),
+    envvar="FAPCODEC_MODEL_DIR",
+    help="Head model directory (default: the built-in generic head; env FAPCODEC_MODEL_DIR).",
+)
+quiet_option = click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
+
+
+def progress_bar(length: int, label: str, quiet: bool):
+    """A progress bar on stderr, shown only on a terminal and without --quiet."""
+    hidden = quiet or not sys.stderr.isatty()
+    return click.progressbar(length=length, label=label, file=sys.stderr, hidden=hidden)

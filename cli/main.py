@@ -1,0 +1,21 @@
+"""The fapcodec command line: a thin layer over the library."""
+
+from __future__ import annotations
+
+import click
+
+from .common import FapcodecGroup
+from .synth import synth
+
+
+@click.group(cls=FapcodecGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="fapcodec")
+def main():
+    """Model-based video coding of talking heads (Eisert & Girod 1997).
+
+    A 3D head model animated by MPEG-4 facial animation parameters (FAPs) is fitted to
+    video, the FAPs are coded at well under 1 kbit/s, and the decoder renders the head.
+    """
+
+
+main.add_command(synth)

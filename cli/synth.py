@@ -1,0 +1,67 @@
+"""fapcodec synth: render a parameter sequence to video."""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from pathlib import Path
+
+import click
+
+from fapcodec.fileio import check_not_an_input
+from fapcodec.model import load_model
+from fapcodec.params import write_parameter_csv
+from fapcodec.render.camera import Camera
+from fapcodec.scene import Scene
+from fapcodec.synthesis import load_script
+
+from .common import model_option, parse_fps, parse_size, progress_bar, quiet_option
+
+
+@click.command()
+@click.option(
+    "--script",
+    default="talking",
+    show_default=True,
+    help="table1 (the paper's Table 1 pair), talking (a speaking head) or a parameter .csv.",
+)
+@click.option("--frames", type=click.IntRange(1, 100_000), help="Frames to render.")
+@click.option("--fps", default="12.5", show_default=True, callback=parse_fps, help="Frame rate.")
+@click.option(
+    "--size", default="352x288", show_default=True, callback=parse_size, help="WIDTHxHEIGHT."
+)
+@click.option(
+    "-o",
+    "--output",
+    required=True,
+    type=click.Path(dir_okay=True, path_type=Path),
+    help="Video: .y4m (4:2:0), .mp4 (H.264) or a directory of PNGs.",
+)
+@click.option(
+    "--truth",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Also write the rendered parameters to this CSV.",
+)
+@model_option
+@quiet_option
+def synth(script, frames, fps: Fraction, size, output: Path, truth, model_path, quiet):
+    """Render the head model animated by a parameter sequence.
+
+    \b
+    Example:
+      fapcodec synth --script talking -o talking.y4m --truth talking.csv
+      fapcodec synth --script table1 --size 176x144 -o pair/
+    """
+    script_path = [Path(script)] if script.lower().endswith(".csv") else []
+    check_not_an_input(output, script_path)
+    if truth is not None:
+        check_not_an_input(truth, [*script_path, output])
+    model = load_model(model_path)
+    values = load_script(script, model.layout, frames, float(fps))
+    scene = Scene(model, Camera.for_size(*size))
+    from fapcodec.render.sequence import render_sequence  # GL only once there is work
+
+    with progress_bar(len(values), "rendering", quiet) as bar:
+        render_sequence(scene, values, output, fps, progress=bar.update)
+    if truth is not None:
+        write_parameter_csv(truth, model.layout, values)
+    click.echo(f"wrote {len(values)} frames {size[0]}x{size[1]} at {float(fps):g} Hz to {output}")

@@ -1,0 +1,29 @@
+"""Parameter sequence -> rendered video file (used by ``synth`` and by the decoder)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+
+from fapcodec.render.renderer import Renderer
+from fapcodec.scene import Scene
+from fapcodec.video import open_video_writer
+
+
+def render_sequence(
+    scene: Scene,
+    values: np.ndarray,
+    output: Path,
+    fps: Fraction,
+    progress: Callable[[int], None] | None = None,
+) -> None:
+    """Render every row of ``values`` and write the frames to ``output`` (atomically)."""
+    renderer = Renderer(scene.model, scene.camera)
+    with open_video_writer(output, scene.camera.width, scene.camera.height, fps) as writer:
+        for row in values:
+            writer.write(renderer.render(scene.vertices(row)).colour_uint8())
+            if progress:
+                progress(1)

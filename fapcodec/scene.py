@@ -1,0 +1,36 @@
+"""The virtual scene of sections 2-3: the head model, its placement and the camera.
+
+Parameter vectors go in, camera-frame geometry comes out; rendering (GL) is separate, so
+the analysis and the coding layers can use the scene without a GL context.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fapcodec.model import Deformer, HeadModel
+from fapcodec.render.camera import Camera, Placement
+
+
+@dataclass
+class Scene:
+    model: HeadModel
+    camera: Camera
+    placement: Placement = field(default_factory=Placement.neutral)
+
+    def __post_init__(self):
+        self.deformer = Deformer(self.model)
+
+    @property
+    def layout(self):
+        return self.model.layout
+
+    def control_points(self, params: np.ndarray) -> np.ndarray:
+        """Control points in the camera frame."""
+        return self.placement.to_camera(self.deformer.control_points(params))
+
+    def vertices(self, params: np.ndarray) -> np.ndarray:
+        """Rendered vertices (eq. 1) in the camera frame."""
+        return self.model.basis.N @ self.control_points(params)
