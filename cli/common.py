@@ -47,7 +47,9 @@ def parse_fps(_ctx, _param, value: str | None):
     try:
         fps = Fraction(value.strip()).limit_denominator(1001)
     except (ValueError, ZeroDivisionError):
-        raise click.BadParameter(f"'{value}' is not a frame rate (e.g. 12.5 or 30000/1001)")
+        raise click.BadParameter(
+            f"'{value}' is not a frame rate (e.g. 12.5 or 30000/1001)"
+        ) from None
     if not 0 < fps <= 240:
         raise click.BadParameter(f"{value} is outside (0, 240] frames per second")
     return fps
