@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
 from fractions import Fraction
 from pathlib import Path
 
 import click
 
-from fapcodec.fileio import check_not_an_input
+from fapcodec.fileio import atomic_output, check_not_an_input
 from fapcodec.model import load_model
-from fapcodec.params import write_parameter_csv
+from fapcodec.params import parameter_csv_text
 from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.synthesis import load_script
@@ -60,8 +61,12 @@ def synth(script, frames, fps: Fraction, size, output: Path, truth, model_path, 
     scene = Scene(model, Camera.for_size(*size))
     from fapcodec.render.sequence import render_sequence  # GL only once there is work
 
-    with progress_bar(len(values), "rendering", quiet) as bar:
-        render_sequence(scene, values, output, fps, progress=bar.update)
-    if truth is not None:
-        write_parameter_csv(truth, model.layout, values)
+    with contextlib.ExitStack() as outputs:
+        # the truth file is claimed first and committed last: a run that cannot write it
+        # fails before rendering and leaves every existing output as it was
+        truth_tmp = outputs.enter_context(atomic_output(truth)) if truth else None
+        with progress_bar(len(values), "rendering", quiet) as bar:
+            render_sequence(scene, values, output, fps, progress=bar.update)
+        if truth_tmp is not None:
+            truth_tmp.write_text(parameter_csv_text(model.layout, values))
     click.echo(f"wrote {len(values)} frames {size[0]}x{size[1]} at {float(fps):g} Hz to {output}")

@@ -50,14 +50,19 @@ def atomic_output(path: Path | str, directory: bool = False) -> Iterator[Path]:
             )
     elif not directory and path.is_dir():
         raise InputError(f"cannot write {path}: it is a directory")
-    if directory:
-        tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent))
-    else:
-        fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent)
-        os.close(fd)
-        tmp = Path(name)
+    try:
+        if directory:
+            tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent))
+        else:
+            fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent)
+            os.close(fd)
+            tmp = Path(name)
+    except OSError as exc:
+        raise InputError(f"cannot write {path}: {exc.strerror}") from None
     try:
         yield tmp
+        # mkstemp/mkdtemp create owner-only files; outputs get the usual umask-based mode
+        os.chmod(tmp, (0o777 if directory else 0o666) & ~_umask())
         if directory:
             _replace_directory(tmp, path)
         else:
@@ -68,6 +73,12 @@ def atomic_output(path: Path | str, directory: bool = False) -> Iterator[Path]:
         else:
             tmp.unlink(missing_ok=True)
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _replace_directory(new: Path, path: Path) -> None:

@@ -178,14 +178,19 @@ def round_for_csv(values: np.ndarray) -> np.ndarray:
 
 def write_parameter_csv(path: Path | str, layout: ParameterLayout, values: np.ndarray) -> None:
     """Write one row per frame: ``frame, tx, ty, tz, fap3, ...`` (the layout's columns)."""
+    text = parameter_csv_text(layout, values)
+    with atomic_output(path) as tmp:
+        tmp.write_text(text)
+
+
+def parameter_csv_text(layout: ParameterLayout, values: np.ndarray) -> str:
     values = np.atleast_2d(np.asarray(values, dtype=float))
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(("frame", *layout.columns))
     for frame, row in enumerate(round_for_csv(values)):
         writer.writerow((frame, *(f"{v:.{CSV_DECIMALS}f}" for v in row)))
-    with atomic_output(path) as tmp:
-        tmp.write_text(buffer.getvalue())
+    return buffer.getvalue()
 
 
 def read_parameter_csv(path: Path | str, layout: ParameterLayout) -> np.ndarray:

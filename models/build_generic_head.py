@@ -679,12 +679,14 @@ def build_fap_tables(mesh: Mesh, basis, fapus) -> dict[int, dict]:
     def feat(name):
         return P[ft.feature(name)]
 
-    skin_front = mask("skin") * (P[:, 2] > 0)
+    skin_front = (mask("skin") - mask("neck")) * (P[:, 2] > 0)
     lips = mask("inner_lip", "outer_lip", "lip_ring")
     upper = mask("upper_inner", "upper_outer", "upper_ring")
     lower = mask("lower_inner", "lower_outer", "lower_ring")
-    inner_w = 1.0 * mask("inner_lip") + 0.6 * mask("outer_lip") + 0.2 * mask("lip_ring")
-    outer_w = 0.5 * mask("inner_lip") + 1.0 * mask("outer_lip") + 0.35 * mask("lip_ring")
+    # inner-lip FAPs move the lips' inner edge, outer-lip FAPs their outer border and the
+    # skin around it: distinct fields, so the analysis can tell the two apart
+    inner_w = 1.0 * mask("inner_lip") + 0.2 * mask("outer_lip")
+    outer_w = 0.2 * mask("inner_lip") + 1.0 * mask("outer_lip") + 0.4 * mask("lip_ring")
     # jaw: everything below the mouth line in front of the neck, fading at the corners/sides
     jaw = (
         skin_front
@@ -859,7 +861,12 @@ def paint_skin(rng):
         [0.85, 0.45, 0.42]
     )
     lip = _lip_mask(X, Y) * front
-    lip_colour = np.array([0.66, 0.32, 0.33]) * (1 + 0.08 * noise[..., None])
+    # lips: vertical lines and mottling, so their motion shows in the image gradients
+    lines = np.sin(2 * np.pi * X / 1.7 + 2.0 * value_noise((h, w), (60, 60), rng)) * (
+        0.5 + 0.5 * value_noise((h, w), (90, 30), rng)
+    )
+    lip_texture = 1 + 0.22 * noise + 0.14 * lines + 0.08 * pores
+    lip_colour = np.array([0.66, 0.32, 0.33]) * lip_texture[..., None]
     img = img * (1 - lip[..., None]) + lip[..., None] * lip_colour
     # eye sockets slightly darker, eyelid crease, lash lines
     for ex in (EYE_X, -EYE_X):

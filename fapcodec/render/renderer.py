@@ -1,5 +1,9 @@
 """Headless rendering of the head model: colour plus the geometry the analysis needs.
 
+Shading is baked: a fixed ambient + directional light is evaluated once on the neutral
+surface and travels with it like texture, as in a scanned texture. Lighting that changed
+with the geometry would break the brightness constancy that eq. (4) assumes.
+
 One call gives the colour image, the depth z of eq. (9), and per pixel the rendered
 triangle and the barycentric coordinates of the visible surface point in it (eq. 6),
 interpolated perspective-correctly, so they are the 3D barycentrics of that point.
@@ -17,7 +21,7 @@ from fapcodec.render.camera import Camera
 from fapcodec.render.context import gl_context
 
 NEAR, FAR = 100.0, 5000.0  # mm; the head sits about 1 m from the camera
-LIGHT_DIRECTION = np.array([0.35, 0.45, -0.82])  # camera frame: from the viewer's upper right
+LIGHT_DIRECTION = np.array([-0.35, 0.45, 0.82])  # model frame: from the viewer's upper right
 AMBIENT, DIFFUSE = 0.55, 0.5
 BACKGROUND = (0.42, 0.45, 0.5)
 
@@ -39,7 +43,7 @@ class RenderedFrame:
 
 
 def vertex_normals(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    """Area-weighted vertex normals (unnormalised: the shader normalises)."""
+    """Area-weighted vertex normals, unit length."""
     face = np.cross(
         vertices[triangles[:, 1]] - vertices[triangles[:, 0]],
         vertices[triangles[:, 2]] - vertices[triangles[:, 0]],
@@ -47,7 +51,14 @@ def vertex_normals(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     normals = np.zeros_like(vertices)
     for corner in range(3):
         np.add.at(normals, triangles[:, corner], face)
-    return normals
+    return normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+
+
+def baked_shading(model: HeadModel) -> np.ndarray:
+    """Per rendered vertex: ambient + diffuse light on the neutral surface."""
+    normals = vertex_normals(model.neutral_vertices, model.basis.triangles)
+    light = LIGHT_DIRECTION / np.linalg.norm(LIGHT_DIRECTION)
+    return AMBIENT + DIFFUSE * np.abs(normals @ light)
 
 
 def _shader(name: str) -> str:
@@ -72,9 +83,6 @@ class Renderer:
         self._program["intrinsics"].value = (camera.fx, camera.fy, camera.X0, camera.Y0)
         self._program["image_size"].value = (camera.width, camera.height)
         self._program["depth_range"].value = (NEAR, FAR)
-        light = LIGHT_DIRECTION / np.linalg.norm(LIGHT_DIRECTION)
-        self._program["light_direction"].value = tuple(light)
-        self._program["light_mix"].value = (AMBIENT, DIFFUSE)
         texture = model.texture
         self._texture = ctx.texture((texture.shape[1], texture.shape[0]), 3, texture.tobytes())
         self._texture.build_mipmaps()
@@ -83,16 +91,16 @@ class Renderer:
         self._texture.repeat_x = self._texture.repeat_y = False
         corners = self.triangles.reshape(-1)
         uv = (model.basis.N @ model.texture_coordinates)[corners].astype("f4")
-        n = len(corners)
-        self._positions = ctx.buffer(reserve=n * 12)
-        self._normals = ctx.buffer(reserve=n * 12)
+        shade = baked_shading(model)[corners].astype("f4")
+        self._positions = ctx.buffer(reserve=len(corners) * 12)
         self._uv = ctx.buffer(uv.tobytes())
+        self._shade = ctx.buffer(shade.tobytes())
         self._vao = ctx.vertex_array(
             self._program,
             [
                 (self._positions, "3f", "in_position"),
-                (self._normals, "3f", "in_normal"),
                 (self._uv, "2f", "in_uv"),
+                (self._shade, "1f", "in_shade"),
             ],
         )
         size = (camera.width, camera.height)
@@ -106,10 +114,8 @@ class Renderer:
         import moderngl
 
         ctx = self._ctx
-        v = np.asarray(vertices_camera, dtype=np.float64)
-        normals = vertex_normals(v, self.triangles)
-        self._positions.write(v[self.triangles.reshape(-1)].astype("f4").tobytes())
-        self._normals.write(normals[self.triangles.reshape(-1)].astype("f4").tobytes())
+        v = np.asarray(vertices_camera, dtype=np.float32)
+        self._positions.write(v[self.triangles.reshape(-1)].tobytes())
         self._fbo.use()
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.disable(moderngl.CULL_FACE)

@@ -5,9 +5,9 @@ uniform vec4 intrinsics;   // fx, fy, X0, Y0
 uniform vec2 image_size;   // width, height
 uniform vec2 depth_range;  // near, far (mm)
 in vec3 in_position;
-in vec3 in_normal;
 in vec2 in_uv;
-out vec3 v_normal;
+in float in_shade;
+out float v_shade;
 out vec2 v_uv;
 out vec3 v_bary;
 out float v_depth;
@@ -23,7 +23,7 @@ void main() {
     int corner = gl_VertexID % 3;
     v_bary = vec3(corner == 0, corner == 1, corner == 2);
     v_triangle = gl_VertexID / 3;
-    v_normal = in_normal;
+    v_shade = in_shade;
     v_uv = in_uv;
     v_depth = z;
 }

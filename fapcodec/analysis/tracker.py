@@ -1,0 +1,121 @@
+"""The coarse-to-fine analysis-by-synthesis loop (section 4).
+
+For each frame: starting from the previous estimate, render the model, set up eq. (9)
+between the real frame and the synthetic one, solve for the parameter change, move the
+model and render again, until the change is negligible; first on the coarsest level for
+the global motion only (head rotation about the neck pivot and translation), then on the
+finer levels for all parameters. Because every step compares with a fresh rendering of
+the current estimate, errors do not accumulate from frame to frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fapcodec.analysis.jacobian import vertex_jacobian
+from fapcodec.analysis.pyramid import auto_levels, level_camera, pyramid
+from fapcodec.analysis.solve import prior_weights, robust_update
+from fapcodec.analysis.system import build_system
+from fapcodec.params import HEAD_ROTATION_FAPS, TRANSLATIONS
+from fapcodec.render.renderer import RenderedFrame, Renderer
+from fapcodec.scene import Scene
+from fapcodec.video.colour import rgb_to_luma
+
+# An update below these is converged: 0.001 mm, 0.001 % of a FAP's range.
+TRANSLATION_TOLERANCE = 1e-3
+FAP_TOLERANCE = 1e-5
+
+
+@dataclass(frozen=True)
+class AnalysisSettings:
+    levels: int | None = None  # None: halve until the coarsest is about 88 pixels wide
+    max_iterations: int = 8  # per level
+    global_only: bool = False
+
+
+@dataclass
+class FrameReport:
+    iterations: list[int] = field(default_factory=list)  # per level, coarsest first
+    residual: float = 0.0  # rms of eq. (9) on the finest level after the last update
+    pixels: int = 0
+
+
+def synthetic_luma(frame: RenderedFrame) -> np.ndarray:
+    """Luma exactly as a rendered frame stored in 8-bit video would have it."""
+    return np.rint(rgb_to_luma(frame.colour_uint8()))
+
+
+class Tracker:
+    """Estimates the parameters of successive frames of one video."""
+
+    def __init__(self, scene: Scene, settings: AnalysisSettings = AnalysisSettings()):
+        self.scene = scene
+        self.settings = settings
+        camera = scene.camera
+        self.levels = settings.levels or auto_levels(camera.width, camera.height)
+        self.cameras = [level_camera(camera, k) for k in range(self.levels)]
+        self.renderers = [Renderer(scene.model, c) for c in self.cameras]
+        layout = scene.layout
+        n = len(layout)
+        self.global_mask = np.zeros(n, bool)
+        self.global_mask[: len(TRANSLATIONS)] = True
+        for fap in HEAD_ROTATION_FAPS:
+            self.global_mask[layout.fap_index(fap)] = True
+        self.all_mask = self.global_mask.copy() if settings.global_only else np.ones(n, bool)
+        self.patch_corners = scene.model.triangles[scene.model.basis.patch]
+        self.prior = prior_weights(len(TRANSLATIONS), n)
+        self.limits = np.array([s.range for s in TRANSLATIONS] + [1.0] * (n - len(TRANSLATIONS)))
+        self.tolerance = np.where(
+            np.arange(n) < len(TRANSLATIONS), TRANSLATION_TOLERANCE, FAP_TOLERANCE
+        )
+
+    def estimate(self, real_luma: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, FrameReport]:
+        """Parameters of the frame ``real_luma``, starting from ``start``."""
+        levels = pyramid(real_luma, self.levels)
+        start = np.array(start, dtype=float)
+        params = start.copy()
+        report = FrameReport()
+        for level in reversed(range(self.levels)):
+            # the coarsest level finds the global motion first, as in the paper
+            stages = (
+                [self.global_mask, self.all_mask] if level == self.levels - 1 else [self.all_mask]
+            )
+            tolerance = self.tolerance * 4.0**level
+            done = 0
+            for active in stages:
+                for _ in range(self.settings.max_iterations):
+                    update, residual, pixels = self._step(
+                        level, levels[level], params, active, params - start
+                    )
+                    params = np.clip(params + update, -self.limits, self.limits)
+                    done += 1
+                    if np.all(np.abs(update) <= tolerance):
+                        break
+            report.iterations.append(done)
+            if level == 0:
+                report.residual, report.pixels = residual, pixels
+        return params, report
+
+    def _step(self, level: int, real, params: np.ndarray, active: np.ndarray, change):
+        vertices = self.scene.vertices(params)
+        full = self.renderers[0].render(vertices)
+        # The synthetic image goes through the same pyramid as the real one, so that at the
+        # true parameters the two agree on every level; only the geometry is rendered at
+        # the level's own resolution.
+        synthetic = pyramid(synthetic_luma(full), level + 1)[level]
+        frame = full if level == 0 else self.renderers[level].render(vertices)
+        system = build_system(
+            frame,
+            synthetic,
+            real,
+            self.cameras[level],
+            self.renderers[level].triangles,
+            self.patch_corners,
+            vertex_jacobian(self.scene, params, active),
+        )
+        if len(system.b) < 4 * int(active.sum()):
+            return np.zeros_like(params), 0.0, len(system.b)  # the head is not in view
+        update, residual = robust_update(system, active, self.prior, change)
+        return update, residual, len(system.b)

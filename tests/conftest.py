@@ -1,0 +1,62 @@
+"""Shared, expensive test objects: the head model, the scene, the GL context, a renderer."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from fapcodec.errors import RenderError
+from fapcodec.model import load_model
+from fapcodec.render.camera import Camera
+from fapcodec.scene import Scene
+
+CIF = (352, 288)
+
+
+@pytest.fixture(scope="session")
+def model():
+    return load_model()
+
+
+@pytest.fixture(scope="session")
+def scene(model):
+    return Scene(model, Camera.for_size(*CIF))
+
+
+@pytest.fixture(scope="session")
+def gl():
+    """The process's headless GL context; under CI=true a missing context is a failure."""
+    from fapcodec.render.context import gl_context
+
+    try:
+        return gl_context()
+    except RenderError as exc:
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"GL is required under CI: {exc}")
+        pytest.skip(str(exc))
+
+
+@pytest.fixture
+def gl_checked(gl):
+    """The GL context, with a check that the test left no GL error behind."""
+    yield gl
+    assert gl.error == "GL_NO_ERROR"
+
+
+@pytest.fixture(scope="session")
+def renderer(gl, model, scene):
+    from fapcodec.render.renderer import Renderer
+
+    return Renderer(model, scene.camera)
+
+
+@pytest.fixture(scope="session")
+def rendered_vertex_object(model):
+    """Object index of every rendered vertex (the last object using it; -1 if none does)."""
+    triangles = model.basis.triangles
+    owner = np.full(len(model.neutral_vertices), -1)
+    for k in range(len(model.object_names)):
+        owner[np.unique(triangles[model.rendered_object == k])] = k
+    return owner

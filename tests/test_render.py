@@ -1,0 +1,230 @@
+"""The camera of eqs. (2)-(3) and the headless renderer's colour and geometry output."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from fapcodec.errors import RenderError
+from fapcodec.render.camera import Camera, Placement
+from fapcodec.render.context import gl_context
+from fapcodec.synthesis import table1
+from fapcodec.video import rgb_to_luma
+
+# --- camera (no GL) ----------------------------------------------------------------------
+
+
+def test_projection_is_eq_2_by_hand():
+    camera = Camera(width=352, height=288, fx=800.0, fy=760.0, X0=175.5, Y0=143.5)
+    points = np.array([[0.0, 0.0, 1000.0], [10.0, -20.0, 500.0], [-35.0, 42.0, 700.0]])
+    pixels = camera.project(points)
+    for (x, y, z), (column, row) in zip(points, pixels, strict=True):
+        assert column == pytest.approx(175.5 - 800.0 * x / z)
+        assert row == pytest.approx(143.5 - 760.0 * y / z)
+    # a point up and to the camera's +x lands above and left of the centre
+    assert pixels[2, 0] > camera.X0 > pixels[1, 0]
+    assert pixels[2, 1] < camera.Y0 < pixels[1, 1]
+    # broadcasting over leading dimensions
+    assert camera.project(points.reshape(3, 1, 3)).shape == (3, 1, 2)
+
+
+def test_normalised_coordinates_are_eq_3():
+    camera = Camera(width=352, height=288, fx=800.0, fy=760.0, X0=175.5, Y0=143.5)
+    pixels = np.array([[0.0, 0.0], [175.5, 143.5], [351.0, 287.0]])
+    n = camera.normalised(pixels)
+    np.testing.assert_allclose(n[:, 0], (pixels[:, 0] - 175.5) / 800.0)
+    np.testing.assert_allclose(n[:, 1], (pixels[:, 1] - 143.5) / 760.0)
+    # eq. (3) of eq. (2) is (-x/z, -y/z)
+    point = np.array([12.0, -7.0, 900.0])
+    np.testing.assert_allclose(camera.normalised(camera.project(point)), [-12 / 900, 7 / 900])
+
+
+@pytest.mark.parametrize("size", [(352, 288), (176, 144), (640, 480)])
+def test_default_camera_has_25_degree_horizontal_view(size):
+    camera = Camera.for_size(*size)
+    width, height = size
+    # rays through the outer edges of the first and last pixel columns
+    left = camera.normalised(np.array([-0.5, camera.Y0]))[0]
+    right = camera.normalised(np.array([width - 0.5, camera.Y0]))[0]
+    angle = math.degrees(math.atan(right) - math.atan(left))
+    assert angle == pytest.approx(25.0, abs=1e-9)
+    assert camera.fx == camera.fy
+    centre = camera.X0, camera.Y0
+    assert centre == ((width - 1) / 2, (height - 1) / 2)
+
+
+def test_neutral_placement_faces_the_camera(model):
+    placement = Placement.neutral()
+    np.testing.assert_allclose(placement.rotation @ placement.rotation.T, np.eye(3))
+    assert np.linalg.det(placement.rotation) == pytest.approx(1.0)
+    fp = model.feature_positions()
+    nose, pupil_l = placement.to_camera(np.stack([fp["9.3"], fp["3.5"]]))
+    assert nose[2] < pupil_l[2]  # the nose tip is nearer the camera than the eyes
+    assert 500 < nose[2] < 2000
+    camera = Camera.for_size(352, 288)
+    X, _ = camera.project(pupil_l)
+    assert X > camera.X0  # the face's left eye appears on the image's right
+
+
+# --- renderer ----------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def neutral_vertices(scene):
+    return scene.vertices(scene.layout.zeros())
+
+
+@pytest.fixture(scope="module")
+def neutral_frame(renderer, neutral_vertices):
+    return renderer.render(neutral_vertices)
+
+
+def test_render_output_shapes_and_background(gl_checked, renderer, neutral_frame):
+    f = neutral_frame
+    h, w = renderer.camera.height, renderer.camera.width
+    assert f.colour.shape == (h, w, 3) and f.colour.dtype == np.float32
+    assert f.depth.shape == (h, w) and f.triangle.shape == (h, w)
+    assert f.barycentric.shape == (h, w, 3)
+    sil = f.silhouette
+    assert 0.1 < sil.mean() < 0.7  # a head and shoulders, not an empty or full frame
+    assert np.all(f.triangle[~sil] == -1)
+    assert np.all(f.depth[~sil] == 0.0)
+    assert f.triangle.max() < len(renderer.triangles)
+    assert np.all(f.depth[sil] > 0.0)
+    assert f.colour.min() >= 0.0 and f.colour.max() <= 255.0
+    background = np.array(renderer.background, np.float32) * 255.0
+    np.testing.assert_allclose(f.colour[~sil], np.broadcast_to(background, f.colour[~sil].shape))
+    # corner pixels of a head-and-shoulders framing are background at the top
+    assert not sil[0, 0] and not sil[0, -1]
+
+
+def test_barycentrics_rebuild_the_pixel_rays(gl_checked, renderer, neutral_frame, scene):
+    """Each covered pixel's triangle and barycentrics give a 3D point (eq. 6) that projects
+    back onto the pixel centre (eq. 2) and whose z is the depth image (eq. 9)."""
+    f = neutral_frame
+    vertices = scene.vertices(scene.layout.zeros())
+    rows, cols = np.nonzero(f.silhouette)
+    rng = np.random.default_rng(42)
+    pick = rng.choice(len(rows), size=2000, replace=False)
+    rows, cols = rows[pick], cols[pick]
+    bary = f.barycentric[rows, cols].astype(np.float64)
+    assert np.all(bary >= -1e-3) and np.all(bary <= 1 + 1e-3)
+    np.testing.assert_allclose(bary.sum(axis=1), 1.0, atol=1e-5)
+    corners = vertices[renderer.triangles[f.triangle[rows, cols]]]  # (n, 3, 3)
+    points = np.einsum("nk,nkd->nd", bary, corners)
+    pixels = scene.camera.project(points)
+    error = np.abs(pixels - np.stack([cols, rows], axis=1))
+    assert error.max() < 0.05, error.max()
+    assert np.abs(points[:, 2] - f.depth[rows, cols]).max() < 0.01
+
+
+def test_nose_tip_is_visible_at_its_projection(gl_checked, renderer, neutral_frame, scene):
+    model = scene.model
+    nose = scene.vertices(scene.layout.zeros())[model.feature_points["9.3"]]
+    X, Y = scene.camera.project(nose)
+    col, row = int(np.rint(X)), int(np.rint(Y))
+    f = neutral_frame
+    assert f.silhouette[row, col]
+    assert model.rendered_object[f.triangle[row, col]] == model.object_names.index("skin")
+    assert f.depth[row, col] == pytest.approx(nose[2], abs=1.0)
+    # the nose tip is the nearest part of the face
+    face = f.depth[row - 20 : row + 20, col - 20 : col + 20]
+    assert face[face > 0].min() >= nose[2] - 1.0
+
+
+def test_render_is_deterministic(gl_checked, renderer, neutral_vertices, neutral_frame):
+    again = renderer.render(neutral_vertices)
+    np.testing.assert_array_equal(again.colour, neutral_frame.colour)
+    np.testing.assert_array_equal(again.depth, neutral_frame.depth)
+    np.testing.assert_array_equal(again.triangle, neutral_frame.triangle)
+    np.testing.assert_array_equal(again.barycentric, neutral_frame.barycentric)
+
+
+def test_table1_frame_differs_from_neutral(gl_checked, renderer, scene, neutral_frame):
+    values = table1(scene.layout)
+    assert not values[0].any()
+    first = renderer.render(scene.vertices(values[0]))
+    np.testing.assert_array_equal(first.colour, neutral_frame.colour)
+    second = renderer.render(scene.vertices(values[1]))
+    changed = np.abs(second.colour - neutral_frame.colour).max(axis=2) > 10.0
+    assert changed.mean() > 0.01
+    assert np.any(second.triangle != neutral_frame.triangle)
+    # the render after table1 is not left in a dirty state
+    np.testing.assert_array_equal(
+        renderer.render(scene.vertices(values[0])).colour, neutral_frame.colour
+    )
+
+
+@pytest.fixture(scope="module")
+def face_box(neutral_frame):
+    cascade = cv2.CascadeClassifier(cv2.data.haarcascades + "haarcascade_frontalface_default.xml")
+    assert not cascade.empty()
+    grey = cv2.cvtColor(neutral_frame.colour_uint8(), cv2.COLOR_RGB2GRAY)
+    return cascade.detectMultiScale(grey, scaleFactor=1.1, minNeighbors=5)
+
+
+def test_haar_cascade_finds_one_face_around_the_nose(gl_checked, face_box, scene):
+    assert len(face_box) == 1
+    x, y, w, h = face_box[0]
+    nose = scene.vertices(scene.layout.zeros())[scene.model.feature_points["9.3"]]
+    X, Y = scene.camera.project(nose)
+    assert x <= X <= x + w and y <= Y <= y + h
+    assert 60 <= w <= 250  # a head filling a good part of a CIF frame
+
+
+def test_texture_has_gradients_all_over_the_face(gl_checked, neutral_frame, face_box, model):
+    """No flat patches the analysis could not track (eq. 8 needs image gradients)."""
+    luma = rgb_to_luma(neutral_frame.colour_uint8()).astype(np.float32)
+    gx = cv2.Sobel(luma, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(luma, cv2.CV_32F, 0, 1, ksize=3)
+    magnitude = np.hypot(gx, gy)
+    f = neutral_frame
+    skin = f.silhouette & (
+        model.rendered_object[np.maximum(f.triangle, 0)] == model.object_names.index("skin")
+    )
+    (x, y, w, h) = face_box[0]
+    box = np.zeros_like(skin)
+    box[y : y + h, x : x + w] = True
+    face = skin & box
+    assert face.sum() > 5000
+    assert (magnitude[face] > 0).mean() > 0.95
+    assert (skin.sum() - face.sum()) > 0  # the face box does not cover all of the skin
+    assert (magnitude[skin] > 0).mean() > 0.95
+
+
+# --- missing GL --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "reason", ["cannot open libEGL", "cannot open libEGL\nsecond line of detail"]
+)
+def test_missing_gl_is_a_one_line_render_error_with_the_debian_hint(monkeypatch, reason):
+    import moderngl
+
+    def no_egl(*args, **kwargs):
+        raise Exception(reason)  # what glcontext raises
+
+    monkeypatch.setattr(moderngl, "create_standalone_context", no_egl)
+    # the undecorated function: the cached session context is left alone
+    with pytest.raises(RenderError) as info:
+        gl_context.__wrapped__()
+    message = str(info.value)
+    assert "libegl1" in message
+    assert "\n" not in message
+    assert "cannot open libEGL" in message
+
+
+def test_failed_context_creation_leaves_the_shared_context(monkeypatch, gl):
+    import moderngl
+
+    def no_egl(*args, **kwargs):
+        raise Exception("cannot open libEGL")
+
+    monkeypatch.setattr(moderngl, "create_standalone_context", no_egl)
+    with pytest.raises(RenderError):
+        gl_context.__wrapped__()
+    assert gl_context() is gl
+    assert gl.error == "GL_NO_ERROR"
