@@ -349,8 +349,8 @@ def build_skin(mesh: Mesh):
                 else eyeball_front_z(p[0], p[1], cx)
             )
         if "inner_lip" in tg:
-            # in 3D the lips meet, leaving a slit of 0.8 mm at the middle
-            p[1] = MOUTH_Y + (xy[1] - MOUTH_Y) * (0.4 / 3.0)
+            # in 3D the lips nearly meet, leaving a slit of 1.8 mm at the middle
+            p[1] = MOUTH_Y + (xy[1] - MOUTH_Y) * (0.9 / 3.0)
         index = mesh.add(p, skin_uv(q), tg | {"skin", "head"})
         if feature:
             mesh.features[feature] = index

@@ -25,7 +25,8 @@ from fapcodec.render.renderer import RenderedFrame
 
 GRADIENT_SMOOTHING = 0.8  # pixels: pre-smoothing of both images before differentiating
 EDGE_MARGIN = 2  # pixels near the silhouette are left out: the background does not move
-OCCLUSION_MARGIN = 1  # pixels on either side of an occlusion edge are left out
+OCCLUSION_REACH = 2  # pixels behind an occlusion edge that are left out
+FRONT_REACH = 1  # pixels in front of it that are left out: smoothing mixes the far side in
 
 
 @dataclass(frozen=True)
@@ -36,47 +37,75 @@ class LinearSystem:
     cols: np.ndarray
 
 
-def image_gradients(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Central differences of the pre-smoothed image, per pixel."""
-    smooth = cv2.GaussianBlur(image, (0, 0), GRADIENT_SMOOTHING)
-    gx = cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=1, scale=0.5)
-    gy = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=1, scale=0.5)
+def smoothed(image: np.ndarray) -> np.ndarray:
+    return cv2.GaussianBlur(np.asarray(image, np.float32), (0, 0), GRADIENT_SMOOTHING)
+
+
+def gradients(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Central differences, per pixel."""
+    gx = cv2.Sobel(image, cv2.CV_32F, 1, 0, ksize=1, scale=0.5)
+    gy = cv2.Sobel(image, cv2.CV_32F, 0, 1, ksize=1, scale=0.5)
     return gx, gy
 
 
-def occlusion_edges(frame: RenderedFrame, patch_corners: np.ndarray) -> np.ndarray:
-    """Pixels next to a neighbour showing a part of the surface that is not adjacent to
-    theirs: an eyelid over the eyeball, the upper lip over the lower one, the nose over a
-    cheek. Two rendered triangles are adjacent when their control patches share a control
-    point (``patch_corners``: the control triangle of each rendered triangle)."""
-    tri = frame.triangle
+def _apart(patch_corners: np.ndarray, ta: np.ndarray, tb: np.ndarray) -> np.ndarray:
+    """Rendered triangles whose control patches share no control point."""
+    pa, pb = patch_corners[ta], patch_corners[tb]
+    return ~(pa[:, :, None] == pb[:, None, :]).any(axis=(1, 2))
+
+
+def occluded_pixels(frame: RenderedFrame, patch_corners: np.ndarray) -> np.ndarray:
+    """Pixels just behind an occlusion edge: an eyeball next to the lid over it, teeth
+    next to a lip, the lower lip where the upper one overlaps it.
+
+    Two pixels meet at an occlusion edge when their control patches share no control
+    point (``patch_corners``: the control triangle of each rendered triangle). The edge
+    moves with the front surface, so a pixel with a nearer, non-adjacent surface within
+    the reach of the gradient filter sees the edge move over it with the wrong motion and
+    is left out; on the front side only the pixels right at the edge go, because the
+    pre-smoothing mixes what the far side disoccludes into them.
+    """
+    tri, depth = frame.triangle, frame.depth
+    h, w = tri.shape
+    r = OCCLUSION_REACH
+    rows, cols = np.nonzero(tri >= 0)
+    # first a cheap pass over 4-neighbours finds the band along occlusion edges
     edge = np.zeros(tri.shape, bool)
-    for a, b in (
-        ((slice(None), slice(1, None)), (slice(None), slice(None, -1))),
-        ((slice(1, None), slice(None)), (slice(None, -1), slice(None))),
-    ):
-        ta, tb = tri[a], tri[b]
-        both = (ta >= 0) & (tb >= 0) & (ta != tb)
-        pa, pb = patch_corners[ta[both]], patch_corners[tb[both]]
-        apart = ~(pa[:, :, None] == pb[:, None, :]).any(axis=(1, 2))
-        cut = np.zeros(ta.shape, bool)
-        cut[both] = apart
-        edge[a] |= cut
-        edge[b] |= cut
-    if OCCLUSION_MARGIN > 1:
-        size = 2 * OCCLUSION_MARGIN - 1
-        edge = cv2.dilate(edge.astype(np.uint8), np.ones((size, size), np.uint8)) > 0
-    return edge
+    for dr, dc in ((0, 1), (1, 0)):
+        a = tri[: h - dr, : w - dc]
+        b = tri[dr:, dc:]
+        both = (a >= 0) & (b >= 0) & (a != b)
+        cut = np.zeros(a.shape, bool)
+        cut[both] = _apart(patch_corners, a[both], b[both])
+        edge[: h - dr, : w - dc] |= cut
+        edge[dr:, dc:] |= cut
+    band = cv2.dilate(edge.astype(np.uint8), np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0
+    rows, cols = np.nonzero(band & (tri >= 0))
+    occluded = np.zeros(len(rows), bool)
+    own, own_depth = tri[rows, cols], depth[rows, cols]
+    for dr in range(-r, r + 1):
+        for dc in range(-r, r + 1):
+            nr, nc = rows + dr, cols + dc
+            inside = (nr >= 0) & (nr < h) & (nc >= 0) & (nc < w)
+            other = np.full(len(rows), -1)
+            other[inside] = tri[nr[inside], nc[inside]]
+            check = (other >= 0) & (other != own) & ~occluded
+            if max(abs(dr), abs(dc)) > FRONT_REACH:  # beyond it only the far side is cut
+                check[check] = depth[nr[check], nc[check]] < own_depth[check]
+            check[check] = _apart(patch_corners, own[check], other[check])
+            occluded |= check
+    out = np.zeros(tri.shape, bool)
+    out[rows[occluded], cols[occluded]] = True
+    return out
 
 
 def usable_pixels(frame: RenderedFrame, patch_corners: np.ndarray) -> np.ndarray:
     """Pixels whose equations are trusted: inside the silhouette by a margin (the
-    background does not move with the head) and off occlusion edges, where the motion is
-    discontinuous and the first-order flow of eq. (8) does not hold."""
+    background does not move with the head) and not just behind an occlusion edge."""
     inside = frame.silhouette.astype(np.uint8)
     kernel = np.ones((2 * EDGE_MARGIN + 1, 2 * EDGE_MARGIN + 1), np.uint8)
     core = cv2.erode(inside, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0) > 0
-    return core & ~occlusion_edges(frame, patch_corners)
+    return core & ~occluded_pixels(frame, patch_corners)
 
 
 def build_system(
@@ -95,8 +124,11 @@ def build_system(
     ``patch_corners`` gives the control triangle of each rendered triangle.
     """
     mask = usable_pixels(frame, patch_corners)
-    gx_s, gy_s = image_gradients(synthetic)
-    gx_r, gy_r = image_gradients(real)
+    # both images are pre-smoothed once; gradients and the temporal difference come from
+    # the same smoothed images, so I_t holds no detail finer than the gradients can explain
+    synthetic, real = smoothed(synthetic), smoothed(real)
+    gx_s, gy_s = gradients(synthetic)
+    gx_r, gy_r = gradients(real)
     rows, cols = np.nonzero(mask)
     Ix = 0.5 * (gx_s[rows, cols] + gx_r[rows, cols])
     Iy = 0.5 * (gy_s[rows, cols] + gy_r[rows, cols])

@@ -16,7 +16,7 @@ import numpy as np
 
 from fapcodec.analysis.jacobian import vertex_jacobian
 from fapcodec.analysis.pyramid import auto_levels, level_camera, pyramid
-from fapcodec.analysis.solve import prior_weights, robust_update
+from fapcodec.analysis.solve import damped_solve, huber_weights, prior_weights
 from fapcodec.analysis.system import build_system
 from fapcodec.params import HEAD_ROTATION_FAPS, TRANSLATIONS
 from fapcodec.render.renderer import RenderedFrame, Renderer
@@ -26,6 +26,9 @@ from fapcodec.video.colour import rgb_to_luma
 # An update below these is converged: 0.001 mm, 0.001 % of a FAP's range.
 TRANSLATION_TOLERANCE = 1e-3
 FAP_TOLERANCE = 1e-5
+MU_START = 1e-3  # Levenberg-Marquardt damping relative to the diagonal
+MU_GIVE_UP = 1e3  # no step helps any more: keep the best estimate
+MIN_PIXELS_PER_PARAMETER = 4
 
 
 @dataclass(frozen=True)
@@ -38,8 +41,7 @@ class AnalysisSettings:
 @dataclass
 class FrameReport:
     iterations: list[int] = field(default_factory=list)  # per level, coarsest first
-    residual: float = 0.0  # rms of eq. (9) on the finest level after the last update
-    pixels: int = 0
+    residual: float = 0.0  # rms temporal difference on the finest level at the estimate
 
 
 def synthetic_luma(frame: RenderedFrame) -> np.ndarray:
@@ -79,26 +81,43 @@ class Tracker:
         report = FrameReport()
         for level in reversed(range(self.levels)):
             # the coarsest level finds the global motion first, as in the paper
-            stages = (
-                [self.global_mask, self.all_mask] if level == self.levels - 1 else [self.all_mask]
-            )
-            tolerance = self.tolerance * 4.0**level
-            done = 0
+            coarsest = level == self.levels - 1
+            stages = [self.global_mask] if coarsest else [self.all_mask]
+            steps = 0
             for active in stages:
-                for _ in range(self.settings.max_iterations):
-                    update, residual, pixels = self._step(
-                        level, levels[level], params, active, params - start
-                    )
-                    params = np.clip(params + update, -self.limits, self.limits)
-                    done += 1
-                    if np.all(np.abs(update) <= tolerance):
-                        break
-            report.iterations.append(done)
+                params, used, cost = self._refine(level, levels[level], params, start, active)
+                steps += used
+            report.iterations.append(steps)
             if level == 0:
-                report.residual, report.pixels = residual, pixels
+                report.residual = float(np.sqrt(cost))
         return params, report
 
-    def _step(self, level: int, real, params: np.ndarray, active: np.ndarray, change):
+    def _refine(self, level, real, params, start, active):
+        """Gauss-Newton steps with Levenberg-Marquardt control on one level: a step that
+        raises the mean squared temporal difference is undone and retried, more damped."""
+        tolerance = self.tolerance * 4.0**level
+        mu, best, best_cost, system = MU_START, params, np.inf, None
+        for step in range(1, self.settings.max_iterations + 1):
+            candidate = self._system(level, real, params, active)
+            cost = float(np.mean(candidate.b**2)) if len(candidate.b) else 0.0
+            if len(candidate.b) < MIN_PIXELS_PER_PARAMETER * int(active.sum()):
+                return best if system else params, step, cost  # the head is out of view
+            if cost <= best_cost:
+                best, best_cost, system = params, cost, candidate
+                mu = max(mu / 3.0, MU_START)
+            else:
+                mu *= 10.0
+                if mu > MU_GIVE_UP:
+                    break
+            update = damped_solve(
+                system, huber_weights(system), active, self.prior, best - start, mu
+            )
+            params = np.clip(best + update, -self.limits, self.limits)
+            if np.all(np.abs(update) <= tolerance):
+                return params, step, best_cost
+        return best, step, best_cost
+
+    def _system(self, level: int, real, params: np.ndarray, active: np.ndarray):
         vertices = self.scene.vertices(params)
         full = self.renderers[0].render(vertices)
         # The synthetic image goes through the same pyramid as the real one, so that at the
@@ -106,7 +125,7 @@ class Tracker:
         # the level's own resolution.
         synthetic = pyramid(synthetic_luma(full), level + 1)[level]
         frame = full if level == 0 else self.renderers[level].render(vertices)
-        system = build_system(
+        return build_system(
             frame,
             synthetic,
             real,
@@ -115,7 +134,3 @@ class Tracker:
             self.patch_corners,
             vertex_jacobian(self.scene, params, active),
         )
-        if len(system.b) < 4 * int(active.sum()):
-            return np.zeros_like(params), 0.0, len(system.b)  # the head is not in view
-        update, residual = robust_update(system, active, self.prior, change)
-        return update, residual, len(system.b)
