@@ -31,6 +31,12 @@ class Scene:
         """Control points in the camera frame."""
         return self.placement.to_camera(self.deformer.control_points(params))
 
+    def control_points_and_jacobian(self, params: np.ndarray, active: np.ndarray):
+        """Camera-frame control points and their (C, 3, P) parameter derivatives."""
+        c, J = self.deformer.control_points_and_jacobian(params, active)
+        R = self.placement.rotation
+        return self.placement.to_camera(c), np.einsum("ij,njp->nip", R, J)
+
     def vertices(self, params: np.ndarray) -> np.ndarray:
         """Rendered vertices (eq. 1) in the camera frame."""
         return self.model.basis.N @ self.control_points(params)

@@ -861,7 +861,7 @@ def paint_skin(rng):
         [0.85, 0.45, 0.42]
     )
     lip = _lip_mask(X, Y) * front
-    # lips: vertical lines and mottling, so their motion shows in the image gradients
+    # lips: fine lines and mottling
     lines = np.sin(2 * np.pi * X / 1.7 + 2.0 * value_noise((h, w), (60, 60), rng)) * (
         0.5 + 0.5 * value_noise((h, w), (90, 30), rng)
     )

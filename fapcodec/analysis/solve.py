@@ -19,7 +19,7 @@ HUBER_K = 2.0  # residuals beyond 2 robust sigmas get weight k sigma / |r|
 HUBER_FLOOR = 1.0  # luma levels: the smallest sigma the robust weights assume
 LUMA_NOISE = 2.0  # rms of eq. (9)'s right side that motion does not explain (levels)
 PRIOR_TRANSLATION = 10.0  # mm: a plausible change between two frames
-PRIOR_FAP = 0.2  # of the FAP's range
+PRIOR_FAP = 0.05  # of the FAP range: per-frame changes at 12.5 Hz are mostly smaller
 
 
 def prior_weights(n_translations: int, n_parameters: int) -> np.ndarray:

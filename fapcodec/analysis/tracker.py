@@ -118,7 +118,7 @@ class Tracker:
         return best, step, best_cost
 
     def _system(self, level: int, real, params: np.ndarray, active: np.ndarray):
-        vertices = self.scene.vertices(params)
+        vertices, jacobian = vertex_jacobian(self.scene, params, active)
         full = self.renderers[0].render(vertices)
         # The synthetic image goes through the same pyramid as the real one, so that at the
         # true parameters the two agree on every level; only the geometry is rendered at
@@ -132,5 +132,5 @@ class Tracker:
             self.cameras[level],
             self.renderers[level].triangles,
             self.patch_corners,
-            vertex_jacobian(self.scene, params, active),
+            jacobian,
         )

@@ -14,13 +14,16 @@ from fapcodec.model.assets import HeadModel
 from fapcodec.params import FAPS, TRANSLATIONS
 
 
+def rotation_matrices(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) rotations about one unit ``axis`` by each angle (Rodrigues)."""
+    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    c, s = np.cos(angles)[:, None, None], np.sin(angles)[:, None, None]
+    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+
+
 def rotate(points: np.ndarray, pivot: np.ndarray, axis: np.ndarray, angles: np.ndarray):
-    """Rotate each point about ``axis`` through ``pivot`` by its own angle (Rodrigues)."""
-    p = points - pivot
-    c, s = np.cos(angles)[:, None], np.sin(angles)[:, None]
-    cross = np.cross(axis, p)
-    dot = (p @ axis)[:, None]
-    return pivot + p * c + cross * s + axis * dot * (1.0 - c)
+    """Rotate each point about ``axis`` through ``pivot`` by its own angle."""
+    return pivot + np.einsum("nij,nj->ni", rotation_matrices(axis, angles), points - pivot)
 
 
 class Deformer:
@@ -55,6 +58,31 @@ class Deformer:
             if value != 0.0:
                 c[r.indices] = rotate(c[r.indices], r.pivot, r.axis, value * rates)
         return c + params[:first]
+
+    def control_points_and_jacobian(self, params: np.ndarray, active: np.ndarray | None = None):
+        """Control points and their derivatives (C, 3, P) with respect to every parameter.
+
+        The derivative columns are the ``d_k`` of eq. (5) at the current state, exact: a
+        translation FAP's column is its table entry turned by every rotation applied after
+        it; a rotation's column is ``rate * axis x (c - pivot)`` at the rotated point, turned
+        by the later rotations; the head translation's columns are the identity. Columns of
+        parameters outside ``active`` are left zero.
+        """
+        params = np.asarray(params, dtype=float)
+        first = len(TRANSLATIONS)
+        n, P = len(self.model.control_points), len(params)
+        active = np.ones(P, bool) if active is None else np.asarray(active, bool)
+        c = self.model.control_points + self._translation @ params[first:]
+        J = np.zeros((n, 3, P))
+        J[:, :, first:] = self._translation * active[first:]
+        for index, r, rates in self._rotations:
+            R = rotation_matrices(r.axis, params[index] * rates)
+            c[r.indices] = r.pivot + np.einsum("nij,nj->ni", R, c[r.indices] - r.pivot)
+            J[r.indices] = np.einsum("nij,njp->nip", R, J[r.indices])
+            if active[index]:
+                J[r.indices, :, index] += rates[:, None] * np.cross(r.axis, c[r.indices] - r.pivot)
+        J[:, :, :first] = np.eye(3)[None] * active[:first]
+        return c + params[:first], J
 
     def vertices(self, params: np.ndarray) -> np.ndarray:
         """Rendered vertices (eq. 1) in the model frame."""
