@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import click
 
+from .analyze import analyze
 from .common import FapcodecGroup
 from .synth import synth
 
@@ -19,3 +20,4 @@ def main():
 
 
 main.add_command(synth)
+main.add_command(analyze)

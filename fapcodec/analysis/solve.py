@@ -1,12 +1,13 @@
-"""Robust, damped least squares for the parameter update of one analysis step.
+"""Robust least squares for the parameter update of one analysis step.
 
-The update is the maximum a-posteriori solution of eq. (9) under a zero-mean Gaussian
-prior on each parameter's change since the previous frame, ``d = a - a_previous``:
-``(A^T W A + L + mu diag(A^T W A)) x = A^T W b - L d`` with ``L = diag((noise/prior)^2)``.
-The prior is on the whole change, not on one step, so weakly observed combinations (inner
-against outer lip) cannot random-walk over the iterations; a FAP that the picture cannot
-show (its region hidden) has an almost empty column in ``A`` and stays put. ``mu`` is the
-Levenberg-Marquardt damping the tracker raises when a step made the fit worse.
+Some combinations of parameters barely change the picture: a FAP whose region is hidden,
+MPEG-4's inner against outer lip FAPs, lips pushed along the line of sight. Solving for
+them amplifies noise; shrinking every parameter towards its previous value (ridge) biases
+the well observed ones. The update is solved instead in the eigenbasis of the normal
+equations, whitened by a prior on each parameter's per-frame change: a direction whose
+information from the picture exceeds the prior's is solved for exactly (no bias), and the
+others are held (no drift). ``mu`` is the Levenberg-Marquardt damping the tracker raises
+when a step made the fit worse.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ HUBER_K = 2.0  # residuals beyond 2 robust sigmas get weight k sigma / |r|
 HUBER_FLOOR = 1.0  # luma levels: the smallest sigma the robust weights assume
 LUMA_NOISE = 2.0  # rms of eq. (9)'s right side that motion does not explain (levels)
 PRIOR_TRANSLATION = 10.0  # mm: a plausible change between two frames
-PRIOR_FAP = 0.05  # of the FAP range: per-frame changes at 12.5 Hz are mostly smaller
+PRIOR_FAP = 0.05  # of the FAP range: below this precision a direction is not observed
 
 
 def prior_weights(n_translations: int, n_parameters: int) -> np.ndarray:
@@ -37,14 +38,16 @@ def huber_weights(system: LinearSystem) -> np.ndarray:
     return np.minimum(1.0, HUBER_K * sigma / np.maximum(r, 1e-12))
 
 
-def damped_solve(system: LinearSystem, weights, active, prior, change, mu: float):
-    """The damped MAP update over the ``active`` parameters (zero elsewhere)."""
+def damped_solve(system: LinearSystem, weights, active, prior, mu: float) -> np.ndarray:
+    """The update over the ``active`` parameters (zero elsewhere), observable part only."""
     Aa = system.A[:, active]
     Aw = Aa * weights[:, None]
-    H = Aw.T @ Aa
-    g = Aw.T @ system.b - prior[active] * change[active]
-    H[np.diag_indices_from(H)] *= 1.0 + mu
-    H[np.diag_indices_from(H)] += prior[active]
+    scale = 1.0 / np.sqrt(prior[active])  # whitening by the prior's standard deviations
+    H = (Aw.T @ Aa) * np.outer(scale, scale)
+    g = (Aw.T @ system.b) * scale
+    information, directions = np.linalg.eigh(H)
+    observable = information >= 1.0  # the picture says more than the prior
+    v = directions[:, observable]
     x = np.zeros(system.A.shape[1])
-    x[active] = np.linalg.solve(H, g)
+    x[active] = scale * (v @ ((v.T @ g) / (information[observable] * (1.0 + mu))))
     return x

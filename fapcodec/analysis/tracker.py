@@ -10,6 +10,10 @@ the current estimate, errors do not accumulate from frame to frame.
 
 from __future__ import annotations
 
+import contextlib
+import time
+from collections import defaultdict
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -67,6 +71,7 @@ class Tracker:
             self.global_mask[layout.fap_index(fap)] = True
         self.all_mask = self.global_mask.copy() if settings.global_only else np.ones(n, bool)
         self.patch_corners = scene.model.triangles[scene.model.basis.patch]
+        self.timings: dict[str, float] = defaultdict(float)
         self.prior = prior_weights(len(TRANSLATIONS), n)
         self.limits = np.array([s.range for s in TRANSLATIONS] + [1.0] * (n - len(TRANSLATIONS)))
         self.tolerance = np.where(
@@ -75,14 +80,15 @@ class Tracker:
 
     def estimate(self, real_luma: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, FrameReport]:
         """Parameters of the frame ``real_luma``, starting from ``start``."""
-        levels = pyramid(real_luma, self.levels)
+        with self._timed("pyramid"):
+            levels = pyramid(real_luma, self.levels)
         start = np.array(start, dtype=float)
         params = start.copy()
         report = FrameReport()
         for level in reversed(range(self.levels)):
             # the coarsest level finds the global motion first, as in the paper
             coarsest = level == self.levels - 1
-            stages = [self.global_mask] if coarsest else [self.all_mask]
+            stages = [self.global_mask, self.all_mask] if coarsest else [self.all_mask]
             steps = 0
             for active in stages:
                 params, used, cost = self._refine(level, levels[level], params, start, active)
@@ -109,28 +115,58 @@ class Tracker:
                 mu *= 10.0
                 if mu > MU_GIVE_UP:
                     break
-            update = damped_solve(
-                system, huber_weights(system), active, self.prior, best - start, mu
-            )
+            with self._timed("solve"):
+                update = damped_solve(system, huber_weights(system), active, self.prior, mu)
             params = np.clip(best + update, -self.limits, self.limits)
             if np.all(np.abs(update) <= tolerance):
                 return params, step, best_cost
         return best, step, best_cost
 
     def _system(self, level: int, real, params: np.ndarray, active: np.ndarray):
-        vertices, jacobian = vertex_jacobian(self.scene, params, active)
-        full = self.renderers[0].render(vertices)
+        with self._timed("model"):
+            vertices, jacobian = vertex_jacobian(self.scene, params, active)
+        with self._timed("render"):
+            full = self.renderers[0].render(vertices)
+            frame = full if level == 0 else self.renderers[level].render(vertices)
         # The synthetic image goes through the same pyramid as the real one, so that at the
         # true parameters the two agree on every level; only the geometry is rendered at
         # the level's own resolution.
-        synthetic = pyramid(synthetic_luma(full), level + 1)[level]
-        frame = full if level == 0 else self.renderers[level].render(vertices)
-        return build_system(
-            frame,
-            synthetic,
-            real,
-            self.cameras[level],
-            self.renderers[level].triangles,
-            self.patch_corners,
-            jacobian,
-        )
+        with self._timed("pyramid"):
+            synthetic = pyramid(synthetic_luma(full), level + 1)[level]
+        with self._timed("system"):
+            return build_system(
+                frame,
+                synthetic,
+                real,
+                self.cameras[level],
+                self.renderers[level].triangles,
+                self.patch_corners,
+                jacobian,
+            )
+
+    @contextlib.contextmanager
+    def _timed(self, stage: str):
+        """Accumulates wall time per stage in ``self.timings`` (for ``make bench``)."""
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.timings[stage] += time.perf_counter() - start
+
+
+def track(
+    tracker: Tracker,
+    frames: Iterable[np.ndarray],
+    initial: np.ndarray,
+    progress: Callable[[int], None] | None = None,
+) -> tuple[np.ndarray, list[FrameReport]]:
+    """Estimate every frame from the previous estimate; the first from ``initial``."""
+    values, reports = [], []
+    params = np.asarray(initial, dtype=float)
+    for frame in frames:
+        params, report = tracker.estimate(frame, params)
+        values.append(params)
+        reports.append(report)
+        if progress:
+            progress(1)
+    return np.array(values), reports

@@ -98,13 +98,16 @@ class HeadModel:
 
 
 def model_directory(path: Path | str | None = None) -> Path:
-    """Where the model is: ``path``, else $FAPCODEC_MODEL_DIR, else the packaged model."""
+    """Where the model is: ``path``, else $FAPCODEC_MODEL_DIR, else the packaged model
+    (inside an installed wheel, or ``models/`` of the checkout)."""
     if path is not None:
         return Path(path)
     if os.environ.get(MODEL_ENV):
         return Path(os.environ[MODEL_ENV])
-    packaged = importlib.resources.files("fapcodec._models") / DEFAULT_MODEL
-    return Path(str(packaged))
+    try:  # installed (wheel or editable): models/ ships as the package fapcodec._models
+        return Path(str(importlib.resources.files("fapcodec._models") / DEFAULT_MODEL))
+    except ModuleNotFoundError:  # a bare checkout on sys.path
+        return Path(__file__).resolve().parents[2] / "models" / DEFAULT_MODEL
 
 
 def load_model(path: Path | str | None = None) -> HeadModel:

@@ -1,0 +1,139 @@
+"""``make bench``: accuracy and speed of the analysis on the built-in synthetic sequences.
+
+Prints one table and writes ``benchmarks/results/analysis.json``. Everything is seeded and
+deterministic; the figures in README/docs come from this command.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fapcodec.analysis.tracker import AnalysisSettings, Tracker, synthetic_luma, track
+from fapcodec.model import load_model
+from fapcodec.render.camera import Camera
+from fapcodec.scene import Scene
+from fapcodec.synthesis import TABLE1, table1, talking
+
+RESULTS = Path(__file__).parent / "results"
+TALKING_FRAMES = 100
+FPS = 12.5
+
+
+def psnr(a: np.ndarray, b: np.ndarray) -> float:
+    mse = float(np.mean((np.asarray(a, float) - np.asarray(b, float)) ** 2))
+    return float("inf") if mse == 0 else 10 * np.log10(255.0**2 / mse)
+
+
+def render_luma(tracker: Tracker, values: np.ndarray) -> list[np.ndarray]:
+    renderer = tracker.renderers[0]
+    return [synthetic_luma(renderer.render(tracker.scene.vertices(v))) for v in values]
+
+
+def table1_run(tracker: Tracker) -> dict:
+    layout = tracker.scene.layout
+    truth = table1(layout)
+    frames = render_luma(tracker, truth)
+    estimate, _ = track(tracker, frames, truth[0])
+    error = np.abs(estimate[1] - truth[1])
+    changed = [layout.fap_index(f) for f in TABLE1]
+    unchanged = [i for i in range(3, len(layout)) if i not in changed]
+    return {
+        "changed_mean_error_percent": 100 * float(error[changed].mean()),
+        "changed_max_error_percent": 100 * float(error[changed].max()),
+        "unchanged_max_error_percent": 100 * float(error[unchanged].max()),
+        "translation_error_mm": error[:3].tolist(),
+        "estimates": {f"fap{f}": float(estimate[1, layout.fap_index(f)]) for f in TABLE1},
+    }
+
+
+def talking_run(tracker: Tracker, global_only_tracker: Tracker) -> dict:
+    layout = tracker.scene.layout
+    truth = talking(layout, TALKING_FRAMES, FPS)
+    frames = render_luma(tracker, truth)
+    tracker.timings.clear()
+    start = time.perf_counter()
+    estimate, reports = track(tracker, frames, truth[0])
+    elapsed = time.perf_counter() - start
+    rendered = render_luma(tracker, estimate)
+    curve = [psnr(a, b) for a, b in zip(frames, rendered, strict=True)]
+    finite = np.minimum(curve, 99.0)
+    global_estimate, _ = track(global_only_tracker, frames, truth[0])
+    global_curve = [
+        psnr(a, b) for a, b in zip(frames, render_luma(tracker, global_estimate), strict=True)
+    ]
+    error = np.abs(estimate - truth)
+    return {
+        "frames": TALKING_FRAMES,
+        "median_psnr_db": float(np.median(finite)),
+        "first10_mean_psnr_db": float(finite[:10].mean()),
+        "last10_mean_psnr_db": float(finite[-10:].mean()),
+        "global_only_median_psnr_db": float(np.median(np.minimum(global_curve, 99.0))),
+        "psnr_per_frame_db": [round(float(v), 2) for v in finite],
+        "global_only_psnr_per_frame_db": [round(float(min(v, 99.0)), 2) for v in global_curve],
+        "mean_abs_error": {c: float(error[:, i].mean()) for i, c in enumerate(layout.columns)},
+        "mean_fap_error_percent": 100 * float(error[:, 3:].mean()),
+        "mean_translation_error_mm": float(error[:, :3].mean()),
+        "frames_per_second": TALKING_FRAMES / elapsed,
+        "steps_per_frame": float(np.mean([sum(r.iterations) for r in reports])),
+        "seconds_per_frame_by_stage": {
+            k: v / TALKING_FRAMES for k, v in sorted(tracker.timings.items())
+        },
+    }
+
+
+def main() -> None:
+    model = load_model()
+    scene = Scene(model, Camera.for_size(352, 288))
+    tracker = Tracker(scene, AnalysisSettings())
+    global_only = Tracker(scene, AnalysisSettings(global_only=True))
+    results = {"table1": table1_run(tracker), "talking": talking_run(tracker, global_only)}
+    RESULTS.mkdir(exist_ok=True)
+    (RESULTS / "analysis.json").write_text(json.dumps(results, indent=2) + "\n")
+    t1, tk = results["table1"], results["talking"]
+    rows = [
+        (
+            "Table 1: mean error, 10 changed parameters",
+            f"{t1['changed_mean_error_percent']:.3f} % of range",
+            "<= 0.06 % (aim 0.03)",
+        ),
+        (
+            "Table 1: largest error, unchanged FAPs",
+            f"{t1['unchanged_max_error_percent']:.3f} % of range",
+            "<= 0.1 %",
+        ),
+        (
+            "Talking: median PSNR of re-rendered estimates",
+            f"{tk['median_psnr_db']:.1f} dB",
+            ">= 70 dB",
+        ),
+        (
+            "Talking: first 10 / last 10 frames",
+            f"{tk['first10_mean_psnr_db']:.1f} / {tk['last10_mean_psnr_db']:.1f} dB",
+            "within 3 dB",
+        ),
+        (
+            "Talking: global motion only, median PSNR",
+            f"{tk['global_only_median_psnr_db']:.1f} dB",
+            "(Figure 4)",
+        ),
+        ("Talking: mean FAP error", f"{tk['mean_fap_error_percent']:.2f} % of range", ""),
+        ("Talking: mean translation error", f"{tk['mean_translation_error_mm']:.4f} mm", ""),
+        ("Analysis speed at CIF", f"{tk['frames_per_second']:.2f} frames/s", ">= 12.5 (aim 25)"),
+    ]
+    rows += [
+        (f"  time per frame: {stage}", f"{1000 * sec:.0f} ms", "")
+        for stage, sec in tk["seconds_per_frame_by_stage"].items()
+    ]
+    width = max(len(r[0]) for r in rows)
+    print(f"{'measure':<{width}}  {'result':<24}  target")
+    for name, value, target in rows:
+        print(f"{name:<{width}}  {value:<24}  {target}")
+    print(f"(details: {RESULTS / 'analysis.json'})")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,96 @@
+"""fapcodec analyze: estimate head pose and FAPs of every frame of a video."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+import numpy as np
+
+from fapcodec.errors import InputError
+from fapcodec.fileio import check_not_an_input
+from fapcodec.model import load_model
+from fapcodec.params import read_parameter_csv, write_parameter_csv
+from fapcodec.render.camera import Camera
+from fapcodec.scene import Scene
+from fapcodec.video import open_video
+
+from .common import model_option, progress_bar, quiet_option
+
+MIN_WIDTH, MIN_HEIGHT = 64, 48
+
+
+@click.command()
+@click.argument("video", type=click.Path(exists=True, path_type=Path))
+@click.option(
+    "--faps",
+    "faps_path",
+    required=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write the estimated parameters of every frame to this CSV.",
+)
+@click.option(
+    "--init",
+    "init_path",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    help="Parameter CSV whose first row is the first frame's start (default: neutral).",
+)
+@click.option(
+    "--levels",
+    type=click.IntRange(1, 6),
+    help="Pyramid levels (default: halve until the coarsest is about 88 pixels wide).",
+)
+@click.option(
+    "--max-iterations",
+    type=click.IntRange(1, 100),
+    default=8,
+    show_default=True,
+    help="Gauss-Newton steps per pyramid level.",
+)
+@click.option("--global-only", is_flag=True, help="Estimate head rotation and translation only.")
+@model_option
+@quiet_option
+@click.option("--verbose", "-v", is_flag=True, help="Print per-frame iterations and residual.")
+def analyze(
+    video, faps_path, init_path, levels, max_iterations, global_only, model_path, quiet, verbose
+):
+    """Estimate the parameters of every frame of VIDEO by analysis-by-synthesis.
+
+    The head model is fitted coarse to fine (eqs. 4-9 of Eisert & Girod), each frame
+    starting from the previous frame's estimate. The output is the parameter CSV (FAPs
+    normalised to [-1, 1], head translation in mm), unquantised.
+
+    \b
+    Example:
+      fapcodec synth --script talking -o talking.y4m
+      fapcodec analyze talking.y4m --faps estimated.csv
+    """
+    check_not_an_input(faps_path, [video, *([init_path] if init_path else [])])
+    source = open_video(video)
+    if source.width < MIN_WIDTH or source.height < MIN_HEIGHT:
+        raise InputError(
+            f"{video}: {source.width}x{source.height} is too small to analyse "
+            f"(at least {MIN_WIDTH}x{MIN_HEIGHT})"
+        )
+    model = load_model(model_path)
+    initial = model.layout.zeros()
+    if init_path is not None:
+        initial = read_parameter_csv(init_path, model.layout)[0]
+    from fapcodec.analysis.tracker import AnalysisSettings, Tracker, track
+
+    settings = AnalysisSettings(
+        levels=levels, max_iterations=max_iterations, global_only=global_only
+    )
+    tracker = Tracker(Scene(model, Camera.for_size(source.width, source.height)), settings)
+    with progress_bar(source.frame_count, "analysing", quiet) as bar:
+        values, reports = track(tracker, source.frames_luma(), initial, progress=bar.update)
+    if verbose:
+        for k, report in enumerate(reports):
+            click.echo(
+                f"frame {k}: iterations per level {report.iterations}, "
+                f"residual {report.residual:.2f}",
+                err=True,
+            )
+    write_parameter_csv(faps_path, model.layout, values)
+    steps = np.mean([sum(r.iterations) for r in reports])
+    click.echo(f"analysed {len(values)} frames ({steps:.1f} steps per frame) -> {faps_path}")

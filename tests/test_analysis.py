@@ -1,0 +1,495 @@
+"""The analysis of section 4: Jacobians, the linear system of eq. (9), the pixel masks,
+the pyramid, and the coarse-to-fine tracker recovering known parameters from renders.
+
+Recovery tests render a "real" frame at known parameters exactly as a y4m of the render
+would hold it (integer luma) and estimate from the neutral start at 176x144, where the
+tracker uses two pyramid levels. The tolerances are a few times the errors measured on
+this model (given next to each), so they catch a regression without being trivial.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from fapcodec.analysis.jacobian import vertex_jacobian
+from fapcodec.analysis.pyramid import auto_levels, level_camera, pyramid
+from fapcodec.analysis.solve import damped_solve
+from fapcodec.analysis.system import EDGE_MARGIN, build_system, usable_pixels
+from fapcodec.analysis.tracker import AnalysisSettings, Tracker, synthetic_luma, track
+from fapcodec.params import HEAD_ROTATION_FAPS, TRANSLATIONS
+from fapcodec.render.camera import Camera
+from fapcodec.scene import Scene
+
+SMALL = (176, 144)
+GLOBAL_COLUMNS = ("tx", "ty", "tz", "fap48", "fap49", "fap50")
+
+
+# --- fixtures ----------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def small_scene(model):
+    return Scene(model, Camera.for_size(*SMALL))
+
+
+@pytest.fixture(scope="module")
+def small_renderer(gl, model, small_scene):
+    from fapcodec.render.renderer import Renderer
+
+    return Renderer(model, small_scene.camera)
+
+
+@pytest.fixture(scope="module")
+def tracker(gl, small_scene):
+    return Tracker(small_scene)
+
+
+@pytest.fixture(scope="module")
+def real_frame(small_scene, small_renderer):
+    """The luma a y4m of the render at ``params`` holds."""
+
+    def render(params):
+        return synthetic_luma(small_renderer.render(small_scene.vertices(params)))
+
+    return render
+
+
+@pytest.fixture(scope="module")
+def patch_corners(model):
+    return model.triangles[model.basis.patch]
+
+
+def params_with(layout, **values):
+    """A parameter vector: ``tx=1.0, fap19=0.2, ...``; everything else 0."""
+    p = layout.zeros()
+    for column, value in values.items():
+        p[layout.index(column)] = value
+    return p
+
+
+def random_params(layout, rng, fap=0.3, translation=5.0):
+    p = rng.uniform(-fap, fap, len(layout))
+    p[: len(TRANSLATIONS)] = rng.uniform(-translation, translation, len(TRANSLATIONS))
+    return p
+
+
+# --- 1: exact control-point derivatives ---------------------------------------------------
+
+
+def test_control_point_jacobian_matches_central_differences(model, scene):
+    rng = np.random.default_rng(7)
+    layout = model.layout
+    p = random_params(layout, rng)
+    control, J = scene.control_points_and_jacobian(p, np.ones(len(layout), bool))
+    np.testing.assert_allclose(control, scene.control_points(p), rtol=0, atol=1e-9)
+    assert J.shape == (len(model.control_points), 3, len(layout))
+    for k, column in enumerate(layout.columns):
+        h = 1e-3 if k < len(TRANSLATIONS) else 1e-5
+        step = np.zeros(len(layout))
+        step[k] = h
+        fd = (scene.control_points(p + step) - scene.control_points(p - step)) / (2 * h)
+        scale = np.linalg.norm(fd)
+        assert scale > 0, column  # every parameter moves something
+        error = np.linalg.norm(J[:, :, k] - fd) / scale
+        assert error < 1e-6, (column, error)
+
+
+def test_inactive_jacobian_columns_are_zero(model, scene):
+    layout = model.layout
+    p = random_params(layout, np.random.default_rng(3))
+    active = np.zeros(len(layout), bool)
+    active[[0, layout.fap_index(19), layout.fap_index(49)]] = True
+    _, J = scene.control_points_and_jacobian(p, active)
+    _, full = scene.control_points_and_jacobian(p, np.ones(len(layout), bool))
+    assert not J[:, :, ~active].any()
+    np.testing.assert_allclose(J[:, :, active], full[:, :, active], rtol=1e-12, atol=1e-12)
+
+
+# --- 2: the per-pixel motion of eq. (8) ---------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "column", ["tx", "tz", "fap3", "fap19", "fap31", "fap48", "fap49", "fap50"]
+)
+def test_pixel_motion_of_eq_8_matches_finite_differences(
+    gl_checked, model, small_scene, small_renderer, column
+):
+    """The image motion that eq. (9) assumes, ``-(f/z)(t_x + X_n t_z)`` per unit of a
+    parameter, is the derivative of the projection (2) of the visible surface point (6).
+    Measured: at most 2e-4 of the motion (the forward difference's own error)."""
+    layout, camera = model.layout, small_scene.camera
+    rng = np.random.default_rng(11)
+    p = random_params(layout, rng, fap=0.1, translation=3.0)
+    k = layout.index(column)
+    vertices, J = vertex_jacobian(small_scene, p, np.ones(len(layout), bool))
+    frame = small_renderer.render(vertices)
+    rows, cols = np.nonzero(frame.silhouette)
+    corners = small_renderer.triangles[frame.triangle[rows, cols]]  # (n, 3)
+    lam = frame.barycentric[rows, cols].astype(np.float64)  # (n, 3)
+    x = np.einsum("nc,ncd->nd", lam, vertices[corners])
+    T = np.einsum("nc,ncd->nd", lam, J[corners, :, k])  # (n, 3): dx/da_k of eq. (7)
+    z = x[:, 2]
+    Xn, Yn = camera.normalised(np.stack([cols, rows], axis=1).astype(float)).T
+    delta = 1e-2 if k < len(TRANSLATIONS) else 1e-4
+    predicted = np.stack(
+        [
+            -(camera.fx / z) * (T[:, 0] + Xn * T[:, 2]) * delta,
+            -(camera.fy / z) * (T[:, 1] + Yn * T[:, 2]) * delta,
+        ],
+        axis=1,
+    )
+    step = np.zeros(len(layout))
+    step[k] = delta
+    moved = small_scene.vertices(p + step)
+    x_moved = np.einsum("nc,ncd->nd", lam, moved[corners])
+    actual = camera.project(x_moved) - camera.project(x)
+    motion = np.linalg.norm(actual, axis=1)
+    assert motion.max() > 0, column
+    error = np.linalg.norm(predicted - actual, axis=1)
+    # within 2 % of the motion: everywhere relative to the largest, and pixel by pixel
+    # where a pixel moves by at least a tenth of it
+    assert error.max() <= 0.02 * motion.max(), (column, error.max() / motion.max())
+    strong = motion >= 0.1 * motion.max()
+    assert strong.sum() >= 20, column
+    assert np.all(error[strong] <= 0.02 * motion[strong]), column
+
+
+# --- 3: the linear system of eq. (9) ------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def neutral_system_parts(gl, model, small_scene, small_renderer):
+    p = model.layout.zeros()
+    vertices, J = vertex_jacobian(small_scene, p, np.ones(len(model.layout), bool))
+    frame = small_renderer.render(vertices)
+    return p, frame, synthetic_luma(frame), J
+
+
+def _system(parts, real, small_scene, small_renderer, patch_corners):
+    _, frame, synthetic, J = parts
+    return build_system(
+        frame, synthetic, real, small_scene.camera, small_renderer.triangles, patch_corners, J
+    )
+
+
+def test_system_right_side_is_zero_at_the_truth(
+    gl_checked, model, small_scene, small_renderer, patch_corners, neutral_system_parts
+):
+    _, frame, synthetic, _ = neutral_system_parts
+    system = _system(
+        neutral_system_parts, synthetic.copy(), small_scene, small_renderer, patch_corners
+    )
+    n = len(system.b)
+    assert n > 1000
+    assert system.A.shape == (n, len(model.layout))
+    assert np.all(system.b == 0.0)
+    assert np.all(frame.silhouette[system.rows, system.cols])
+    assert np.isfinite(system.A).all()
+
+
+# measured at 176x144 (single-parameter solve / truth): tx 1.055, ty 1.075, tz 1.052,
+# fap48 1.089, fap49 1.053, fap50 1.035
+@pytest.mark.parametrize(
+    ("column", "change"),
+    [("tx", 0.5), ("ty", 0.5), ("tz", 2.0), ("fap48", 0.01), ("fap49", 0.01), ("fap50", 0.01)],
+)
+def test_system_solve_recovers_a_small_global_change(
+    gl_checked,
+    model,
+    small_scene,
+    small_renderer,
+    patch_corners,
+    neutral_system_parts,
+    real_frame,
+    column,
+    change,
+):
+    layout = model.layout
+    p = neutral_system_parts[0]
+    k = layout.index(column)
+    real = real_frame(p + params_with(layout, **{column: change}))
+    system = _system(neutral_system_parts, real, small_scene, small_renderer, patch_corners)
+    assert np.abs(system.b).max() > 0
+    (lstsq,), *_ = np.linalg.lstsq(system.A[:, [k]], system.b, rcond=None)
+    active = np.zeros(len(layout), bool)
+    active[k] = True
+    negligible_prior = np.full(len(layout), 1e-12)  # the observable part is then plain LS
+    update = damped_solve(system, np.ones(len(system.b)), active, negligible_prior, 0.0)
+    assert update[k] == pytest.approx(lstsq, rel=1e-6)
+    assert not update[~active].any()
+    assert lstsq == pytest.approx(change, rel=0.15), (column, lstsq)
+
+
+# --- 4: which pixels are trusted ----------------------------------------------------------
+
+
+def test_usable_pixels_leave_out_background_silhouette_band_and_eyeball_rim(
+    gl_checked, model, scene, renderer, patch_corners
+):
+    frame = renderer.render(scene.vertices(model.layout.zeros()))  # CIF, eyes open
+    mask = usable_pixels(frame, patch_corners)
+    background = ~frame.silhouette
+    assert not (mask & background).any()
+    # nothing within EDGE_MARGIN pixels (chessboard distance) of the background
+    reach = 2 * EDGE_MARGIN + 1
+    band = cv2.dilate(background.astype(np.uint8), np.ones((reach, reach), np.uint8)) > 0
+    assert not (mask & band).any()
+    obj = np.where(frame.silhouette, model.rendered_object[np.maximum(frame.triangle, 0)], -1)
+    names = model.object_names
+    skin = obj == names.index("skin")
+    eyeball = np.isin(obj, [names.index("eyeball_l"), names.index("eyeball_r")])
+    cross = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], np.uint8)
+    next_to_skin = cv2.dilate(skin.astype(np.uint8), cross) > 0
+    rim = eyeball & next_to_skin
+    assert rim.sum() >= 20  # the eyes are open: each eyeball shows, bordered by its lids
+    assert not (mask & rim).any()
+    # measured: 92 % of all skin pixels (98 % away from the silhouette band) are kept
+    kept = (mask & skin).sum() / skin.sum()
+    assert kept > 0.85, kept
+
+
+# --- 10: the pyramid ----------------------------------------------------------------------
+
+
+def test_auto_levels():
+    assert auto_levels(352, 288) == 3
+    assert auto_levels(176, 144) == 2
+    assert auto_levels(88, 72) == 1
+    assert auto_levels(351, 288) == 1  # an odd size cannot halve exactly
+
+
+def test_level_camera_halves_the_focal_length_and_keeps_pixel_centres():
+    camera = Camera.for_size(352, 288)
+    for level in (1, 2):
+        c = level_camera(camera, level)
+        s = 0.5**level
+        assert (c.width, c.height) == (352 >> level, 288 >> level)
+        assert c.fx == pytest.approx(camera.fx * s) and c.fy == pytest.approx(camera.fy * s)
+        centre = np.array([c.X0, c.Y0])
+        np.testing.assert_allclose(centre, (np.array([camera.X0, camera.Y0]) + 0.5) * s - 0.5)
+        # a point lands where the finer level's pixel grid, averaged 2x2, puts it
+        rng = np.random.default_rng(level)
+        points = np.column_stack([rng.uniform(-100, 100, (50, 2)), rng.uniform(800, 1200, 50)])
+        np.testing.assert_allclose(c.project(points), (camera.project(points) + 0.5) * s - 0.5)
+    assert level_camera(camera, 0) == camera
+
+
+def test_pyramid_levels_halve():
+    image = np.random.default_rng(0).uniform(16, 235, (144, 176))
+    levels = pyramid(image, 3)
+    assert [lv.shape for lv in levels] == [(144, 176), (72, 88), (36, 44)]
+    assert all(lv.dtype == np.float32 for lv in levels)
+    np.testing.assert_array_equal(levels[0], image.astype(np.float32))
+    flat = pyramid(np.full((144, 176), 100.0), 3)
+    for lv in flat:
+        np.testing.assert_allclose(lv, 100.0, atol=1e-3)  # averaging keeps a flat image
+
+
+# --- 5-7: recovery of known parameters ----------------------------------------------------
+
+
+def errors(layout, estimate, truth):
+    return {c: float(e) for c, e in zip(layout.columns, estimate - truth, strict=True)}
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_recovers_a_small_pose_change(gl_checked, model, tracker, real_frame, seed):
+    """Measured over 5 seeds: translations <= 0.009 mm, rotations <= 0.0002, other FAPs
+    <= 0.004 (bounds 0.1 mm, 0.002 and 0.02)."""
+    layout = model.layout
+    rng = np.random.default_rng(seed)
+    truth = layout.zeros()
+    truth[:2] = rng.uniform(-2, 2, 2)
+    truth[2] = rng.uniform(-5, 5)
+    for fap in HEAD_ROTATION_FAPS:
+        truth[layout.fap_index(fap)] = rng.uniform(-0.05, 0.05)
+    estimate, report = tracker.estimate(real_frame(truth), layout.zeros())
+    err = errors(layout, estimate, truth)
+    for column, e in err.items():
+        if column in ("tx", "ty", "tz"):
+            assert abs(e) < 0.1, (column, e)
+        elif column in ("fap48", "fap49", "fap50"):
+            assert abs(e) < 0.002, (column, e)
+        else:
+            assert abs(e) < 0.02, (column, e)
+    assert len(report.iterations) == tracker.levels == 2
+    assert report.residual < 1.0  # luma levels; measured 0.02-0.05
+
+
+# The solver holds directions whose information from the picture is below the prior's
+# (fapcodec/analysis/solve.py: PRIOR_FAP = 0.05 of the range); at 176x144 the smooth cheeks
+# give too few gradients for a 1.2 mm lift to clear that bar, so their estimate stays put.
+HELD = "below the observability threshold at 176x144: the solver holds it"
+# fmt: off
+SINGLE_FAPS = {
+    # FAP: (xfail reason or None); measured estimates of 0.1 in the comments
+    3: None,  # 0.0986
+    19: None,
+    20: None,  # 0.0902
+    31: None,  # 0.0963
+    32: None,  # 0.0956
+    35: None,  # 0.0973
+    36: None,  # 0.0984
+    37: None,  # 0.0987
+    38: None,  # 0.0977
+    41: HELD,
+    42: HELD,
+    48: None,  # 0.0997
+    49: None,  # 0.0998
+    50: None,  # 0.0998
+    61: None,
+    62: None,  # 0.0857
+    63: None,  # 0.0899
+    64: None,  # 0.0898
+    6: "mouth ambiguity: the lip-corner stretch is nearly unobserved (measured 0.004)",
+    7: "mouth ambiguity: the lip-corner stretch is nearly unobserved (measured 0.013)",
+    53: None,  # 0.0864
+    54: None,  # 0.0824
+}
+# fmt: on
+
+
+@pytest.mark.parametrize(
+    "fap",
+    [
+        pytest.param(f, marks=pytest.mark.xfail(strict=True, reason=r)) if r else f
+        for f, r in SINGLE_FAPS.items()
+    ],
+)
+def test_recovers_a_single_fap(gl_checked, model, tracker, real_frame, fap):
+    layout = model.layout
+    truth = params_with(layout, **{f"fap{fap}": 0.1})
+    estimate, _ = tracker.estimate(real_frame(truth), layout.zeros())
+    err = errors(layout, estimate, truth)
+    assert abs(err[f"fap{fap}"]) < 0.02, (fap, estimate[layout.fap_index(fap)])
+    # measured: the head moves by at most 0.07 mm and 0.001 along
+    for column in ("tx", "ty", "tz"):
+        assert abs(err[column]) < 0.2, (column, err[column])
+    for column in ("fap48", "fap49", "fap50"):
+        assert abs(err[column]) < 0.005, (column, err[column])
+
+
+@pytest.fixture(scope="module")
+def several_faps(gl, model, tracker, real_frame):
+    layout = model.layout
+    truth = params_with(
+        layout,
+        tx=1.0,
+        **{f"fap{f}": 0.1 for f in range(31, 37)},
+        fap19=0.2,
+        fap20=0.2,
+        fap48=0.03,
+        fap49=0.03,
+        fap50=0.03,
+    )
+    estimate, _ = tracker.estimate(real_frame(truth), layout.zeros())
+    return errors(layout, estimate, truth)
+
+
+def test_recovers_several_faps_together(gl_checked, several_faps):
+    """Measured: brows <= 0.0025, head <= 0.0009, tx 0.0014 mm."""
+    err = several_faps
+    for fap in range(31, 37):
+        assert abs(err[f"fap{fap}"]) < 0.03, (fap, err[f"fap{fap}"])
+    for fap in HEAD_ROTATION_FAPS:
+        assert abs(err[f"fap{fap}"]) < 0.003, (fap, err[f"fap{fap}"])
+    assert abs(err["tx"]) < 0.1, err["tx"]
+
+
+@pytest.mark.parametrize(
+    "fap",
+    [
+        19,
+        20,
+    ],
+)
+def test_recovers_eyelids_among_several_faps(gl_checked, several_faps, fap):
+    assert abs(several_faps[f"fap{fap}"]) < 0.03, several_faps[f"fap{fap}"]
+
+
+def _pose_errors(layout, tracker, real_frame, truth):
+    estimate, _ = tracker.estimate(real_frame(truth), layout.zeros())
+    err = errors(layout, estimate, truth)
+    rotation = max(abs(err[f"fap{f}"]) for f in HEAD_ROTATION_FAPS)
+    translation = max(abs(err[c]) for c in ("tx", "ty", "tz"))
+    return rotation, translation
+
+
+def test_hierarchy_converges_from_a_pose_offset(gl_checked, model, tracker, real_frame):
+    """Yaw 0.25 (4.3 degrees), pitch -0.2, ty 4 mm: measured 0.0008 and 0.025 mm. (Without
+    the hierarchy this offset converges as well: measured 0.0002 and 0.007 mm.)"""
+    truth = params_with(model.layout, fap49=0.25, fap48=-0.2, ty=4.0)
+    rotation, translation = _pose_errors(model.layout, tracker, real_frame, truth)
+    assert rotation < 0.005 and translation < 0.2, (rotation, translation)
+
+
+def test_hierarchy_matters_for_a_larger_pose_offset(
+    gl_checked, model, small_scene, tracker, real_frame
+):
+    """Yaw 0.8 (14 degrees), pitch -0.4, 8 mm up and sideways: measured with the default
+    two levels 0.0024 and 0.029 mm; on the finest level alone it is stuck at 0.30 and 8.6 mm
+    (residual 8.8 luma levels)."""
+    layout = model.layout
+    truth = params_with(layout, fap49=0.8, fap48=-0.4, ty=8.0, tx=8.0)
+    rotation, translation = _pose_errors(layout, tracker, real_frame, truth)
+    assert rotation < 0.005 and translation < 0.2, (rotation, translation)
+    flat = Tracker(small_scene, AnalysisSettings(levels=1))
+    flat_rotation, flat_translation = _pose_errors(layout, flat, real_frame, truth)
+    assert flat_rotation >= 3 * max(rotation, 0.005), flat_rotation
+    assert flat_translation >= 3 * max(translation, 0.2), flat_translation
+
+
+def test_hidden_eyeballs_stay_put(gl_checked, model, tracker, real_frame):
+    """Closed lids hide the eyeballs: their FAPs have (almost) empty columns and the prior
+    keeps them at the start while the head turns. Measured: exactly 0."""
+    layout = model.layout
+    start = params_with(layout, fap19=1.0, fap20=1.0)
+    truth = start + params_with(layout, fap49=0.03)
+    estimate, _ = tracker.estimate(real_frame(truth), start)
+    for fap in (23, 24, 25, 26):
+        assert abs(estimate[layout.fap_index(fap)]) < 0.01, fap
+    assert abs(estimate[layout.fap_index(49)] - 0.03) < 0.002
+
+
+# --- 8-9: settings and the sequence loop --------------------------------------------------
+
+
+def test_global_only_changes_only_pose(gl_checked, model, small_scene, real_frame):
+    layout = model.layout
+    start = params_with(layout, fap3=0.1, fap19=0.3, fap31=-0.2)
+    truth = start + params_with(layout, tx=1.0, fap49=0.04, fap31=0.1, fap3=0.05)
+    global_tracker = Tracker(small_scene, AnalysisSettings(global_only=True))
+    estimate, _ = global_tracker.estimate(real_frame(truth), start)
+    is_global = np.isin(layout.columns, GLOBAL_COLUMNS)
+    np.testing.assert_array_equal(estimate[~is_global], start[~is_global])
+    assert not np.array_equal(estimate[is_global], start[is_global])
+    assert abs(estimate[layout.index("tx")] - 1.0) < 0.5  # the pose still moves towards it
+
+
+def test_track_runs_every_frame_from_the_previous_estimate(
+    gl_checked, model, small_scene, real_frame
+):
+    layout = model.layout
+    truths = [params_with(layout, tx=0.5 * k, fap49=0.01 * k) for k in range(3)]
+    frames = [real_frame(t) for t in truths]
+    tracker = Tracker(small_scene, AnalysisSettings(max_iterations=4))
+    starts = []
+    estimate = tracker.estimate
+
+    def spy(real, start):
+        starts.append(np.array(start))
+        return estimate(real, start)
+
+    tracker.estimate = spy
+    calls = []
+    initial = params_with(layout, ty=0.3)
+    values, reports = track(tracker, iter(frames), initial, progress=calls.append)
+    assert values.shape == (3, len(layout))
+    assert len(reports) == 3 and all(len(r.iterations) == 2 for r in reports)
+    assert calls == [1, 1, 1]
+    np.testing.assert_array_equal(starts[0], initial)
+    np.testing.assert_array_equal(starts[1], values[0])
+    np.testing.assert_array_equal(starts[2], values[1])
+    assert np.abs(values[:, 0] - [0.0, 0.5, 1.0]).max() < 0.1
