@@ -11,9 +11,12 @@ import numpy as np
 from fapcodec.scene import Scene
 
 
-def vertex_jacobian(scene: Scene, params: np.ndarray, active: np.ndarray):
-    """Camera-frame rendered vertices (V, 3) and their derivatives (V, 3, P)."""
+def vertex_jacobian(scene: Scene, params: np.ndarray, active: np.ndarray, compact=False):
+    """Camera-frame rendered vertices (V, 3) and their derivatives (V, 3, P), zero for
+    inactive parameters; with ``compact`` only the active parameters' columns."""
     control, J = scene.control_points_and_jacobian(params, active)
+    if compact:
+        J = J[:, :, active]
     C, _, P = J.shape
     N = scene.model.basis.N
     return N @ control, np.asarray(N @ J.reshape(C, 3 * P)).reshape(-1, 3, P)

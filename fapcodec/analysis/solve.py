@@ -38,16 +38,29 @@ def huber_weights(system: LinearSystem) -> np.ndarray:
     return np.minimum(1.0, HUBER_K * sigma / np.maximum(r, 1e-12))
 
 
+class ObservableSolver:
+    """The normal equations of one system, whitened by the prior and diagonalised once, so
+    that retrying a step with more damping costs nothing."""
+
+    def __init__(self, A: np.ndarray, b: np.ndarray, weights: np.ndarray, prior: np.ndarray):
+        Aw = A * weights[:, None]
+        self.scale = 1.0 / np.sqrt(prior)  # whitening by the prior's standard deviations
+        H = (Aw.T @ A) * np.outer(self.scale, self.scale)
+        g = (Aw.T @ b) * self.scale
+        information, directions = np.linalg.eigh(H)
+        observable = information >= 1.0  # the picture says more than the prior
+        self.information = information[observable]
+        self.directions = directions[:, observable]
+        self.projected = self.directions.T @ g
+
+    def step(self, mu: float) -> np.ndarray:
+        """The update of the system's parameters under damping ``mu``."""
+        weights = self.projected / (self.information * (1.0 + mu))
+        return self.scale * (self.directions @ weights)
+
+
 def damped_solve(system: LinearSystem, weights, active, prior, mu: float) -> np.ndarray:
-    """The update over the ``active`` parameters (zero elsewhere), observable part only."""
-    Aa = system.A[:, active]
-    Aw = Aa * weights[:, None]
-    scale = 1.0 / np.sqrt(prior[active])  # whitening by the prior's standard deviations
-    H = (Aw.T @ Aa) * np.outer(scale, scale)
-    g = (Aw.T @ system.b) * scale
-    information, directions = np.linalg.eigh(H)
-    observable = information >= 1.0  # the picture says more than the prior
-    v = directions[:, observable]
+    """The update over the ``active`` columns of ``system`` (zero elsewhere)."""
     x = np.zeros(system.A.shape[1])
-    x[active] = scale * (v @ ((v.T @ g) / (information[observable] * (1.0 + mu))))
+    x[active] = ObservableSolver(system.A[:, active], system.b, weights, prior[active]).step(mu)
     return x

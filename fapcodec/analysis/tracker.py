@@ -20,7 +20,7 @@ import numpy as np
 
 from fapcodec.analysis.jacobian import vertex_jacobian
 from fapcodec.analysis.pyramid import auto_levels, level_camera, pyramid
-from fapcodec.analysis.solve import damped_solve, huber_weights, prior_weights
+from fapcodec.analysis.solve import ObservableSolver, huber_weights, prior_weights
 from fapcodec.analysis.system import build_system
 from fapcodec.params import HEAD_ROTATION_FAPS, TRANSLATIONS
 from fapcodec.render.renderer import RenderedFrame, Renderer
@@ -91,40 +91,48 @@ class Tracker:
             stages = [self.global_mask, self.all_mask] if coarsest else [self.all_mask]
             steps = 0
             for active in stages:
-                params, used, cost = self._refine(level, levels[level], params, start, active)
+                params, used, cost = self._refine(level, levels[level], params, active)
                 steps += used
             report.iterations.append(steps)
             if level == 0:
                 report.residual = float(np.sqrt(cost))
         return params, report
 
-    def _refine(self, level, real, params, start, active):
+    def _refine(self, level, real, params, active):
         """Gauss-Newton steps with Levenberg-Marquardt control on one level: a step that
         raises the mean squared temporal difference is undone and retried, more damped."""
-        tolerance = self.tolerance * 4.0**level
-        mu, best, best_cost, system = MU_START, params, np.inf, None
+        tolerance = (self.tolerance * 4.0**level)[active]
+        prior = self.prior[active]
+        mu, best, best_cost, solver = MU_START, params, np.inf, None
         for step in range(1, self.settings.max_iterations + 1):
             candidate = self._system(level, real, params, active)
             cost = float(np.mean(candidate.b**2)) if len(candidate.b) else 0.0
             if len(candidate.b) < MIN_PIXELS_PER_PARAMETER * int(active.sum()):
-                return best if system else params, step, cost  # the head is out of view
+                return best if solver else params, step, cost  # the head is out of view
             if cost <= best_cost:
-                best, best_cost, system = params, cost, candidate
+                best, best_cost = params, cost
+                with self._timed("solve"):
+                    solver = ObservableSolver(
+                        candidate.A, candidate.b, huber_weights(candidate), prior
+                    )
                 mu = max(mu / 3.0, MU_START)
             else:
                 mu *= 10.0
                 if mu > MU_GIVE_UP:
                     break
-            with self._timed("solve"):
-                update = damped_solve(system, huber_weights(system), active, self.prior, mu)
-            params = np.clip(best + update, -self.limits, self.limits)
+            update = solver.step(mu)
+            params = best.copy()
+            params[active] = np.clip(
+                best[active] + update, -self.limits[active], self.limits[active]
+            )
             if np.all(np.abs(update) <= tolerance):
                 return params, step, best_cost
         return best, step, best_cost
 
     def _system(self, level: int, real, params: np.ndarray, active: np.ndarray):
         with self._timed("model"):
-            vertices, jacobian = vertex_jacobian(self.scene, params, active)
+            # the system gets one column per active parameter
+            vertices, jacobian = vertex_jacobian(self.scene, params, active, compact=True)
         with self._timed("render"):
             full = self.renderers[0].render(vertices)
             frame = full if level == 0 else self.renderers[level].render(vertices)
