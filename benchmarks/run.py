@@ -85,6 +85,27 @@ def talking_run(tracker: Tracker, global_only_tracker: Tracker) -> dict:
     }
 
 
+def plot_figure4(talking_results: dict, path: Path) -> None:
+    """The paper's Figure 4: PSNR per frame after global and after global + local analysis."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3.5), dpi=120)
+    frames = np.arange(len(talking_results["psnr_per_frame_db"]))
+    ax.plot(frames, talking_results["global_only_psnr_per_frame_db"], label="global motion")
+    ax.plot(frames, talking_results["psnr_per_frame_db"], label="global + local (all FAPs)")
+    ax.set_xlabel("frame (12.5 Hz)")
+    ax.set_ylabel("PSNR of the re-rendered estimate [dB]")
+    ax.set_title("Synthetic talking head, CIF (cf. the paper's Figure 4)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def main() -> None:
     model = load_model()
     scene = Scene(model, Camera.for_size(352, 288))
@@ -93,6 +114,7 @@ def main() -> None:
     results = {"table1": table1_run(tracker), "talking": talking_run(tracker, global_only)}
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "analysis.json").write_text(json.dumps(results, indent=2) + "\n")
+    plot_figure4(results["talking"], RESULTS / "figure4.png")
     t1, tk = results["table1"], results["talking"]
     rows = [
         (
@@ -132,7 +154,7 @@ def main() -> None:
     print(f"{'measure':<{width}}  {'result':<24}  target")
     for name, value, target in rows:
         print(f"{name:<{width}}  {value:<24}  {target}")
-    print(f"(details: {RESULTS / 'analysis.json'})")
+    print(f"(details: {RESULTS / 'analysis.json'}, plot: {RESULTS / 'figure4.png'})")
 
 
 if __name__ == "__main__":
