@@ -5,54 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from fapcodec._models.build_generic_head import icosphere
 
 from fapcodec.model.subdivision import MeshTopology, spline_basis, subdivide
 
 
 def icosahedron() -> tuple[np.ndarray, np.ndarray]:
-    p = (1.0 + 5.0**0.5) / 2.0
-    vertices = np.array(
-        [
-            [-1, p, 0],
-            [1, p, 0],
-            [-1, -p, 0],
-            [1, -p, 0],
-            [0, -1, p],
-            [0, 1, p],
-            [0, -1, -p],
-            [0, 1, -p],
-            [p, 0, -1],
-            [p, 0, 1],
-            [-p, 0, -1],
-            [-p, 0, 1],
-        ],
-        dtype=float,
-    )
-    faces = np.array(
-        [
-            [0, 11, 5],
-            [0, 5, 1],
-            [0, 1, 7],
-            [0, 7, 10],
-            [0, 10, 11],
-            [1, 5, 9],
-            [5, 11, 4],
-            [11, 10, 2],
-            [10, 7, 6],
-            [7, 1, 8],
-            [3, 9, 4],
-            [3, 4, 2],
-            [3, 2, 6],
-            [3, 6, 8],
-            [3, 8, 9],
-            [4, 9, 5],
-            [2, 4, 11],
-            [6, 2, 10],
-            [8, 6, 7],
-            [9, 8, 1],
-        ]
-    )
-    return vertices, faces
+    """The unsubdivided icosphere the model builder makes its eyeballs from."""
+    return icosphere(0)
 
 
 def grid_strip(rows: int = 3, cols: int = 6, seed: int = 0):

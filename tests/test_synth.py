@@ -8,6 +8,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
+from cli_assertions import assert_ok, assert_user_error
 from click.testing import CliRunner
 from fapcodec_cli.main import main
 
@@ -22,29 +23,6 @@ EYELID_FAPS = (19, 20, 21, 22)
 def run(*args):
     result = CliRunner().invoke(main, ["synth", "--quiet", *map(str, args)])
     return result
-
-
-def assert_ok(result):
-    assert result.exit_code == 0, (result.output, result.exception)
-    assert "Traceback" not in result.output
-
-
-def assert_user_error(result, *words):
-    """Exit code 2 and one error line (fapcodec's own, or click's usage error)."""
-    assert result.exit_code == 2, (result.output, result.exception)
-    output = result.output
-    assert "Traceback" not in output
-    error_lines = [
-        line
-        for line in output.splitlines()
-        if line.startswith("fapcodec: error") or line.startswith("Error:")
-    ]
-    assert len(error_lines) == 1, output
-    if error_lines[0].startswith("fapcodec: error"):
-        assert output.strip() == error_lines[0]  # nothing else printed
-    for word in words:
-        assert word in error_lines[0], output
-    return error_lines[0]
 
 
 # --- the scripts (no GL) -----------------------------------------------------------------
