@@ -2,9 +2,9 @@
 
 For each frame: starting from the previous estimate, render the model, set up eq. (9)
 between the real frame and the synthetic one, solve for the parameter change, move the
-model and render again, until the change is negligible; first on the coarsest level for
-the global motion only (head rotation about the neck pivot and translation), then on the
-finer levels for all parameters. Because every step compares with a fresh rendering of
+model and render again, until the change is negligible. On the coarsest level the global
+motion (head rotation about the neck pivot and translation) is estimated first, then all
+parameters; the finer levels refine all parameters. Because every step compares with a fresh rendering of
 the current estimate, errors do not accumulate from frame to frame.
 """
 
@@ -30,7 +30,7 @@ from fapcodec.video.colour import rgb_to_luma
 # An update below these is converged: 0.001 mm, 0.001 % of a FAP's range.
 TRANSLATION_TOLERANCE = 1e-3
 FAP_TOLERANCE = 1e-5
-MU_START = 1e-3  # Levenberg-Marquardt damping relative to the diagonal
+MU_START = 1e-3  # Levenberg-Marquardt damping, relative to the information
 MU_GIVE_UP = 1e3  # no step helps any more: keep the best estimate
 MIN_PIXELS_PER_PARAMETER = 4
 
@@ -82,8 +82,7 @@ class Tracker:
         """Parameters of the frame ``real_luma``, starting from ``start``."""
         with self._timed("pyramid"):
             levels = pyramid(real_luma, self.levels)
-        start = np.array(start, dtype=float)
-        params = start.copy()
+        params = np.array(start, dtype=float)
         report = FrameReport()
         for level in reversed(range(self.levels)):
             # the coarsest level finds the global motion first, as in the paper
