@@ -4,8 +4,8 @@ For each frame: starting from the previous estimate, render the model, set up eq
 between the real frame and the synthetic one, solve for the parameter change, move the
 model and render again, until the change is negligible. On the coarsest level the
 global motion (head rotation about the neck pivot and translation) is estimated first,
-then all parameters; the finer levels refine all parameters. Because every step compares with a fresh rendering of
-the current estimate, errors do not accumulate from frame to frame.
+then all parameters; the finer levels refine all parameters. Because every step compares
+with a fresh rendering of the current estimate, errors do not accumulate between frames.
 """
 
 from __future__ import annotations
