@@ -228,3 +228,12 @@ def test_failed_context_creation_leaves_the_shared_context(monkeypatch, gl):
         gl_context.__wrapped__()
     assert gl_context() is gl
     assert gl.error == "GL_NO_ERROR"
+
+
+def test_colour_only_render_equals_the_full_render(gl_checked, model, scene, renderer):
+    from fapcodec.synthesis import table1
+
+    for params in table1(model.layout):
+        vertices = scene.vertices(params)
+        full = renderer.render(vertices).colour_uint8()
+        assert np.array_equal(renderer.render_colour(vertices), full)

@@ -115,6 +115,31 @@ class Renderer:
 
     def render(self, vertices_camera: np.ndarray) -> RenderedFrame:
         """Render rendered-mesh vertices given in the camera frame (mm)."""
+        self._draw(vertices_camera)
+        colour = self._read_colour()
+        w, h = self.camera.width, self.camera.height
+        geometry = np.frombuffer(self._fbo.read(components=4, attachment=1, dtype="f4"), "f4")
+        geometry = geometry.reshape(h, w, 4)[::-1]
+        triangle = np.rint(geometry[..., 3]).astype(np.int32) - 1  # cleared to 0: -1 = none
+        bary = np.empty((h, w, 3), np.float32)
+        bary[..., :2] = geometry[..., :2]
+        bary[..., 2] = 1.0 - geometry[..., 0] - geometry[..., 1]
+        background = triangle < 0
+        bary[background] = 0.0
+        return RenderedFrame(
+            colour=colour,
+            depth=np.where(background, 0.0, geometry[..., 2]).astype(np.float32),
+            triangle=triangle,
+            barycentric=bary,
+        )
+
+    def render_colour(self, vertices_camera: np.ndarray) -> np.ndarray:
+        """Only the 8-bit colour image (what a decoder shows), without reading back the
+        geometry; equal to ``render(...).colour_uint8()``."""
+        self._draw(vertices_camera)
+        return np.clip(np.rint(self._read_colour()), 0, 255).astype(np.uint8)
+
+    def _draw(self, vertices_camera: np.ndarray) -> None:
         import moderngl
 
         ctx = self._ctx
@@ -127,21 +152,13 @@ class Renderer:
         self._texture.use(0)
         self._program["albedo"].value = 0
         self._vao.render(moderngl.TRIANGLES)
+
+    def _read_colour(self) -> np.ndarray:
+        """(H, W, 3) float32 in [0, 255], the background filled in (alpha 0 where the
+        model did not draw)."""
         w, h = self.camera.width, self.camera.height
-        colour = np.frombuffer(self._fbo.read(components=4, attachment=0, dtype="f4"), "f4")
-        geometry = np.frombuffer(self._fbo.read(components=4, attachment=1, dtype="f4"), "f4")
-        colour = colour.reshape(h, w, 4)[::-1, :, :3] * 255.0
-        geometry = geometry.reshape(h, w, 4)[::-1]
-        triangle = np.rint(geometry[..., 3]).astype(np.int32) - 1  # cleared to 0: -1 = none
-        bary = np.empty((h, w, 3), np.float32)
-        bary[..., :2] = geometry[..., :2]
-        bary[..., 2] = 1.0 - geometry[..., 0] - geometry[..., 1]
-        background = triangle < 0
-        bary[background] = 0.0
-        colour[background] = np.array(self.background, np.float32) * 255.0
-        return RenderedFrame(
-            colour=np.ascontiguousarray(colour),
-            depth=np.where(background, 0.0, geometry[..., 2]).astype(np.float32),
-            triangle=triangle,
-            barycentric=bary,
-        )
+        rgba = np.frombuffer(self._fbo.read(components=4, attachment=0, dtype="f4"), "f4")
+        rgba = rgba.reshape(h, w, 4)[::-1]
+        colour = rgba[..., :3] * 255.0
+        colour[rgba[..., 3] == 0.0] = np.array(self.background, np.float32) * 255.0
+        return colour

@@ -24,6 +24,6 @@ def render_sequence(
     renderer = Renderer(scene.model, scene.camera)
     with open_video_writer(output, scene.camera.width, scene.camera.height, fps) as writer:
         for row in values:
-            writer.write(renderer.render(scene.vertices(row)).colour_uint8())
+            writer.write(renderer.render_colour(scene.vertices(row)))
             if progress:
                 progress(1)
