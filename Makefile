@@ -13,16 +13,20 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
-.PHONY: help setup demo test bench lint format model
+.PHONY: help setup demo test bench lint format bitstreams model
 help: ## list the targets
-	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-8s %s\n", $$1, $$2}'
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
 
 setup: $(STAMP) ## create .venv and install fapcodec with its dev tools
 
-demo: $(STAMP) ## render the built-in synthetic talking head to mp4
+demo: $(STAMP) ## synthesise the talking head, encode it (a few minutes), decode it, show the rate
 	@mkdir -p $(OUT)
-	$(BIN)/fapcodec synth --script talking -o $(OUT)/talking.mp4 --truth $(OUT)/talking.csv
-	@echo "demo: video in $(OUT)/talking.mp4, its parameters in $(OUT)/talking.csv"
+	$(BIN)/fapcodec synth --script talking -o $(OUT)/talking.y4m --truth $(OUT)/talking.csv
+	$(BIN)/fapcodec encode $(OUT)/talking.y4m -o $(OUT)/talking.fapc --faps $(OUT)/estimated.csv
+	$(BIN)/fapcodec decode $(OUT)/talking.fapc -o $(OUT)/decoded.mp4 --faps $(OUT)/decoded.csv
+	$(BIN)/fapcodec info $(OUT)/talking.fapc
+	@echo "demo: input $(OUT)/talking.y4m (parameters $(OUT)/talking.csv), stream $(OUT)/talking.fapc,"
+	@echo "      decoded video $(OUT)/decoded.mp4 (parameters $(OUT)/decoded.csv; estimates $(OUT)/estimated.csv)"
 
 test: $(STAMP) ## run the test suite
 	$(BIN)/python -m pytest -q
@@ -37,6 +41,9 @@ lint: $(STAMP) ## ruff check and format check
 format: $(STAMP) ## apply ruff's formatting and fixes
 	$(BIN)/ruff format .
 	$(BIN)/ruff check --fix .
+
+bitstreams: $(STAMP) ## rewrite the conformance streams in bitstreams/ (needs GL)
+	$(BIN)/python bitstreams/regenerate.py
 
 model: $(STAMP) ## rebuild models/generic from models/build_generic_head.py
 	$(BIN)/python models/build_generic_head.py models/generic

@@ -1,7 +1,8 @@
-"""``make bench``: accuracy and speed of the analysis on the built-in synthetic sequences.
+"""``make bench``: the analysis and the codec on the built-in synthetic sequences.
 
-Prints one table and writes ``benchmarks/results/analysis.json``. Everything is seeded and
-deterministic; the figures in README/docs come from this command.
+Prints the analysis table (accuracy, speed) and the coding table (rate, decoded PSNR,
+decoding speed; ``benchmarks/coding.py``) and writes ``benchmarks/results/*.json``.
+Everything is seeded and deterministic; the figures in README/docs come from this command.
 """
 
 from __future__ import annotations
@@ -50,7 +51,8 @@ def table1_run(tracker: Tracker) -> dict:
     }
 
 
-def talking_run(tracker: Tracker, global_only_tracker: Tracker) -> dict:
+def talking_run(tracker: Tracker, global_only_tracker: Tracker):
+    """Track the talking head; returns the estimates, the input frames and the figures."""
     layout = tracker.scene.layout
     truth = talking(layout, TALKING_FRAMES, FPS)
     frames = render_luma(tracker, truth)
@@ -66,23 +68,27 @@ def talking_run(tracker: Tracker, global_only_tracker: Tracker) -> dict:
         psnr(a, b) for a, b in zip(frames, render_luma(tracker, global_estimate), strict=True)
     ]
     error = np.abs(estimate - truth)
-    return {
-        "frames": TALKING_FRAMES,
-        "median_psnr_db": float(np.median(finite)),
-        "first10_mean_psnr_db": float(finite[:10].mean()),
-        "last10_mean_psnr_db": float(finite[-10:].mean()),
-        "global_only_median_psnr_db": float(np.median(np.minimum(global_curve, 99.0))),
-        "psnr_per_frame_db": [round(float(v), 2) for v in finite],
-        "global_only_psnr_per_frame_db": [round(float(min(v, 99.0)), 2) for v in global_curve],
-        "mean_abs_error": {c: float(error[:, i].mean()) for i, c in enumerate(layout.columns)},
-        "mean_fap_error_percent": 100 * float(error[:, 3:].mean()),
-        "mean_translation_error_mm": float(error[:, :3].mean()),
-        "frames_per_second": TALKING_FRAMES / elapsed,
-        "steps_per_frame": float(np.mean([sum(r.iterations) for r in reports])),
-        "seconds_per_frame_by_stage": {
-            k: v / TALKING_FRAMES for k, v in sorted(tracker.timings.items())
+    return (
+        estimate,
+        frames,
+        {
+            "frames": TALKING_FRAMES,
+            "median_psnr_db": float(np.median(finite)),
+            "first10_mean_psnr_db": float(finite[:10].mean()),
+            "last10_mean_psnr_db": float(finite[-10:].mean()),
+            "global_only_median_psnr_db": float(np.median(np.minimum(global_curve, 99.0))),
+            "psnr_per_frame_db": [round(float(v), 2) for v in finite],
+            "global_only_psnr_per_frame_db": [round(float(min(v, 99.0)), 2) for v in global_curve],
+            "mean_abs_error": {c: float(error[:, i].mean()) for i, c in enumerate(layout.columns)},
+            "mean_fap_error_percent": 100 * float(error[:, 3:].mean()),
+            "mean_translation_error_mm": float(error[:, :3].mean()),
+            "frames_per_second": TALKING_FRAMES / elapsed,
+            "steps_per_frame": float(np.mean([sum(r.iterations) for r in reports])),
+            "seconds_per_frame_by_stage": {
+                k: v / TALKING_FRAMES for k, v in sorted(tracker.timings.items())
+            },
         },
-    }
+    )
 
 
 def plot_figure4(talking_results: dict, path: Path) -> None:
@@ -111,9 +117,14 @@ def main() -> None:
     scene = Scene(model, Camera.for_size(352, 288))
     tracker = Tracker(scene, AnalysisSettings())
     global_only = Tracker(scene, AnalysisSettings(global_only=True))
-    results = {"table1": table1_run(tracker), "talking": talking_run(tracker, global_only)}
+    from benchmarks.coding import coding_results, print_table
+
+    estimate, frames, talking_results = talking_run(tracker, global_only)
+    results = {"table1": table1_run(tracker), "talking": talking_results}
+    coding = coding_results(estimate, frames)
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "analysis.json").write_text(json.dumps(results, indent=2) + "\n")
+    (RESULTS / "coding.json").write_text(json.dumps(coding, indent=2) + "\n")
     plot_figure4(results["talking"], RESULTS / "figure4.png")
     t1, tk = results["table1"], results["talking"]
     rows = [
@@ -155,6 +166,8 @@ def main() -> None:
     for name, value, target in rows:
         print(f"{name:<{width}}  {value:<24}  {target}")
     print(f"(details: {RESULTS / 'analysis.json'}, plot: {RESULTS / 'figure4.png'})")
+    print()
+    print_table(coding)
 
 
 if __name__ == "__main__":

@@ -6,6 +6,9 @@ import click
 
 from .analyze import analyze
 from .common import FapcodecGroup
+from .decode import decode
+from .encode import encode
+from .info import info
 from .synth import synth
 
 
@@ -21,3 +24,6 @@ def main():
 
 main.add_command(synth)
 main.add_command(analyze)
+main.add_command(encode)
+main.add_command(decode)
+main.add_command(info)

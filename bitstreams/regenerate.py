@@ -1,0 +1,72 @@
+"""Rewrite the conformance streams of bitstreams/ (``make bitstreams``; never the tests).
+
+Each ``NAME.fapc`` was written by the encoder from a synthetic sequence; ``NAME.csv`` is
+its decoded parameters, which every decoder must reproduce bit for bit, and SHA256SUMS
+holds the checksums of both (``sha256sum -c SHA256SUMS``). Encoding measures the
+picture's sensitivity by rendering, so this needs GL.
+
+- ``table1``: the paper's Table 1 pair (neutral, then ten parameters changed), CIF.
+- ``talking``: 30 frames of the talking head at 176x144, a refresh packet every second.
+- ``talking-damaged``: ``talking`` with one bit flipped in its packet data; the expected
+  parameters show the concealment (the last good values held until the next refresh).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from fractions import Fraction
+from pathlib import Path
+
+from fapcodec.coding import read_stream
+from fapcodec.encoder import EncoderSettings, encode_parameters
+from fapcodec.fileio import atomic_output
+from fapcodec.model import load_model
+from fapcodec.params import parameter_csv_text
+from fapcodec.render.camera import Camera
+from fapcodec.scene import Scene
+from fapcodec.synthesis import table1, talking
+
+HERE = Path(__file__).resolve().parent
+FPS = Fraction(25, 2)
+DAMAGED_BIT = 3  # of the middle byte of the packet data
+
+
+def main() -> None:
+    model = load_model()
+    layout = model.layout
+    streams = {
+        "table1": encode_parameters(Scene(model, Camera.for_size(352, 288)), table1(layout), FPS),
+        "talking": encode_parameters(
+            Scene(model, Camera.for_size(176, 144)),
+            talking(layout, 30, float(FPS)),
+            FPS,
+            EncoderSettings(refresh_seconds=1.0),
+        ),
+    }
+    files = {f"{name}.fapc": stream.data for name, stream in streams.items()}
+    files["talking-damaged.fapc"] = flip_packet_bit(streams["talking"].data)
+    for name in list(files):
+        decoded = read_stream(files[name])
+        text = parameter_csv_text(layout, decoded.values(layout))
+        files[name.replace(".fapc", ".csv")] = text.encode()
+        damage = f", damaged frames {decoded.damage}" if decoded.damage else ""
+        print(f"{name}: {len(files[name])} bytes, {decoded.header.frame_count} frames{damage}")
+    sums = "".join(
+        f"{hashlib.sha256(data).hexdigest()}  {name}\n" for name, data in sorted(files.items())
+    )
+    files["SHA256SUMS"] = sums.encode()
+    for name, data in files.items():
+        with atomic_output(HERE / name) as tmp:
+            tmp.write_bytes(data)
+    print(f"wrote {len(files)} files to {HERE}")
+
+
+def flip_packet_bit(data: bytes) -> bytes:
+    """``data`` with one bit flipped in the middle of its packet data (the last chunk)."""
+    packet_bytes = read_stream(data).packet_bytes
+    at = len(data) - 4 - packet_bytes + packet_bytes // 2
+    return data[:at] + bytes([data[at] ^ (1 << DAMAGED_BIT)]) + data[at + 1 :]
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,77 @@
+"""fapcodec decode: a .fapc stream back to parameters and rendered video."""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from pathlib import Path
+
+import click
+
+from fapcodec.decoder import read_stream_file, render_decoded
+from fapcodec.errors import InputError
+from fapcodec.fileio import atomic_output, check_not_an_input
+from fapcodec.model import load_model
+from fapcodec.params import parameter_csv_text
+
+from .common import model_option, progress_bar, quiet_option
+
+
+@click.command()
+@click.argument(
+    "stream_path", metavar="IN.fapc", type=click.Path(exists=True, dir_okay=False, path_type=Path)
+)
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(path_type=Path),
+    help="Video: .mp4 (H.264), .y4m (lossless 4:2:0) or a directory of PNGs.",
+)
+@click.option(
+    "--faps",
+    "faps_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write the decoded parameters to this CSV (no rendering needed for this alone).",
+)
+@model_option
+@quiet_option
+def decode(stream_path: Path, output, faps_path, model_path, quiet):
+    """Decode IN.fapc and render every frame at the stream's picture size and camera.
+
+    Damaged packets are reported on stderr; their frames repeat the last good values
+    until the next refresh packet.
+
+    \b
+    Example:
+      fapcodec decode talking.fapc -o decoded.mp4 --faps decoded.csv
+      fapcodec decode talking.fapc --faps decoded.csv
+    """
+    started = time.perf_counter()
+    if output is None and faps_path is None:
+        raise InputError("nothing to write: give -o VIDEO and/or --faps CSV")
+    for path in (output, faps_path):
+        if path is not None:
+            check_not_an_input(path, [stream_path])
+    if output is not None and faps_path is not None:
+        check_not_an_input(faps_path, [output])
+    model = load_model(model_path)
+    stream = read_stream_file(stream_path, model)
+    for damage in stream.damage:
+        click.echo(
+            f"fapcodec: warning: frames {damage.first}-{damage.last} damaged ({damage.reason}); "
+            "held the last good values",
+            err=True,
+        )
+    header = stream.header
+    with contextlib.ExitStack() as outputs:
+        faps_tmp = outputs.enter_context(atomic_output(faps_path)) if faps_path else None
+        if output is not None:
+            with progress_bar(header.frame_count, "rendering", quiet) as bar:
+                render_decoded(stream, model, output, progress=bar.update)
+        if faps_tmp is not None:
+            faps_tmp.write_text(parameter_csv_text(model.layout, stream.values(model.layout)))
+    written = " and ".join(str(p) for p in (output, faps_path) if p is not None)
+    click.echo(
+        f"decoded {header.frame_count} frames {header.camera.width}x{header.camera.height} "
+        f"at {float(header.fps):g} Hz in {time.perf_counter() - started:.1f} s -> {written}"
+    )

@@ -1,0 +1,123 @@
+"""fapcodec encode: analyse a video (or take a parameter CSV) and write a .fapc stream."""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from pathlib import Path
+
+import click
+
+from fapcodec.coding import read_stream
+from fapcodec.coding.statistics import stream_statistics
+from fapcodec.encoder import (
+    DEFAULT_QUALITY_DB,
+    DEFAULT_REFRESH_SECONDS,
+    EncoderSettings,
+    analyse,
+    encode_parameters,
+    stream_header,
+)
+from fapcodec.errors import InputError
+from fapcodec.fileio import atomic_output, check_not_an_input
+from fapcodec.model import load_model
+from fapcodec.params import parameter_csv_text, read_parameter_csv
+from fapcodec.render.camera import Camera
+from fapcodec.scene import Scene
+from fapcodec.video import DEFAULT_FPS, open_video
+
+from .analyze import MIN_HEIGHT, MIN_WIDTH
+from .common import model_option, parse_fps, parse_size, progress_bar, quiet_option
+
+CIF = (352, 288)
+
+
+@click.command()
+@click.argument("source", metavar="INPUT", type=click.Path(exists=True, path_type=Path))
+@click.option(
+    "-o",
+    "--output",
+    required=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="The stream to write (.fapc).",
+)
+@click.option(
+    "--faps",
+    "faps_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Also write the unquantised estimates of the analysis to this CSV.",
+)
+@click.option(
+    "--fps", callback=parse_fps, help="Frame rate (default: the video's; 12.5 for a CSV)."
+)
+@click.option("--size", callback=parse_size, help="WIDTHxHEIGHT for a CSV input [352x288].")
+@click.option(
+    "--quality",
+    type=click.FloatRange(20, 80),
+    default=DEFAULT_QUALITY_DB,
+    show_default=True,
+    help="PSNR (dB) the quantisation error alone may leave; higher costs more bits.",
+)
+@click.option(
+    "--refresh",
+    type=click.FloatRange(0, 3600),
+    default=DEFAULT_REFRESH_SECONDS,
+    show_default=True,
+    help="Seconds between refresh packets (absolute values); 0 refreshes every frame.",
+)
+@model_option
+@quiet_option
+def encode(source: Path, output, faps_path, fps, size, quality, refresh, model_path, quiet):
+    """Analyse INPUT and code its parameters into a stream.
+
+    INPUT is a video (.y4m, .mp4 or a directory of PNGs), analysed frame by frame, or a
+    parameter CSV, coded as it is (no analysis; --size and --fps give the picture).
+
+    \b
+    Example:
+      fapcodec synth --script talking -o talking.y4m
+      fapcodec encode talking.y4m -o talking.fapc --faps estimated.csv
+      fapcodec encode estimated.csv --size 352x288 --fps 12.5 -o again.fapc
+    """
+    started = time.perf_counter()
+    is_csv = source.suffix.lower() == ".csv" and source.is_file()
+    if is_csv and faps_path is not None:
+        raise InputError("--faps writes the analysis' estimates; a CSV INPUT is not analysed")
+    if not is_csv and size is not None:
+        raise InputError("--size is for a CSV INPUT; a video is coded at its own size")
+    check_not_an_input(output, [source])
+    if faps_path is not None:
+        check_not_an_input(faps_path, [source, output])
+    model = load_model(model_path)
+    settings = EncoderSettings(quality_db=quality, refresh_seconds=refresh)
+    with contextlib.ExitStack() as outputs:
+        # claimed before the slow analysis, so a bad output path fails at once
+        stream_tmp = outputs.enter_context(atomic_output(output))
+        faps_tmp = outputs.enter_context(atomic_output(faps_path)) if faps_path else None
+        if is_csv:
+            values = read_parameter_csv(source, model.layout)
+            scene = Scene(model, Camera.for_size(*(size or CIF)))
+            fps = fps or DEFAULT_FPS
+        else:
+            video = open_video(source, fps)
+            if video.width < MIN_WIDTH or video.height < MIN_HEIGHT:
+                raise InputError(
+                    f"{source}: {video.width}x{video.height} is too small to analyse "
+                    f"(at least {MIN_WIDTH}x{MIN_HEIGHT})"
+                )
+            scene = Scene(model, Camera.for_size(video.width, video.height))
+            fps = video.fps
+            stream_header(scene, fps, video.frame_count, settings)  # refuse before analysing
+            with progress_bar(video.frame_count, "analysing", quiet) as bar:
+                values = analyse(scene, video.frames_luma(), progress=bar.update)
+        stream = encode_parameters(scene, values, fps, settings)
+        stream_tmp.write_bytes(stream.data)
+        if faps_tmp is not None:
+            faps_tmp.write_text(parameter_csv_text(model.layout, values))
+    stats = stream_statistics(read_stream(stream.data))
+    click.echo(
+        f"encoded {len(values)} frames {scene.camera.width}x{scene.camera.height} at "
+        f"{float(fps):g} Hz: FAP payload {stats['payload_kbit_per_s']:.3f} kbit/s, total "
+        f"{stats['total_kbit_per_s']:.3f} kbit/s ({len(stream.data)} bytes) in "
+        f"{time.perf_counter() - started:.1f} s -> {output}"
+    )

@@ -1,0 +1,41 @@
+"""The coding layer: quantiser, canonical Huffman code, bitstream writer and reader, checks.
+
+Pure numpy and bitarray: parsing a stream never needs GL (``fapcodec.render.camera`` is
+plain numpy). docs/FORMAT.md is the normative description of what is written here.
+"""
+
+from fapcodec.coding.quantiser import (
+    PREDICT_LINEAR,
+    PREDICT_PREVIOUS,
+    ClosedLoop,
+    CodedParameter,
+    from_micro,
+    parameter_id,
+    step_micro,
+    to_micro,
+)
+from fapcodec.coding.stream import (
+    Damage,
+    DecodedStream,
+    EncodedStream,
+    StreamHeader,
+    read_stream,
+    write_stream,
+)
+
+__all__ = [
+    "PREDICT_LINEAR",
+    "PREDICT_PREVIOUS",
+    "ClosedLoop",
+    "CodedParameter",
+    "Damage",
+    "DecodedStream",
+    "EncodedStream",
+    "StreamHeader",
+    "from_micro",
+    "parameter_id",
+    "read_stream",
+    "step_micro",
+    "to_micro",
+    "write_stream",
+]

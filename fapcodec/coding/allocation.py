@@ -1,0 +1,155 @@
+"""Choosing each parameter's quantiser step and predictor: rate against picture error.
+
+A parameter's quantisation error matters as much as the picture changes with it, and
+that varies by four orders of magnitude (a head rotation moves the whole silhouette; a lip
+push along the optical axis barely moves a pixel). So steps come from measured image
+sensitivities (``sensitivity[i]``: mean squared luma change per frame and per unit of the
+parameter squared, see ``fapcodec.render.sensitivity``) by a Lagrangian allocation over
+the sequence itself: for every parameter and every candidate step, the rate is the
+empirical entropy of its residual symbols plus the Exp-Golomb bits of its absolute
+levels, the distortion is ``sensitivity * squared error`` summed over frames, and one
+multiplier, found by bisection, meets the requested distortion at the least total rate.
+A parameter whose best choice is never to move is not coded at all.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fapcodec.coding.quantiser import (
+    MICRO,
+    PREDICT_LINEAR,
+    PREDICT_PREVIOUS,
+    STEP_INDEX_LIMIT,
+    ClosedLoop,
+    CodedParameter,
+    limit_micro,
+    parameter_id,
+    step_micro,
+    to_micro,
+)
+from fapcodec.params import ParameterLayout
+
+PEAK = 255.0
+_BISECTIONS = 60
+_LOG_LAMBDA_RANGE = (-8.0, 16.0)
+
+
+def target_mse(psnr_db: float) -> float:
+    """The mean squared luma error per frame that gives ``psnr_db`` (peak 255)."""
+    return PEAK**2 / 10 ** (psnr_db / 10)
+
+
+def allocate(
+    values: np.ndarray,
+    layout: ParameterLayout,
+    sensitivity: np.ndarray,
+    mse: float,
+    refresh_interval: int,
+) -> tuple[CodedParameter, ...]:
+    """Steps and predictors for ``values`` ((frames, parameters) in ``layout``) so that the
+    predicted quantisation error stays below ``mse`` per frame at the least rate; returned
+    in scan order (most often changing first)."""
+    micro = to_micro(values)
+    anchors = np.arange(len(micro)) % refresh_interval == 0
+    options = [_options(micro[:, k], spec, anchors) for k, spec in enumerate(layout.specs)]
+    distortion = [o.squared_error * g for o, g in zip(options, sensitivity, strict=True)]
+    budget = mse * len(micro)
+
+    def choose(log_lambda: float) -> tuple[list[int], float]:
+        weight = 10**log_lambda
+        picks = [
+            int(np.argmin(o.rate + weight * d)) for o, d in zip(options, distortion, strict=True)
+        ]
+        return picks, sum(d[k] for d, k in zip(distortion, picks, strict=True))
+
+    low, high = _LOG_LAMBDA_RANGE
+    picks, total = choose(low)
+    if total > budget:
+        for _ in range(_BISECTIONS):
+            middle = (low + high) / 2
+            if choose(middle)[1] > budget:
+                low = middle
+            else:
+                high = middle
+        picks, _ = choose(high)
+    chosen = [
+        (options[column], k, column)
+        for column, k in enumerate(picks)
+        if options[column].step_index[k] >= 0
+    ]
+    chosen.sort(key=lambda item: (-item[0].changes[item[1]], item[2]))
+    return tuple(
+        CodedParameter(
+            parameter_id(layout.columns[column]),
+            int(o.step_index[k]),
+            PREDICT_LINEAR if o.linear[k] else PREDICT_PREVIOUS,
+        )
+        for o, k, column in chosen
+    )
+
+
+@dataclass(frozen=True)
+class _Options:
+    """One parameter's candidate codings: not coded (step index -1), then every step that
+    does not exceed the parameter's range."""
+
+    step_index: np.ndarray
+    rate: np.ndarray  # bits over the sequence
+    squared_error: np.ndarray  # summed over frames, in the parameter's units squared
+    linear: np.ndarray  # whether linear extrapolation predicts better than the previous value
+    changes: np.ndarray  # frames with a nonzero residual
+
+
+def _options(micro: np.ndarray, spec, anchors: np.ndarray) -> _Options:
+    limit = limit_micro(spec)
+    indices = [i for i in range(STEP_INDEX_LIMIT) if step_micro(i) <= limit]
+    step = np.array([step_micro(i) for i in indices], dtype=np.int64)
+    x = np.repeat(micro[:, None], len(step), axis=1)
+    # Predictions lie on the step grid, so the closed loop reconstructs exactly the grid
+    # levels of the input: the allocation can quantise all frames at once.
+    levels = ClosedLoop(step, np.ones(len(step)), limit // step).quantise_levels(x)
+    squared_error = np.sum(((levels * step - x) / MICRO) ** 2, axis=0)
+    residual = {order: _residuals(levels, anchors, order) for order in (1, 2)}
+    bits = {order: _entropy_bits(r) for order, r in residual.items()}
+    linear = bits[PREDICT_LINEAR] < bits[PREDICT_PREVIOUS]
+    rate = np.where(linear, bits[2], bits[1]) + _signed_exp_golomb_bits(levels[anchors]).sum(0)
+    changes = np.count_nonzero(np.where(linear, residual[2], residual[1]), axis=0)
+    return _Options(
+        step_index=np.r_[-1, indices],
+        rate=np.r_[0.0, rate],
+        squared_error=np.r_[np.sum((micro / MICRO) ** 2), squared_error],
+        linear=np.r_[False, linear],
+        changes=np.r_[0, changes],
+    )
+
+
+def _residuals(levels: np.ndarray, anchors: np.ndarray, order: int) -> np.ndarray:
+    """Residuals of the delta frames (rows that are not anchors) under one predictor."""
+    previous = np.vstack([levels[:1], levels[:-1]])
+    prediction = previous
+    if order == PREDICT_LINEAR:
+        before = np.vstack([levels[:1], previous[:-1]])
+        # linear extrapolation needs two frames since the last anchor
+        has_two = ~anchors & ~np.r_[True, anchors[:-1]]
+        prediction = np.where(has_two[:, None], 2 * previous - before, previous)
+    return (levels - prediction)[~anchors]
+
+
+def _entropy_bits(symbols: np.ndarray) -> np.ndarray:
+    """Empirical entropy of each column, in bits for the whole column."""
+    bits = np.zeros(symbols.shape[1])
+    if len(symbols) == 0:
+        return bits
+    for k in range(symbols.shape[1]):
+        _, counts = np.unique(symbols[:, k], return_counts=True)
+        p = counts / counts.sum()
+        bits[k] = -np.sum(counts * np.log2(p))
+    return bits
+
+
+def _signed_exp_golomb_bits(levels: np.ndarray) -> np.ndarray:
+    code = np.where(levels > 0, 2 * levels - 1, -2 * levels)
+    return 2 * np.floor(np.log2(code + 1)) + 1
