@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from fapcodec.errors import InputError
+from fapcodec.analysis.pyramid import check_analysable
 from fapcodec.fileio import check_not_an_input
 from fapcodec.model import load_model
 from fapcodec.params import read_parameter_csv, write_parameter_csv
@@ -16,8 +16,6 @@ from fapcodec.scene import Scene
 from fapcodec.video import open_video
 
 from .common import model_option, progress_bar, quiet_option
-
-MIN_WIDTH, MIN_HEIGHT = 64, 48
 
 
 @click.command()
@@ -67,11 +65,7 @@ def analyze(
     """
     check_not_an_input(faps_path, [video, *([init_path] if init_path else [])])
     source = open_video(video)
-    if source.width < MIN_WIDTH or source.height < MIN_HEIGHT:
-        raise InputError(
-            f"{video}: {source.width}x{source.height} is too small to analyse "
-            f"(at least {MIN_WIDTH}x{MIN_HEIGHT})"
-        )
+    check_analysable(source.width, source.height, video)
     model = load_model(model_path)
     initial = model.layout.zeros()
     if init_path is not None:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from fapcodec.analysis.pyramid import check_analysable
 from fapcodec.coding import read_stream
 from fapcodec.coding.statistics import stream_statistics
 from fapcodec.encoder import (
@@ -26,7 +27,6 @@ from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.video import DEFAULT_FPS, open_video
 
-from .analyze import MIN_HEIGHT, MIN_WIDTH
 from .common import model_option, parse_fps, parse_size, progress_bar, quiet_option
 
 CIF = (352, 288)
@@ -100,11 +100,7 @@ def encode(source: Path, output, faps_path, fps, size, quality, refresh, model_p
             fps = fps or DEFAULT_FPS
         else:
             video = open_video(source, fps)
-            if video.width < MIN_WIDTH or video.height < MIN_HEIGHT:
-                raise InputError(
-                    f"{source}: {video.width}x{video.height} is too small to analyse "
-                    f"(at least {MIN_WIDTH}x{MIN_HEIGHT})"
-                )
+            check_analysable(video.width, video.height, source)
             scene = Scene(model, Camera.for_size(video.width, video.height))
             fps = video.fps
             stream_header(scene, fps, video.frame_count, settings)  # refuse before analysing

@@ -10,9 +10,20 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from fapcodec.errors import InputError
 from fapcodec.render.camera import Camera
 
 COARSEST_WIDTH = 80  # halve while the next level stays at least this wide: CIF gives 88
+MIN_WIDTH, MIN_HEIGHT = 64, 48  # smaller pictures leave the face a few pixels wide
+
+
+def check_analysable(width: int, height: int, source) -> None:
+    """Refuse pictures too small to analyse, naming ``source``."""
+    if width < MIN_WIDTH or height < MIN_HEIGHT:
+        raise InputError(
+            f"{source}: {width}x{height} is too small to analyse "
+            f"(at least {MIN_WIDTH}x{MIN_HEIGHT})"
+        )
 
 
 def auto_levels(width: int, height: int) -> int:
