@@ -50,7 +50,11 @@ class FrameReport:
 
 def synthetic_luma(frame: RenderedFrame) -> np.ndarray:
     """Luma exactly as a rendered frame stored in 8-bit video would have it."""
-    return np.rint(rgb_to_luma(frame.colour_uint8()))
+    return luma_of_8bit(frame.colour_uint8())
+
+
+def luma_of_8bit(colour: np.ndarray) -> np.ndarray:
+    return np.rint(rgb_to_luma(colour))
 
 
 class Tracker:
@@ -133,13 +137,16 @@ class Tracker:
             # the system gets one column per active parameter
             vertices, jacobian = vertex_jacobian(self.scene, params, active, compact=True)
         with self._timed("render"):
-            full = self.renderers[0].render(vertices)
-            frame = full if level == 0 else self.renderers[level].render(vertices)
+            frame = self.renderers[level].render(vertices)
+            # on coarser levels the full-size render only feeds the synthetic image
+            colour = (
+                frame.colour_uint8() if level == 0 else self.renderers[0].render_colour(vertices)
+            )
         # The synthetic image goes through the same pyramid as the real one, so that at the
         # true parameters the two agree on every level; only the geometry is rendered at
         # the level's own resolution.
         with self._timed("pyramid"):
-            synthetic = pyramid(synthetic_luma(full), level + 1)[level]
+            synthetic = pyramid(luma_of_8bit(colour), level + 1)[level]
         with self._timed("system"):
             return build_system(
                 frame,
