@@ -18,12 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.run import psnr
 from fapcodec.coding import read_stream
 from fapcodec.coding.statistics import stream_statistics
 from fapcodec.decoder import render_decoded
 from fapcodec.encoder import DEFAULT_QUALITY_DB, EncoderSettings, analyse, encode_parameters
 from fapcodec.model import load_model
+from fapcodec.quality import psnr
 from fapcodec.render.camera import Camera
 from fapcodec.render.sensitivity import image_sensitivity
 from fapcodec.scene import Scene
@@ -52,7 +52,7 @@ def coding_results(talking_values: np.ndarray, frames_luma: list[np.ndarray]) ->
 
         def video_psnr(path: Path) -> list[float]:
             decoded = open_video(path).frames_luma()
-            return [min(psnr(a, b), 99.0) for a, b in zip(frames_luma, decoded, strict=True)]
+            return [psnr(a, b) for a, b in zip(frames_luma, decoded, strict=True)]
 
         unquantised_path = Path(tmp) / "unquantised.y4m"
         render_sequence(scene, talking_values, unquantised_path, FPS)

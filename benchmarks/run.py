@@ -15,6 +15,7 @@ import numpy as np
 
 from fapcodec.analysis.tracker import AnalysisSettings, Tracker, synthetic_luma, track
 from fapcodec.model import load_model
+from fapcodec.quality import psnr
 from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.synthesis import TABLE1, table1, talking
@@ -22,11 +23,6 @@ from fapcodec.synthesis import TABLE1, table1, talking
 RESULTS = Path(__file__).parent / "results"
 TALKING_FRAMES = 100
 FPS = 12.5
-
-
-def psnr(a: np.ndarray, b: np.ndarray) -> float:
-    mse = float(np.mean((np.asarray(a, float) - np.asarray(b, float)) ** 2))
-    return float("inf") if mse == 0 else 10 * np.log10(255.0**2 / mse)
 
 
 def render_luma(tracker: Tracker, values: np.ndarray) -> list[np.ndarray]:
