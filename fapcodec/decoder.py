@@ -6,8 +6,11 @@ depends on the GL implementation and is not.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from fapcodec.coding import DecodedStream, StreamHeader, read_stream
 from fapcodec.errors import BitstreamError, InputError
@@ -59,3 +62,21 @@ def render_decoded(
     check_model(stream.header, model)
     scene = Scene(model, stream.header.camera)
     render_sequence(scene, stream.values(model.layout), output, stream.header.fps, progress)
+
+
+@dataclass(frozen=True)
+class DecodedPicture:
+    rgb: np.ndarray  # (H, W, 3) uint8, what the decoder shows
+    face: np.ndarray  # (H, W) bool: inside the head model's silhouette (the facial area)
+
+
+def decoded_pictures(stream: DecodedStream, model: HeadModel) -> Iterator[DecodedPicture]:
+    """Every decoded frame as shown, with the facial area it covers (for quality figures)."""
+    from fapcodec.render.renderer import Renderer
+
+    check_model(stream.header, model)
+    scene = Scene(model, stream.header.camera)
+    renderer = Renderer(model, scene.camera)
+    for row in stream.values(model.layout):
+        frame = renderer.render(scene.vertices(row))
+        yield DecodedPicture(rgb=frame.colour_uint8(), face=frame.silhouette)
