@@ -17,6 +17,7 @@ from importlib import resources
 import numpy as np
 
 from fapcodec.model.assets import HeadModel
+from fapcodec.render.appearance import Photo
 from fapcodec.render.camera import Camera
 from fapcodec.render.context import gl_context
 
@@ -66,14 +67,32 @@ def _shader(name: str) -> str:
 
 
 class Renderer:
-    """Renders one model at one picture size; reuse it for every frame of a sequence."""
+    """Renders one model at one picture size; reuse it for every frame of a sequence.
 
-    def __init__(self, model: HeadModel, camera: Camera, background=BACKGROUND):
+    With a ``photo`` (a person's first frame mapped onto the model, see
+    ``fapcodec.render.appearance``) the surface it saw shows the photo and the rest the
+    model's own texture; ``backdrop`` (an (H, W, 3) uint8 picture of the camera's size)
+    fills what the model does not cover, else the flat ``background`` colour.
+    """
+
+    def __init__(
+        self,
+        model: HeadModel,
+        camera: Camera,
+        background=BACKGROUND,
+        photo: Photo | None = None,
+        backdrop: np.ndarray | None = None,
+    ):
         import moderngl
 
         self.model = model
         self.camera = camera
         self.background = tuple(background)
+        self._backdrop = None
+        if backdrop is not None:
+            if backdrop.shape != (camera.height, camera.width, 3):
+                raise ValueError(f"a backdrop of shape {backdrop.shape} does not fit {camera}")
+            self._backdrop = np.asarray(backdrop, np.float32)
         self.triangles = model.basis.triangles
         ctx = gl_context()
         self._ctx = ctx
@@ -97,14 +116,29 @@ class Renderer:
         uv = (model.basis.N @ model.texture_coordinates)[corners].astype("f4")
         shade = baked_shading(model)[corners].astype("f4")
         self._positions = ctx.buffer(reserve=len(corners) * 12)
-        self._uv = ctx.buffer(uv.tobytes())
-        self._shade = ctx.buffer(shade.tobytes())
+        if photo is None:
+            photo_uv = np.zeros((len(corners), 2), "f4")
+            photo_weight = np.zeros(len(corners), "f4")
+            photo_image = np.zeros((1, 1, 3), np.uint8)
+        else:
+            photo_uv = photo.vertex_uv[corners].astype("f4")
+            photo_weight = photo.vertex_weight[corners].astype("f4")
+            photo_image = np.ascontiguousarray(photo.image)
+        self._photo = ctx.texture(
+            (photo_image.shape[1], photo_image.shape[0]), 3, photo_image.tobytes()
+        )
+        # the photo is mapped about 1:1 onto the picture: no mipmaps needed
+        self._photo.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self._photo.repeat_x = self._photo.repeat_y = False
+        self._buffers = [ctx.buffer(a.tobytes()) for a in (uv, shade, photo_uv, photo_weight)]
         self._vao = ctx.vertex_array(
             self._program,
             [
                 (self._positions, "3f", "in_position"),
-                (self._uv, "2f", "in_uv"),
-                (self._shade, "1f", "in_shade"),
+                (self._buffers[0], "2f", "in_uv"),
+                (self._buffers[1], "1f", "in_shade"),
+                (self._buffers[2], "2f", "in_photo_uv"),
+                (self._buffers[3], "1f", "in_photo_weight"),
             ],
         )
         size = (camera.width, camera.height)
@@ -150,7 +184,9 @@ class Renderer:
         ctx.disable(moderngl.CULL_FACE)
         self._fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         self._texture.use(0)
+        self._photo.use(1)
         self._program["albedo"].value = 0
+        self._program["photo"].value = 1
         self._vao.render(moderngl.TRIANGLES)
 
     def _read_colour(self) -> np.ndarray:
@@ -160,5 +196,9 @@ class Renderer:
         rgba = np.frombuffer(self._fbo.read(components=4, attachment=0, dtype="f4"), "f4")
         rgba = rgba.reshape(h, w, 4)[::-1]
         colour = rgba[..., :3] * 255.0
-        colour[rgba[..., 3] == 0.0] = np.array(self.background, np.float32) * 255.0
+        uncovered = rgba[..., 3] == 0.0
+        if self._backdrop is None:
+            colour[uncovered] = np.array(self.background, np.float32) * 255.0
+        else:
+            colour[uncovered] = self._backdrop[uncovered]
         return colour

@@ -7,8 +7,12 @@ uniform vec2 depth_range;  // near, far (mm)
 in vec3 in_position;
 in vec2 in_uv;
 in float in_shade;
+in vec2 in_photo_uv;
+in float in_photo_weight;
 out float v_shade;
 out vec2 v_uv;
+out vec2 v_photo_uv;
+out float v_photo_weight;
 out vec3 v_bary;
 out float v_depth;
 flat out int v_triangle;
@@ -25,5 +29,7 @@ void main() {
     v_triangle = gl_VertexID / 3;
     v_shade = in_shade;
     v_uv = in_uv;
+    v_photo_uv = in_photo_uv;
+    v_photo_weight = in_photo_weight;
     v_depth = z;
 }

@@ -1,0 +1,144 @@
+"""Shape adaptation: the generic head warped to one person's proportions.
+
+The paper's real-video experiment uses a laser scan of the person; we have one generic head
+and adapt it with a few shape parameters estimated from the first frame (and carried in
+the bitstream, so the decoder builds the same head). Each parameter is a smooth warp of
+the model frame (x the face's left, y up, z out of the face; mm, origin at the skull
+centre): two relative scales of the whole head, and mm shifts of the eye, nose and mouth
+regions with Gaussian fall-off, so the surface stays smooth. Rigid parts (eyeballs, teeth,
+the mouth cavity) move with the region they sit in, and the pivots of the FAP rotations
+(eyelids about the eyeball centre, the jaw) are warped with the same function, so every
+FAP means the same motion on the adapted head. FAPUs are recomputed from the warped
+feature points, as MPEG-4 defines them on the person's face.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from fapcodec.errors import InputError
+from fapcodec.model.assets import HeadModel, Rotation
+
+# (name, unit, limit): the limits keep a shape a face, whatever a detector returned
+SHAPE_PARAMETERS = (
+    ("face_width", "relative", 0.35),  # x scale of the whole head, minus 1
+    ("face_height", "relative", 0.35),  # y scale about eye level, minus 1
+    ("eye_separation", "mm", 12.0),  # each eye region moves outwards by half of this
+    ("eye_height", "mm", 15.0),  # both eye regions (eyes, lids, brows) move up
+    ("nose_height", "mm", 15.0),  # the nose moves up
+    ("mouth_height", "mm", 15.0),  # lips, teeth and mouth cavity move up
+)
+SHAPE_NAMES = tuple(name for name, _, _ in SHAPE_PARAMETERS)
+SHAPE_LIMITS = np.array([limit for _, _, limit in SHAPE_PARAMETERS])
+
+# Regional shifts move a core rigidly (so eyelids stay on their eyeball and lips on their
+# teeth) and fall off as a Gaussian beyond it: (core radius, fall-off sigma), mm
+EYE_REGION, NOSE_REGION, MOUTH_REGION = (16.0, 12.0), (8.0, 10.0), (27.0, 14.0)
+RIGID_IN_REGION = {"eyeball_l": "eye_l", "eyeball_r": "eye_r", "teeth_upper": "mouth"}
+RIGID_IN_REGION |= {"teeth_lower": "mouth", "mouth_cavity": "mouth"}
+
+
+@dataclass(frozen=True)
+class Shape:
+    """Values of :data:`SHAPE_PARAMETERS`, in that order; all zero is the generic head."""
+
+    values: tuple[float, ...] = (0.0,) * len(SHAPE_PARAMETERS)
+
+    def __post_init__(self):
+        values = np.asarray(self.values, dtype=float)
+        if values.shape != (len(SHAPE_PARAMETERS),) or not np.all(np.isfinite(values)):
+            raise InputError(f"a shape has {len(SHAPE_PARAMETERS)} finite values")
+        outside = np.abs(values) > SHAPE_LIMITS + 1e-12
+        if np.any(outside):
+            name = SHAPE_NAMES[int(np.argmax(outside))]
+            raise InputError(f"shape parameter {name} is outside its limit")
+
+    @classmethod
+    def clipped(cls, values) -> Shape:
+        return cls(tuple(float(v) for v in np.clip(values, -SHAPE_LIMITS, SHAPE_LIMITS)))
+
+    @property
+    def is_generic(self) -> bool:
+        return not any(self.values)
+
+    def as_dict(self) -> dict[str, float]:
+        return dict(zip(SHAPE_NAMES, self.values, strict=True))
+
+
+class ShapeWarp:
+    """The warp of one shape over the generic model; ``apply`` maps model-frame points."""
+
+    def __init__(self, model: HeadModel, shape: Shape):
+        self.shape = shape
+        features = model.feature_positions()
+        self.eyes = (features["3.5"], features["3.6"])  # the eyes' centres (pupils), l/r
+        self.nose = features["9.3"]
+        self.mouth = 0.5 * (features["8.3"] + features["8.4"])
+        # Rigid parts follow their region's centre: their control points get its weight.
+        self.rigid_region = np.full(len(model.control_points), "", dtype=object)
+        for k, name in enumerate(model.object_names):
+            if name in RIGID_IN_REGION:
+                corners = np.unique(model.triangles[model.triangle_object == k])
+                self.rigid_region[corners] = RIGID_IN_REGION[name]
+
+    def apply(self, points: np.ndarray, rigid_region: np.ndarray | None = None) -> np.ndarray:
+        """The warped points; ``rigid_region`` names, per point, a region it moves with
+        rigidly ('' for none), e.g. the eyeball of a control point."""
+        width, height, separation, eye_up, nose_up, mouth_up = self.shape.values
+        p = np.asarray(points, dtype=float)
+        regions = np.full(len(p), "", dtype=object) if rigid_region is None else rigid_region
+        eye_l = self._weight(p, self.eyes[0], EYE_REGION, regions == "eye_l")
+        eye_r = self._weight(p, self.eyes[1], EYE_REGION, regions == "eye_r")
+        nose = self._weight(p, self.nose, NOSE_REGION, np.zeros(len(p), bool))
+        mouth = self._weight(p, self.mouth, MOUTH_REGION, regions == "mouth")
+        shift = np.zeros_like(p)
+        shift[:, 0] = 0.5 * separation * (eye_l - eye_r)
+        shift[:, 1] = eye_up * np.maximum(eye_l, eye_r) + nose_up * nose + mouth_up * mouth
+        warped = p + shift
+        warped[:, 0] *= 1.0 + width
+        warped[:, 1] *= 1.0 + height  # about y = 0, the eyes' height
+        return warped
+
+    @staticmethod
+    def _weight(points, centre, region, rigid) -> np.ndarray:
+        """1 within the region's core (in the face's plane x, y) and on rigid parts, a
+        Gaussian fall-off outside. Only points in front of the skull centre take part:
+        the back of the head keeps its shape."""
+        core, sigma = region
+        distance = np.linalg.norm(points[:, :2] - centre[:2], axis=1)
+        outside = np.maximum(distance - core, 0.0)
+        front = np.clip(points[:, 2] / 40.0, 0.0, 1.0)
+        return np.where(rigid, 1.0, np.exp(-(outside**2) / (2.0 * sigma**2)) * front)
+
+
+def adapt_model(model: HeadModel, shape: Shape) -> HeadModel:
+    """``model`` with its control points and FAP rotation pivots warped by ``shape``.
+
+    The result keeps the generic model's name and fingerprint (a stream records the generic
+    model and the shape) and its spline basis, which depends on the topology only."""
+    if shape.is_generic:
+        return model
+    warp = ShapeWarp(model, shape)
+    control_points = warp.apply(model.control_points, warp.rigid_region)
+    tables = {
+        fap: dataclasses.replace(
+            table,
+            rotations=tuple(
+                dataclasses.replace(r, pivot=_warp_pivot(warp, r)) for r in table.rotations
+            ),
+        )
+        for fap, table in model.fap_tables.items()
+    }
+    adapted = dataclasses.replace(model, control_points=control_points, fap_tables=tables)
+    adapted.__dict__["basis"] = model.basis  # cached_property: same topology, same N
+    return adapted
+
+
+def _warp_pivot(warp: ShapeWarp, rotation: Rotation) -> np.ndarray:
+    """A pivot moves rigidly with the points it turns when they are a rigid part."""
+    regions = set(warp.rigid_region[rotation.indices])
+    region = regions.pop() if len(regions) == 1 else ""
+    return warp.apply(rotation.pivot[None], np.array([region], dtype=object))[0]
