@@ -9,6 +9,7 @@ from .common import FapcodecGroup
 from .decode import decode
 from .encode import encode
 from .info import info
+from .report import report
 from .synth import synth
 
 
@@ -27,3 +28,4 @@ main.add_command(analyze)
 main.add_command(encode)
 main.add_command(decode)
 main.add_command(info)
+main.add_command(report)

@@ -16,6 +16,11 @@ from fapcodec.errors import BitstreamError
 MAX_EXP_GOLOMB_PREFIX = 31
 
 
+def exp_golomb_length(value: int) -> int:
+    """Bits of the unsigned Exp-Golomb code of ``value``."""
+    return 2 * (value + 1).bit_length() - 1
+
+
 class BitWriter:
     """Appends fields to a growing bit sequence."""
 

@@ -17,7 +17,7 @@ from collections.abc import Iterator, Sequence
 
 import numpy as np
 
-from fapcodec.coding.bits import BitReader, BitWriter
+from fapcodec.coding.bits import BitReader, BitWriter, exp_golomb_length
 from fapcodec.coding.huffman import MAX_CODE_LENGTH, HuffmanCode
 from fapcodec.errors import BitstreamError
 
@@ -92,6 +92,37 @@ def read_delta_packet(
     if len(residuals) != count:
         raise BitstreamError("a run of unchanged parameters passes the end of the frame")
     return residuals, symbols_read
+
+
+def symbol_spans(symbols: Sequence[int], count: int) -> Iterator[tuple[int, int, int]]:
+    """(symbol, first parameter, how many parameters it codes) of each symbol of one
+    decoded delta packet of ``count`` parameters, in scan order."""
+    position = 0
+    for symbol in symbols:
+        if symbol <= ESCAPE:
+            span = 1
+        elif symbol == END:
+            span = count - position
+        else:
+            span = symbol - RUN_BASE
+        yield symbol, position, span
+        position += span
+
+
+def symbol_meaning(symbol: int) -> str:
+    """What a symbol of the alphabet codes, in words."""
+    if symbol < ESCAPE:
+        return f"change {symbol - CHANGE_OFFSET:+d}" if symbol != CHANGE_OFFSET else "unchanged"
+    if symbol == ESCAPE:
+        return "escape"
+    if symbol == END:
+        return "end"
+    return f"run {symbol - RUN_BASE}"
+
+
+def escape_length(residual: int) -> int:
+    """Bits that follow an escape codeword: the Exp-Golomb magnitude and the sign."""
+    return exp_golomb_length(abs(residual) - (MAX_CHANGE + 1)) + 1
 
 
 def write_refresh_packet(writer: BitWriter, levels: Sequence[int]) -> None:

@@ -1,5 +1,6 @@
 """Where a stream's bits go: rates, bits per frame, and the symbols' entropy against the
-Huffman bits actually spent (``fapcodec info`` and the coding benchmark)."""
+Huffman bits actually spent (``fapcodec info`` and the coding benchmark); per frame, per
+refresh packet, per parameter and per symbol (``fapcodec report``)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,8 @@ import math
 
 import numpy as np
 
-from fapcodec.coding.quantiser import PREDICT_LINEAR
+from fapcodec.coding.packets import symbol_meaning
+from fapcodec.coding.quantiser import PREDICT_LINEAR, from_micro
 from fapcodec.coding.stream import DecodedStream
 
 
@@ -16,8 +18,7 @@ def stream_statistics(stream: DecodedStream) -> dict:
     header = stream.header
     frames = header.frame_count
     seconds = frames / float(header.fps)
-    refresh = np.arange(frames) % header.refresh_interval == 0
-    refresh[0] = False  # frame 0 travels in the header
+    refresh = _refresh_frames(header)
     delta = ~refresh
     delta[0] = False
     counts = stream.symbol_counts
@@ -76,3 +77,63 @@ def stream_statistics(stream: DecodedStream) -> dict:
         "damage": [{"first": d.first, "last": d.last, "reason": d.reason} for d in stream.damage],
         "skipped_chunks": stream.skipped_chunks,
     }
+
+
+ACTIVE_FAPS = 6  # the FAP tracks a report shows
+
+
+def stream_report(stream: DecodedStream, active_faps: int = ACTIVE_FAPS) -> dict:
+    """``stream_statistics`` and the detail behind it, JSON-ready: the bits of every frame
+    (frame 0's are its values in the header; a damaged frame's are 0) and of every refresh
+    packet, the bits each coded parameter costs, the symbol histogram, the coding
+    efficiency (entropy / Huffman bits), and the decoded tracks of the ``active_faps``
+    FAPs whose values vary most (standard deviation over the frames, normalised units)."""
+    stats = stream_statistics(stream)
+    bits = stream.frame_bits
+    header = stream.header
+    parameters = [
+        {
+            "parameter": c.spec.column,
+            "name": c.spec.name,
+            "codeword_bits": float(codeword),
+            "escape_bits": int(escape),
+            "bits": float(codeword + escape),
+        }
+        for c, codeword, escape in zip(
+            header.coded, stream.parameter_codeword_bits, stream.parameter_escape_bits, strict=True
+        )
+    ]
+    histogram = [
+        {
+            "symbol": symbol,
+            "meaning": symbol_meaning(symbol),
+            "count": count,
+            "codeword_length": stream.code_lengths[symbol],
+        }
+        for symbol, count in sorted(stream.symbol_counts.items())
+    ]
+    values = from_micro(stream.micro)
+    faps = [k for k, c in enumerate(header.coded) if c.spec.fap is not None]
+    spread = values[:, faps].std(axis=0) if faps else np.zeros(0)
+    active = [faps[k] for k in np.argsort(-spread, kind="stable")[:active_faps]]
+    return {
+        **stats,
+        "bits_per_frame": bits.tolist(),
+        "refresh_packets": [
+            {"frame": int(f), "bits": int(bits[f])} for f in np.flatnonzero(_refresh_frames(header))
+        ],
+        "parameters": parameters,
+        "symbol_histogram": histogram,
+        # no symbols (every frame a refresh, or one frame): nothing was coded, no efficiency
+        "coding_efficiency": (
+            stats["symbol_entropy_bits"] / stats["huffman_bits"] if stats["huffman_bits"] else None
+        ),
+        "active_faps": {header.coded[k].spec.column: values[:, k].tolist() for k in active},
+    }
+
+
+def _refresh_frames(header) -> np.ndarray:
+    """Which frames are coded by a refresh packet (frame 0 travels in the header)."""
+    refresh = np.arange(header.frame_count) % header.refresh_interval == 0
+    refresh[0] = False
+    return refresh

@@ -23,9 +23,12 @@ from fapcodec.coding.huffman import LENGTH_FIELD_BITS, HuffmanCode
 from fapcodec.coding.integrity import MAX_CHECK_BITS, chunk_crc, packet_check, segment_crc
 from fapcodec.coding.packets import (
     ALPHABET_SIZE,
+    ESCAPE,
+    escape_length,
     read_delta_packet,
     read_refresh_packet,
     symbol_counts,
+    symbol_spans,
     write_delta_packet,
     write_refresh_packet,
 )
@@ -119,6 +122,11 @@ class DecodedStream(Reconstruction):
     damage: list[Damage] = field(default_factory=list)
     frame_bits: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     symbol_counts: dict[int, int] = field(default_factory=dict)  # undamaged delta packets
+    # Where the codeword bits of the undamaged delta packets go, per coded parameter: a run's
+    # or an end's codeword is shared equally by the parameters it covers.
+    parameter_codeword_bits: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    # the bits after each parameter's escape codewords (magnitude and sign)
+    parameter_escape_bits: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     code_lengths: tuple[int, ...] = ()
     file_bytes: int = 0
     packet_bytes: int = 0  # the PKTS chunk's data
@@ -447,6 +455,8 @@ def _decode_packets(header, code, first, table, packets: bytes) -> DecodedStream
     frame_bits = np.zeros(header.frame_count, np.int64)
     frame_bits[0] = _refresh_bits(first)
     counts: dict[int, int] = {}
+    codeword_bits = np.zeros(count)
+    escape_bits = np.zeros(count, np.int64)
     damage = []
     for segment in table:
         data = packets[segment.offset : segment.offset + segment.length]
@@ -465,23 +475,28 @@ def _decode_packets(header, code, first, table, packets: bytes) -> DecodedStream
             damage.append(Damage(start, segment.frames.stop - 1, reason))
             good = range(segment.frames.start, start)
         for frame in good:  # statistics of the packets that were used
-            bits, frame_symbols = symbols[frame]
+            bits, frame_symbols, residuals = symbols[frame]
             frame_bits[frame] = bits
-            for symbol in frame_symbols:
+            for symbol, position, span in symbol_spans(frame_symbols, count):
                 counts[symbol] = counts.get(symbol, 0) + 1
+                codeword_bits[position : position + span] += code.lengths[symbol] / span
+                if symbol == ESCAPE:
+                    escape_bits[position] += escape_length(residuals[position])
     return DecodedStream(
         header=header,
         micro=levels * loop.steps,
         damage=damage,
         frame_bits=frame_bits,
         symbol_counts=counts,
+        parameter_codeword_bits=codeword_bits,
+        parameter_escape_bits=escape_bits,
         code_lengths=code.lengths,
     )
 
 
 def _decode_segment(header, code, loop, frames, reader, levels, symbols):
-    """Decode one segment into ``levels``, recording (bits, Huffman symbols) of each packet
-    in ``symbols``; returns (first bad frame, reason), or None if all is well."""
+    """Decode one segment into ``levels``, recording (bits, Huffman symbols, residuals) of
+    each packet in ``symbols``; returns (first bad frame, reason), or None if all is well."""
     count = len(header.coded)
     for frame in frames:
         start = reader.position
@@ -491,7 +506,7 @@ def _decode_segment(header, code, loop, frames, reader, levels, symbols):
                 absolute = read_refresh_packet(reader, count)
                 if not _in_range(absolute, header.coded):
                     raise BitstreamError("refresh packet outside the parameters' ranges")
-                frame_symbols = []
+                frame_symbols, residuals = [], []
             else:
                 residuals, frame_symbols = read_delta_packet(reader, code, count)
             end = reader.position
@@ -504,7 +519,7 @@ def _decode_segment(header, code, loop, frames, reader, levels, symbols):
         except BitstreamError as exc:
             return frame, str(exc)
         levels[frame] = decoded
-        symbols[frame] = (reader.position - start, frame_symbols)
+        symbols[frame] = (reader.position - start, frame_symbols, residuals)
     try:
         reader.skip_padding()
         _require(reader.remaining == 0, "segment has bits after its last packet")

@@ -1,0 +1,89 @@
+"""fapcodec report: where a stream's bits go, its decoded quality, and a plot of both."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+from pathlib import Path
+
+import click
+
+from fapcodec.coding.statistics import stream_report
+from fapcodec.decoder import read_stream_file
+from fapcodec.fileio import atomic_output, check_not_an_input
+from fapcodec.model import load_model
+from fapcodec.reporting import reference_quality, report_lines, write_plot
+from fapcodec.video import open_video
+
+from .common import model_option, progress_bar, quiet_option
+
+
+@click.command()
+@click.argument(
+    "stream_path", metavar="IN.fapc", type=click.Path(exists=True, dir_okay=False, path_type=Path)
+)
+@click.option(
+    "--reference",
+    "reference_path",
+    type=click.Path(exists=True, path_type=Path),
+    help="The video the stream was coded from: adds luma PSNR per frame, full and facial area.",
+)
+@click.option(
+    "--json",
+    "json_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Also write the report as one JSON object to this file.",
+)
+@click.option(
+    "--plot",
+    "plot_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Also draw bits per frame, PSNR per frame and the most active FAPs into this PNG.",
+)
+@model_option
+@quiet_option
+def report(stream_path: Path, reference_path, json_path, plot_path, model_path, quiet):
+    """Report where the bits of IN.fapc go and, with --reference, its decoded quality.
+
+    Prints the summary of `fapcodec info`, the coding efficiency (symbol entropy against
+    the Huffman bits spent), the bits of each coded parameter (a run's or an end's codeword
+    shared by the parameters it covers), the symbol histogram and the bits of every frame.
+    With --reference VIDEO (same picture size and frame count), every frame is rendered
+    and its luma PSNR measured over the full frame and over the facial area (inside the
+    head model's silhouette); this needs OpenGL and the stream's head model (--model).
+
+    The JSON holds every key of `fapcodec info --json` plus bits_per_frame,
+    refresh_packets, parameters, symbol_histogram, coding_efficiency, active_faps (the
+    decoded tracks of the FAPs that vary most) and, with --reference, quality (psnr_db,
+    face_psnr_db, psnr_mean_db, face_psnr_mean_db).
+
+    \b
+    Example:
+      fapcodec report talking.fapc
+      fapcodec report talking.fapc --reference talking.y4m --json report.json --plot report.png
+    """
+    outputs = [p for p in (json_path, plot_path) if p is not None]
+    inputs = [stream_path, *([reference_path] if reference_path else [])]
+    for k, output in enumerate(outputs):
+        check_not_an_input(output, inputs + outputs[:k])
+    reference = model = None
+    if reference_path is not None:
+        model = load_model(model_path)
+        reference = open_video(reference_path)
+    stream = read_stream_file(stream_path, model)
+    figures = stream_report(stream)
+    with contextlib.ExitStack() as files:
+        # claimed before the rendering, so a bad output path fails at once
+        json_tmp = files.enter_context(atomic_output(json_path)) if json_path else None
+        plot_tmp = files.enter_context(atomic_output(plot_path)) if plot_path else None
+        if reference is not None:
+            with progress_bar(stream.header.frame_count, "measuring", quiet) as bar:
+                figures["quality"] = reference_quality(stream, model, reference, bar.update)
+        if json_tmp is not None:
+            json_tmp.write_text(json.dumps({"stream": str(stream_path), **figures}, indent=2))
+        if plot_tmp is not None:
+            write_plot(plot_tmp, figures, stream_path.name)
+    for line in report_lines(stream_path, figures):
+        click.echo(line)
+    if outputs:
+        click.echo(f"wrote {' and '.join(str(p) for p in outputs)}")
