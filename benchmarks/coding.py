@@ -108,7 +108,7 @@ def talking_input() -> tuple[np.ndarray, list[np.ndarray]]:
         path = Path(tmp) / "talking.y4m"
         render_sequence(scene, truth, path, FPS)
         frames = list(open_video(path).frames_luma())
-    return analyse(scene, frames), frames
+    return analyse(scene, frames)[0], frames
 
 
 def main() -> None:

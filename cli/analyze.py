@@ -16,6 +16,7 @@ from fapcodec.scene import Scene
 from fapcodec.video import open_video
 
 from .common import model_option, progress_bar, quiet_option
+from .verbose import echo_analysis_statistics
 
 
 @click.command()
@@ -48,7 +49,9 @@ from .common import model_option, progress_bar, quiet_option
 @click.option("--global-only", is_flag=True, help="Estimate head rotation and translation only.")
 @model_option
 @quiet_option
-@click.option("--verbose", "-v", is_flag=True, help="Print per-frame iterations and residual.")
+@click.option(
+    "--verbose", "-v", is_flag=True, help="Print per-frame iterations per level and residual."
+)
 def analyze(
     video, faps_path, init_path, levels, max_iterations, global_only, model_path, quiet, verbose
 ):
@@ -79,12 +82,7 @@ def analyze(
     with progress_bar(source.frame_count, "analysing", quiet) as bar:
         values, reports = track(tracker, source.frames_luma(), initial, progress=bar.update)
     if verbose:
-        for k, report in enumerate(reports):
-            click.echo(
-                f"frame {k}: iterations per level {report.iterations}, "
-                f"residual {report.residual:.2f}",
-                err=True,
-            )
+        echo_analysis_statistics(reports)
     write_parameter_csv(faps_path, model.layout, values)
     steps = np.mean([sum(r.iterations) for r in reports])
     click.echo(f"analysed {len(values)} frames ({steps:.1f} steps per frame) -> {faps_path}")

@@ -28,6 +28,7 @@ from fapcodec.scene import Scene
 from fapcodec.video import DEFAULT_FPS, open_video
 
 from .common import model_option, parse_fps, parse_size, progress_bar, quiet_option
+from .verbose import echo_analysis_statistics
 
 CIF = (352, 288)
 
@@ -67,7 +68,12 @@ CIF = (352, 288)
 )
 @model_option
 @quiet_option
-def encode(source: Path, output, faps_path, fps, size, quality, refresh, model_path, quiet):
+@click.option(
+    "--verbose", "-v", is_flag=True, help="Print the analysis' iterations per level and residual."
+)
+def encode(
+    source: Path, output, faps_path, fps, size, quality, refresh, model_path, quiet, verbose
+):
     """Analyse INPUT and code its parameters into a stream.
 
     INPUT is a video (.y4m, .mp4 or a directory of PNGs), analysed frame by frame, or a
@@ -105,7 +111,9 @@ def encode(source: Path, output, faps_path, fps, size, quality, refresh, model_p
             fps = video.fps
             stream_header(scene, fps, video.frame_count, settings)  # refuse before analysing
             with progress_bar(video.frame_count, "analysing", quiet) as bar:
-                values = analyse(scene, video.frames_luma(), progress=bar.update)
+                values, reports = analyse(scene, video.frames_luma(), progress=bar.update)
+            if verbose:
+                echo_analysis_statistics(reports)
         stream = encode_parameters(scene, values, fps, settings)
         stream_tmp.write_bytes(stream.data)
         if faps_tmp is not None:

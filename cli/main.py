@@ -20,6 +20,13 @@ def main():
 
     A 3D head model animated by MPEG-4 facial animation parameters (FAPs) is fitted to
     video, the FAPs are coded at well under 1 kbit/s, and the decoder renders the head.
+
+    \b
+    Example:
+      fapcodec synth --script talking -o talking.y4m
+      fapcodec encode talking.y4m -o talking.fapc
+      fapcodec decode talking.fapc -o decoded.mp4
+      fapcodec report talking.fapc --reference talking.y4m --plot report.png
     """
 
 

@@ -12,6 +12,7 @@ import dataclasses
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,6 +23,9 @@ from fapcodec.coding.quantiser import layout_columns
 from fapcodec.coding.stream import MAX_REFRESH_INTERVAL, check_header
 from fapcodec.errors import InputError
 from fapcodec.scene import Scene
+
+if TYPE_CHECKING:  # the tracker imports GL, loaded only once there is work
+    from fapcodec.analysis.tracker import FrameReport
 
 # Measured on the 100-frame talking head at CIF (docs/FORMAT.md, "Rate and quality"):
 # 0.49 kbit/s of FAP payload and 43.4 dB decoded PSNR against the input.
@@ -39,13 +43,13 @@ class EncoderSettings:
 
 def analyse(
     scene: Scene, frames_luma: Iterable[np.ndarray], progress: Callable[[int], None] | None = None
-) -> np.ndarray:
-    """The unquantised parameter estimates of every frame, starting from neutral."""
+) -> tuple[np.ndarray, list[FrameReport]]:
+    """The unquantised parameter estimates of every frame, starting from neutral, and how
+    the analysis of each frame went."""
     from fapcodec.analysis.tracker import AnalysisSettings, Tracker, track
 
     tracker = Tracker(scene, AnalysisSettings())
-    values, _ = track(tracker, frames_luma, scene.layout.zeros(), progress=progress)
-    return values
+    return track(tracker, frames_luma, scene.layout.zeros(), progress=progress)
 
 
 def encode_parameters(

@@ -1,0 +1,32 @@
+"""The --verbose output of the analysis, shared by analyze and encode."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import click
+import numpy as np
+
+if TYPE_CHECKING:  # the tracker imports GL, which commands load only once there is work
+    from fapcodec.analysis.tracker import FrameReport
+
+
+def echo_analysis_statistics(reports: Sequence[FrameReport]) -> None:
+    """On stderr, per frame: the Gauss-Newton steps on each pyramid level (coarsest first)
+    and the rms temporal difference left on the finest; then the means over the frames."""
+    for k, report in enumerate(reports):
+        click.echo(
+            f"frame {k}: iterations per level {' '.join(map(str, report.iterations))}, "
+            f"residual {report.residual:.2f}",
+            err=True,
+        )
+    if reports:
+        per_level = np.mean([r.iterations for r in reports], axis=0)
+        residuals = [r.residual for r in reports]
+        click.echo(
+            f"mean iterations per level (coarsest first) "
+            f"{' '.join(f'{n:.1f}' for n in per_level)}, residual mean {np.mean(residuals):.2f} "
+            f"max {np.max(residuals):.2f}",
+            err=True,
+        )
