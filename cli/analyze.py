@@ -8,9 +8,10 @@ import click
 import numpy as np
 
 from fapcodec.analysis.pyramid import check_analysable
+from fapcodec.fapfile import read_parameter_sequence
 from fapcodec.fileio import check_not_an_input
 from fapcodec.model import load_model
-from fapcodec.params import read_parameter_csv, write_parameter_csv
+from fapcodec.params import write_parameter_csv
 from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.video import open_video
@@ -32,7 +33,8 @@ from .verbose import echo_analysis_statistics
     "--init",
     "init_path",
     type=click.Path(exists=True, dir_okay=False, path_type=Path),
-    help="Parameter CSV whose first row is the first frame's start (default: neutral).",
+    help="Parameter CSV or MPEG-4 .fap file whose first frame is the first frame's start "
+    "(default: neutral).",
 )
 @click.option(
     "--levels",
@@ -72,7 +74,7 @@ def analyze(
     model = load_model(model_path)
     initial = model.layout.zeros()
     if init_path is not None:
-        initial = read_parameter_csv(init_path, model.layout)[0]
+        initial = read_parameter_sequence(init_path, model.layout)[0]
     from fapcodec.analysis.tracker import AnalysisSettings, Tracker, track
 
     settings = AnalysisSettings(

@@ -2,20 +2,43 @@
 
 from __future__ import annotations
 
+import contextlib
+import warnings
+
 import click
+
+from fapcodec.fapfile import FapFileWarning
 
 from .analyze import analyze
 from .common import FapcodecGroup
 from .decode import decode
 from .encode import encode
+from .export_fap import export_fap
 from .info import info
 from .report import report
 from .synth import synth
 
 
+@contextlib.contextmanager
+def warnings_as_lines():
+    """The library's warnings to the user print as one line on stderr, like its errors."""
+    with warnings.catch_warnings():
+        show_default = warnings.showwarning
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            if issubclass(category, FapFileWarning):
+                click.echo(f"fapcodec: warning: {message}", err=True)
+            else:
+                show_default(message, category, filename, lineno, file, line)
+
+        warnings.showwarning = show
+        yield
+
+
 @click.group(cls=FapcodecGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="fapcodec")
-def main():
+@click.pass_context
+def main(ctx):
     """Model-based video coding of talking heads (Eisert & Girod 1997).
 
     A 3D head model animated by MPEG-4 facial animation parameters (FAPs) is fitted to
@@ -28,6 +51,7 @@ def main():
       fapcodec decode talking.fapc -o decoded.mp4
       fapcodec report talking.fapc --reference talking.y4m --plot report.png
     """
+    ctx.with_resource(warnings_as_lines())
 
 
 main.add_command(synth)
@@ -36,3 +60,4 @@ main.add_command(encode)
 main.add_command(decode)
 main.add_command(info)
 main.add_command(report)
+main.add_command(export_fap)

@@ -13,7 +13,8 @@ from fapcodec.model import load_model
 from fapcodec.params import parameter_csv_text
 from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
-from fapcodec.synthesis import load_script
+from fapcodec.synthesis import SCRIPT_FILE_SUFFIXES, load_script, script_frame_rate
+from fapcodec.video import DEFAULT_FPS
 
 from .common import model_option, parse_fps, parse_size, progress_bar, quiet_option
 
@@ -23,10 +24,13 @@ from .common import model_option, parse_fps, parse_size, progress_bar, quiet_opt
     "--script",
     default="talking",
     show_default=True,
-    help="table1 (the paper's Table 1 pair), talking (a speaking head) or a parameter .csv.",
+    help="table1 (the paper's Table 1 pair), talking (a speaking head), a parameter .csv or "
+    "an MPEG-4 .fap file.",
 )
 @click.option("--frames", type=click.IntRange(1, 100_000), help="Frames to render.")
-@click.option("--fps", default="12.5", show_default=True, callback=parse_fps, help="Frame rate.")
+@click.option(
+    "--fps", callback=parse_fps, help="Frame rate (default: a .fap script's own, else 12.5)."
+)
 @click.option(
     "--size", default="352x288", show_default=True, callback=parse_size, help="WIDTHxHEIGHT."
 )
@@ -51,12 +55,14 @@ def synth(script, frames, fps: Fraction, size, output: Path, truth, model_path, 
     Example:
       fapcodec synth --script talking -o talking.y4m --truth talking.csv
       fapcodec synth --script table1 --size 176x144 -o pair/
+      fapcodec synth --script anger.fap -o anger.mp4        # at the file's frame rate
     """
-    script_path = [Path(script)] if script.lower().endswith(".csv") else []
+    script_path = [Path(script)] if script.lower().endswith(SCRIPT_FILE_SUFFIXES) else []
     check_not_an_input(output, script_path)
     if truth is not None:
         check_not_an_input(truth, [*script_path, output])
     model = load_model(model_path)
+    fps = fps or script_frame_rate(script, DEFAULT_FPS)
     values = load_script(script, model.layout, frames, float(fps))
     scene = Scene(model, Camera.for_size(*size))
     from fapcodec.render.sequence import render_sequence  # GL only once there is work

@@ -1,13 +1,16 @@
-"""Parameter sequences to render: the paper's Table 1 pair, a talking head, or a CSV file."""
+"""Parameter sequences to render: the paper's Table 1 pair, a talking head, or a file
+(parameter CSV or MPEG-4 .fap)."""
 
 from __future__ import annotations
 
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 
 from fapcodec.errors import InputError
-from fapcodec.params import ParameterLayout, read_parameter_csv, round_for_csv
+from fapcodec.fapfile import read_fap_header, read_parameter_sequence
+from fapcodec.params import ParameterLayout, round_for_csv
 
 # The paper's Table 1: ten parameters changed between two frames, all others 0.
 TABLE1 = {
@@ -120,8 +123,11 @@ def talking(layout: ParameterLayout, frames: int, fps: float) -> np.ndarray:
     return round_for_csv(values)
 
 
+SCRIPT_FILE_SUFFIXES = (".csv", ".fap")
+
+
 def load_script(script: str, layout: ParameterLayout, frames: int | None, fps: float):
-    """Resolve ``--script``: a built-in name or a parameter CSV file."""
+    """Resolve ``--script``: a built-in name, a parameter CSV or an MPEG-4 .fap file."""
     if script == "table1":
         if frames not in (None, 2):
             raise InputError("the table1 script has exactly 2 frames (leave out --frames)")
@@ -129,13 +135,22 @@ def load_script(script: str, layout: ParameterLayout, frames: int | None, fps: f
     if script == "talking":
         return talking(layout, TALKING_FRAMES if frames is None else frames, fps)
     path = Path(script)
-    if path.suffix.lower() != ".csv" or not path.exists():
+    if path.suffix.lower() not in SCRIPT_FILE_SUFFIXES or not path.exists():
         raise InputError(
-            f"unknown script '{script}': use {' or '.join(BUILTIN_SCRIPTS)}, or a parameter .csv"
+            f"unknown script '{script}': use {' or '.join(BUILTIN_SCRIPTS)}, "
+            "a parameter .csv or an MPEG-4 .fap file"
         )
-    values = read_parameter_csv(path, layout)
+    values = read_parameter_sequence(path, layout)
     if frames is not None:
         if frames > len(values):
             raise InputError(f"{path} has {len(values)} frames, fewer than --frames {frames}")
         values = values[:frames]
     return values
+
+
+def script_frame_rate(script: str, default: Fraction) -> Fraction:
+    """The rate a script carries: a .fap file's header rate; ``default`` for the others."""
+    path = Path(script)
+    if path.suffix.lower() == ".fap" and path.is_file():
+        return read_fap_header(path).fps
+    return default
