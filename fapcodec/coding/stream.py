@@ -21,6 +21,7 @@ import numpy as np
 from fapcodec.coding.bits import BitReader, BitWriter
 from fapcodec.coding.huffman import LENGTH_FIELD_BITS, HuffmanCode
 from fapcodec.coding.integrity import MAX_CHECK_BITS, chunk_crc, packet_check, segment_crc
+from fapcodec.coding.intra import IntraPicture, pack_intra, unpack_intra
 from fapcodec.coding.packets import (
     ALPHABET_SIZE,
     ESCAPE,
@@ -47,8 +48,9 @@ from fapcodec.params import PARAMETER_TABLE, ParameterLayout
 from fapcodec.render.camera import Camera
 
 SIGNATURE = b"\x89FAP\r\n\x1a\n"
-MAJOR_VERSION, MINOR_VERSION = 1, 0
-HEAD, PACKETS = b"HEAD", b"PKTS"
+# minor 1 adds the INTR chunk (real video); a stream without it is written as 1.0
+MAJOR_VERSION, MINOR_VERSION = 1, 1
+HEAD, INTRA, PACKETS = b"HEAD", b"INTR", b"PKTS"
 CHUNK_OVERHEAD = 12  # u32 length, 4-byte type, u32 CRC-32
 
 MAX_FRAMES = 1_000_000  # 22 hours at 12.5 Hz
@@ -98,6 +100,7 @@ class Reconstruction:
 
     header: StreamHeader
     micro: np.ndarray  # (frames, coded) values in micro-units, in header.coded order
+    intra: IntraPicture | None = None  # the person (real video); None: the model's texture
 
     def values(self, layout: ParameterLayout) -> np.ndarray:
         """(frames, parameters) in ``layout``'s columns; parameters not coded are 0."""
@@ -134,8 +137,11 @@ class DecodedStream(Reconstruction):
     minor_version: int = MINOR_VERSION
 
 
-def write_stream(header: StreamHeader, micro: np.ndarray) -> EncodedStream:
-    """Code ``micro`` ((frames, coded) values in micro-units, header.coded order)."""
+def write_stream(
+    header: StreamHeader, micro: np.ndarray, intra: IntraPicture | None = None
+) -> EncodedStream:
+    """Code ``micro`` ((frames, coded) values in micro-units, header.coded order), with the
+    intra picture of a real video if given."""
     micro = np.asarray(micro, dtype=np.int64)
     check_header(header)
     if micro.shape != (header.frame_count, len(header.coded)):
@@ -158,12 +164,13 @@ def write_stream(header: StreamHeader, micro: np.ndarray) -> EncodedStream:
     data = b"".join(
         [
             SIGNATURE,
-            bytes([MAJOR_VERSION, MINOR_VERSION]),
+            bytes([MAJOR_VERSION, 0 if intra is None else MINOR_VERSION]),
             chunk(HEAD, head),
+            b"" if intra is None else chunk(INTRA, pack_intra(intra)),
             chunk(PACKETS, b"".join(segments)),
         ]
     )
-    return EncodedStream(header, levels * loop.steps, data)
+    return EncodedStream(header, levels * loop.steps, intra, data)
 
 
 def chunk(chunk_type: bytes, data: bytes) -> bytes:
@@ -282,7 +289,7 @@ def read_stream(data: bytes) -> DecodedStream:
             f"stream version {major}.{minor} is not supported (this fapcodec reads "
             f"{MAJOR_VERSION}.x)"
         )
-    head = packets = None
+    head = packets = intra = None
     skipped = []
     for chunk_type, chunk_data, crc_ok in _chunks(data, len(SIGNATURE) + 2):
         name = chunk_type.decode("ascii")
@@ -296,6 +303,12 @@ def read_stream(data: bytes) -> DecodedStream:
             head = chunk_data
         elif chunk_type == PACKETS:
             packets = chunk_data  # damage inside is found per segment and concealed
+        elif chunk_type == INTRA and minor >= 1:
+            if intra is not None:
+                raise BitstreamError("the stream has two 'INTR' chunks")
+            if not crc_ok:
+                raise BitstreamError("the intra picture is damaged (CRC-32 mismatch)")
+            intra = unpack_intra(chunk_data)
         elif chunk_type[:1].isupper():
             raise BitstreamError(
                 f"unsupported critical chunk '{name}' (stream version {major}.{minor})"
@@ -306,6 +319,7 @@ def read_stream(data: bytes) -> DecodedStream:
         raise BitstreamError("the stream is truncated: no packet data")
     header, code, first, table = _parse_head(head, len(packets))
     decoded = _decode_packets(header, code, first, table, packets)
+    decoded.intra = intra
     decoded.file_bytes = len(data)
     decoded.packet_bytes = len(packets)
     decoded.skipped_chunks = skipped

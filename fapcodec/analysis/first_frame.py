@@ -1,0 +1,286 @@
+"""Fitting the generic head to the person in the first frame (real video).
+
+The paper starts from a laser scan placed by hand; we start from the picture. OpenCV's
+bundled Haar cascades find the face box and the eyes; the mouth line is the darkest row
+of the lower face where the anthropometric proportions put it. Given those points (or
+eye centres and mouth corners from the user, ``--init-points``), a small Gauss-Newton fit
+finds the head translation, its roll and the shape parameters of
+``fapcodec.model.shape`` (face width and height, eye separation, eye, nose and mouth
+heights) that project the model's feature points (FDP 3.5/3.6 pupils, 8.3/8.4 lip corners)
+onto them. The face box enters through where the detector puts it on the generic head
+itself (rendered at the neutral placement), so no box-to-face convention is assumed.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from fapcodec.errors import InputError
+from fapcodec.model import HeadModel
+from fapcodec.model.shape import SHAPE_NAMES, Shape, ShapeWarp, adapt_model
+from fapcodec.params import TRANSLATIONS
+from fapcodec.render.camera import Camera, Placement
+from fapcodec.scene import Scene
+
+EYES, LIP_CORNERS = ("3.5", "3.6"), ("8.3", "8.4")  # the face's left first
+ROLL_FAP = 50
+# Measurement noise of each kind of point, in pixels at CIF, or as a fraction of the face
+# box for its edges (a Haar box is placed to about a tenth of its size)
+EYE_SIGMA, MOUTH_SIGMA, USER_SIGMA, BOX_SIGMA = 2.0, 3.0, 1.0, 0.08
+# Prior spread of each shape parameter (the same order as SHAPE_PARAMETERS); nose height
+# has no measurement and follows the eyes and the mouth, between which it sits.
+SHAPE_PRIOR = {"face_width": 0.08, "face_height": 0.08, "eye_separation": 4.0}
+SHAPE_PRIOR |= {"eye_height": 4.0, "mouth_height": 4.0}
+GAUSS_NEWTON_STEPS = 12
+INIT_POINTS_HINT = "give the eye centres and mouth corners with --init-points"
+
+
+@dataclass(frozen=True)
+class FacePoints:
+    """Where the face is in a picture, in pixels (x right, y down); image-left first."""
+
+    eyes: tuple[tuple[float, float], tuple[float, float]]
+    mouth: tuple[tuple[float, float], ...]  # the two lip corners, or the mouth centre alone
+    box: tuple[float, float, float, float] | None = None  # x, y, width, height (Haar)
+    source: str = "detected"
+
+
+@dataclass(frozen=True)
+class FirstFrameFit:
+    shape: Shape
+    params: np.ndarray  # the first frame's parameters on the adapted model
+    camera: Camera
+    points: FacePoints
+    rms_error: float  # pixels, of the feature points after the fit
+
+
+def parse_init_points(text: str) -> FacePoints:
+    """``--init-points``: eight numbers, the eye centres then the mouth corners, each pair
+    x,y in pixels of the analysed picture, image-left first."""
+    try:
+        numbers = [float(v) for v in text.replace(";", ",").split(",")]
+    except ValueError:
+        numbers = []
+    if len(numbers) != 8 or not np.all(np.isfinite(numbers)):
+        raise InputError(
+            f"--init-points '{text}' is not 8 numbers: left eye x,y, right eye x,y, "
+            "left mouth corner x,y, right mouth corner x,y (image left first, pixels)"
+        )
+    p = [(numbers[k], numbers[k + 1]) for k in range(0, 8, 2)]
+    if not (p[0][0] < p[1][0] and p[2][0] < p[3][0]):
+        raise InputError("--init-points: give the image-left eye and mouth corner first")
+    return FacePoints(eyes=(p[0], p[1]), mouth=(p[2], p[3]), source="given")
+
+
+def _cascade(name: str) -> cv2.CascadeClassifier:
+    cascade = cv2.CascadeClassifier(cv2.data.haarcascades + name)
+    if cascade.empty():
+        raise InputError(f"OpenCV's Haar cascade {name} is missing (opencv-python-headless < 5)")
+    return cascade
+
+
+@functools.cache
+def _cascades():
+    return (
+        _cascade("haarcascade_frontalface_default.xml"),
+        _cascade("haarcascade_eye.xml"),
+        _cascade("haarcascade_eye_tree_eyeglasses.xml"),
+    )
+
+
+def detect_face_box(gray: np.ndarray) -> tuple[int, int, int, int] | None:
+    """The largest frontal face (Haar), or None."""
+    face, _, _ = _cascades()
+    smallest = max(24, min(gray.shape) // 8)
+    faces = face.detectMultiScale(gray, 1.1, 5, minSize=(smallest, smallest))
+    if not len(faces):
+        return None
+    return tuple(int(v) for v in max(faces, key=lambda f: f[2] * f[3]))
+
+
+def detect_face_points(rgb: np.ndarray) -> FacePoints | None:
+    """Face box, eye centres and mouth centre in an RGB picture, or None without a face."""
+    gray = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
+    box = detect_face_box(gray)
+    if box is None:
+        return None
+    eyes = _detect_eyes(gray, box)
+    if eyes is None:
+        return None
+    return FacePoints(eyes=eyes, mouth=(_mouth_centre(gray, eyes),), box=box)
+
+
+def _detect_eyes(gray, box):
+    """The eye pair in the band of the face box where eyes are, searched enlarged (the
+    cascades need about 20 pixels per eye): one eye in each half, the largest each."""
+    x, y, w, h = box
+    top, bottom = y + h // 5, y + (3 * h) // 5
+    band = gray[top:bottom, x : x + w]
+    scale = max(1.5, 300.0 / w)
+    band = cv2.resize(band, None, fx=scale, fy=scale, interpolation=cv2.INTER_CUBIC)
+    _, eye, eye_glasses = _cascades()
+    for cascade in (eye, eye_glasses):
+        found = cascade.detectMultiScale(band, 1.05, 3, minSize=(band.shape[1] // 8,) * 2)
+        centres = [
+            ((ex + ew / 2) / scale + x, (ey + eh / 2) / scale + top, ew) for ex, ey, ew, eh in found
+        ]
+        left = [c for c in centres if c[0] < x + 0.5 * w]
+        right = [c for c in centres if c[0] >= x + 0.5 * w]
+        if left and right:
+            pick = [max(side, key=lambda c: c[2]) for side in (left, right)]
+            return tuple((float(cx), float(cy)) for cx, cy, _ in pick)
+    return None
+
+
+def _mouth_centre(gray, eyes) -> tuple[float, float]:
+    """The lip line: the darkest row of a band about one eye distance below the eyes
+    (on the generic head, and on most faces, the mouth is 0.9-1.1 eye distances below)."""
+    (lx, ly), (rx, ry) = eyes
+    distance = float(np.hypot(rx - lx, ry - ly))
+    cx, cy = (lx + rx) / 2.0, (ly + ry) / 2.0
+    rows = np.arange(int(cy + 0.8 * distance), int(cy + 1.25 * distance) + 1)
+    half = int(0.25 * distance)
+    columns = slice(max(int(cx) - half, 0), int(cx) + half + 1)
+    rows = rows[(rows >= 0) & (rows < gray.shape[0])]
+    if not len(rows):
+        return cx, cy + distance
+    profile = cv2.GaussianBlur(gray.astype(np.float32), (0, 0), 1.0)[rows, columns].mean(axis=1)
+    return cx, float(rows[int(np.argmin(profile))])
+
+
+def fit_first_frame(model: HeadModel, width: int, height: int, points: FacePoints) -> FirstFrameFit:
+    """Camera, translation, roll and shape that put the model's feature points on
+    ``points`` in a picture of ``width`` x ``height``."""
+    camera = fitted_camera(model, width, height, points)
+    layout = model.layout
+    params = layout.zeros()
+    roll = layout.fap_index(ROLL_FAP)
+    prior_sigma = np.array([SHAPE_PRIOR.get(name, np.inf) for name in SHAPE_NAMES])
+    fitted = [k for k, s in enumerate(prior_sigma) if np.isfinite(s)]
+    box_reference = _box_on_generic_head(model, camera) if points.box is not None else None
+
+    def unknowns_to(x):
+        p = params.copy()
+        p[: len(TRANSLATIONS)] = x[:3]
+        p[roll] = x[3]
+        shape_values = np.zeros(len(SHAPE_NAMES))
+        shape_values[fitted] = x[4:]
+        index = {n: k for k, n in enumerate(SHAPE_NAMES)}
+        shape_values[index["nose_height"]] = 0.5 * (
+            shape_values[index["eye_height"]] + shape_values[index["mouth_height"]]
+        )
+        return p, Shape.clipped(shape_values)
+
+    def residuals(x):
+        p, shape = unknowns_to(x)
+        predicted = _project_features(model, camera, shape, p, box_reference)
+        r = [(predicted["eyes"] - np.array(points.eyes)).ravel() / _sigma(points, EYE_SIGMA)]
+        if len(points.mouth) == 2:
+            r.append((predicted["corners"] - np.array(points.mouth)).ravel() / USER_SIGMA)
+        else:
+            r.append((predicted["mouth"] - np.array(points.mouth[0])) / MOUTH_SIGMA)
+        if points.box is not None:
+            bx, by, bw, bh = points.box
+            edges = np.array([bx, bx + bw, by, by + bh], float)
+            r.append((predicted["box"] - edges) / (BOX_SIGMA * np.array([bw, bw, bh, bh])))
+        r.append(x[4:] / prior_sigma[fitted])
+        return np.concatenate(r)
+
+    x = np.concatenate([params[:3], [params[roll]], np.zeros(len(fitted))])
+    steps = np.concatenate([[0.1, 0.1, 1.0, 1e-4], np.full(len(fitted), 1e-3)])
+    for _ in range(GAUSS_NEWTON_STEPS):
+        r = residuals(x)
+        J = np.stack([(residuals(x + e) - r) / e[k] for k, e in enumerate(np.diag(steps))], 1)
+        update = np.linalg.lstsq(J, -r, rcond=None)[0]
+        x = x + update
+        if np.max(np.abs(update) / steps) < 1e-2:
+            break
+    p, shape = unknowns_to(x)
+    predicted = _project_features(model, camera, shape, p, None)
+    observed = np.array(points.eyes)
+    error = np.sqrt(np.mean(np.sum((predicted["eyes"] - observed) ** 2, axis=1)))
+    limits = np.array([s.range for s in TRANSLATIONS])
+    if np.any(np.abs(p[:3]) > limits) or abs(p[roll]) > 1.0:
+        raise InputError(
+            "the face found in the first frame is too far from the camera's centre or too "
+            f"close/far to be fitted; {INIT_POINTS_HINT}"
+        )
+    return FirstFrameFit(shape, p, camera, points, float(error))
+
+
+def _sigma(points: FacePoints, sigma: float) -> float:
+    return USER_SIGMA if points.source == "given" else sigma
+
+
+def _neutral_eye_depth(model: HeadModel) -> float:
+    return float(Placement.neutral().to_camera(model.feature_positions()[EYES[0]])[2])
+
+
+def fitted_camera(model: HeadModel, width: int, height: int, points: FacePoints) -> Camera:
+    """The camera whose focal length shows the generic head at its neutral distance with
+    the observed eye distance: a real face may be nearer or farther than the neutral
+    placement, and a focal length absorbs that (which the stream's header carries), so
+    the head translation stays small and within its coded range."""
+    features = model.feature_positions()
+    eye_mm = float(np.linalg.norm(features[EYES[0]] - features[EYES[1]]))
+    (lx, ly), (rx, ry) = points.eyes
+    eye_pixels = max(float(np.hypot(rx - lx, ry - ly)), 4.0)
+    focal = eye_pixels * _neutral_eye_depth(model) / eye_mm
+    return Camera(width, height, focal, focal, (width - 1) / 2.0, (height - 1) / 2.0)
+
+
+def _project_features(model, camera, shape, params, box_reference) -> dict[str, np.ndarray]:
+    """Image positions of the eyes, lip corners, mouth centre and face-box edges."""
+    scene = Scene(adapt_model(model, shape), camera)
+    control = scene.control_points(params)
+    features = {name: scene.model.feature_points[name] for name in (*EYES, *LIP_CORNERS)}
+    # a feature point is the limit of its control point (rendered vertex i <-> control i)
+    rows = [features[n] for n in (*EYES, *LIP_CORNERS)]
+    limit = scene.model.basis.N[rows] @ control
+    pixels = camera.project(limit)
+    eyes = pixels[:2][np.argsort(pixels[:2, 0])]
+    corners = pixels[2:][np.argsort(pixels[2:, 0])]
+    result = {"eyes": eyes, "corners": corners, "mouth": corners.mean(axis=0)}
+    if box_reference is not None:
+        # the box edges as points on the face plane, carried by the pose and the scales
+        # (the roll of a few degrees that the fit allows moves them little)
+        box_points = ShapeWarp(model, shape).apply(box_reference) + params[: len(TRANSLATIONS)]
+        box_pixels = camera.project(scene.placement.to_camera(box_points))
+        result["box"] = np.array(
+            [box_pixels[0, 0], box_pixels[1, 0], box_pixels[2, 1], box_pixels[3, 1]]
+        )
+    return result
+
+
+_GENERIC_BOXES: dict[tuple[str, int, int], np.ndarray] = {}
+
+
+def _box_on_generic_head(model: HeadModel, camera: Camera) -> np.ndarray:
+    """Model-frame points of the face box's left, right, top and bottom edge centres where
+    the Haar detector puts the box on the generic head at the neutral placement (computed
+    once per model and picture size)."""
+    key = (model.fingerprint, camera.width, camera.height)
+    if key not in _GENERIC_BOXES:
+        from fapcodec.render.renderer import Renderer
+
+        neutral_camera = Camera.for_size(camera.width, camera.height)
+        scene = Scene(model, neutral_camera)
+        rgb = Renderer(model, neutral_camera).render_colour(scene.vertices(model.layout.zeros()))
+        box = detect_face_box(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
+        if box is None:
+            raise InputError("the Haar face detector does not find the generic head itself")
+        x, y, w, h = box
+        edges = np.array(
+            [[x, y + h / 2], [x + w, y + h / 2], [x + w / 2, y], [x + w / 2, y + h]], float
+        )
+        depth = _neutral_eye_depth(model)
+        xn, yn = neutral_camera.normalised(edges).T
+        # eq. (2) inverted at the eyes' depth: x = -Xn z, y = -Yn z
+        points = np.column_stack([-xn * depth, -yn * depth, np.full(4, depth)])
+        placement = scene.placement
+        _GENERIC_BOXES[key] = (points - placement.translation) @ placement.rotation
+    return _GENERIC_BOXES[key]
