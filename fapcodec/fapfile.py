@@ -22,11 +22,14 @@ to integers costs at most half a unit. Head translation is no FAP (MPEG-4 leaves
 scene transform) and is not in the file; read back it is 0.
 
 Masks. A FAP whose mask is 0 holds its value from the previous frame (0 before the first),
-as MPEG-4 decoders hold untransmitted FAPs; files this module writes set the mask of every
-FAP the model implements in every frame, so they mean the same to a player that resets
-masked-off FAPs to 0 instead. fapcodec's head models animate only low-level FAPs: visemes
-and expressions (FAPs 1, 2), like the values of any FAP the model does not implement, are
-parsed and then ignored, with one :class:`FapFileWarning` per file.
+as a decoder of MPEG-4 FAP streams holds a FAP not sent in a frame. Xface's loader resets
+masked-off FAPs to 0 instead, and its writer masks off zero values: in such a file a FAP
+that returns to 0 keeps its last value here. Files this module writes set the mask of every
+FAP the model implements in every frame, so they mean the same to both kinds of reader.
+
+fapcodec's head models animate only low-level FAPs: visemes and expressions (FAPs 1, 2),
+like the values of any FAP the model does not implement, are parsed and then ignored, with
+one :class:`FapFileWarning` per file.
 """
 
 from __future__ import annotations
