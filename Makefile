@@ -31,8 +31,8 @@ demo: $(STAMP) ## synthesise the talking head, encode it (a few minutes), decode
 test: $(STAMP) ## run the test suite
 	$(BIN)/python -m pytest -q
 
-bench: $(STAMP) ## print the benchmark table
-	$(BIN)/python -m benchmarks.run
+bench: $(STAMP) ## benchmark tables next to x264/x265/AV1 (~8 min); CLIP=video [CLIP_FRAMES=100] adds a clip
+	$(BIN)/python -m benchmarks.run $(if $(CLIP),--clip '$(CLIP)') $(if $(CLIP_FRAMES),--clip-frames $(CLIP_FRAMES))
 
 lint: $(STAMP) ## ruff check and format check
 	$(BIN)/ruff check .

@@ -1,9 +1,10 @@
 """Issue 4's benchmark: rate, decoded-video PSNR and decoding speed of the FAP codec.
 
-``coding_results(talking_values, frames_luma)`` codes the analysis' estimates of the
-talking head at several quality settings, decodes every stream, checks the decoded
+``coding_results(talking_values, reference_luma, face)`` codes the analysis' estimates of
+the talking head at several quality settings, decodes every stream, checks the decoded
 parameters against the encoder's reconstruction, renders them and compares with the input
-frames; it also times decoding the default stream to y4m. ``python -m benchmarks.coding``
+video, full frame and in the facial area; it also times the coding and the decoding of
+the default stream to y4m and to mp4. ``python -m benchmarks.coding``
 runs the whole chain (synth, analysis, coding) and prints a table; the figures in
 docs/FORMAT.md come from it.
 """
@@ -21,7 +22,14 @@ import numpy as np
 from fapcodec.coding import read_stream
 from fapcodec.coding.statistics import stream_statistics
 from fapcodec.decoder import render_decoded
-from fapcodec.encoder import DEFAULT_QUALITY_DB, EncoderSettings, analyse, encode_parameters
+from fapcodec.encoder import (
+    DEFAULT_QUALITY_DB,
+    AnalysisStart,
+    EncoderSettings,
+    analyse,
+    encode_parameters,
+)
+from fapcodec.facial_area import facial_area_mask
 from fapcodec.model import load_model
 from fapcodec.quality import psnr
 from fapcodec.render.camera import Camera
@@ -36,40 +44,54 @@ CIF = (352, 288)
 QUALITIES_DB = (40.0, 42.0, DEFAULT_QUALITY_DB, 46.0, 48.0, 50.0)
 
 
-def coding_results(talking_values: np.ndarray, frames_luma: list[np.ndarray]) -> dict:
+def coding_results(
+    talking_values: np.ndarray, reference_luma: list[np.ndarray], face: np.ndarray
+) -> dict:
     """Rate and quality of coding ``talking_values`` (the analysis' estimates of the input
-    ``frames_luma``, 16..235 luma as read from the input video), one row per quality
-    setting, and the speed of decoding to y4m. Every stream is decoded to a y4m and read
-    back, exactly as ``fapcodec decode`` would write it."""
+    video whose luma planes are ``reference_luma``), one row per quality setting, and the
+    speed of coding and of decoding. PSNR is luma, full frame and over the facial-area
+    mask ``face`` (``fapcodec.facial_area``, the area every codec is measured on). Every
+    stream is decoded to a y4m and read back, exactly as ``fapcodec decode`` writes it;
+    the default one is also decoded to mp4 for its speed."""
     from fapcodec.render.sequence import render_sequence
 
-    height, width = frames_luma[0].shape
+    height, width = reference_luma[0].shape
+    frames = len(talking_values)
     model = load_model()
     scene = Scene(model, Camera.for_size(width, height))
+    start = time.perf_counter()
     sensitivity = image_sensitivity(scene, talking_values)
-    rows, decode_fps = [], None
+    sensitivity_seconds = time.perf_counter() - start
+    rows, timings = [], {"sensitivity_seconds": sensitivity_seconds}
     with tempfile.TemporaryDirectory() as tmp:
 
-        def video_psnr(path: Path) -> list[float]:
-            decoded = open_video(path).frames_luma()
-            return [psnr(a, b) for a, b in zip(frames_luma, decoded, strict=True)]
+        def video_psnr(path: Path) -> tuple[list[float], list[float]]:
+            decoded = list(open_video(path).frames_luma())
+            pairs = list(zip(reference_luma, decoded, strict=True))
+            return [psnr(a, b) for a, b in pairs], [psnr(a, b, face) for a, b in pairs]
 
         unquantised_path = Path(tmp) / "unquantised.y4m"
         render_sequence(scene, talking_values, unquantised_path, FPS)
-        unquantised = video_psnr(unquantised_path)
+        unquantised, unquantised_facial = video_psnr(unquantised_path)
         for quality in QUALITIES_DB:
+            start = time.perf_counter()
             stream = encode_parameters(
                 scene, talking_values, FPS, EncoderSettings(quality_db=quality), sensitivity
             )
+            coding_seconds = time.perf_counter() - start
             decoded = read_stream(stream.data)
             stats = stream_statistics(decoded)
             path = Path(tmp) / f"decoded-{quality:g}.y4m"
             start = time.perf_counter()
             render_decoded(decoded, model, path)
             if quality == DEFAULT_QUALITY_DB:
-                decode_fps = len(talking_values) / (time.perf_counter() - start)
-            curve = video_psnr(path)
-            delta_frames = max(len(talking_values) - 1, 1)
+                timings["coding_seconds"] = coding_seconds
+                timings["decode_y4m_frames_per_second"] = frames / (time.perf_counter() - start)
+                start = time.perf_counter()
+                render_decoded(decoded, model, Path(tmp) / "decoded.mp4")
+                timings["decode_mp4_frames_per_second"] = frames / (time.perf_counter() - start)
+            curve, facial = video_psnr(path)
+            delta_frames = max(frames - 1, 1)
             rows.append(
                 {
                     "quality_db": quality,
@@ -81,19 +103,26 @@ def coding_results(talking_values: np.ndarray, frames_luma: list[np.ndarray]) ->
                     "huffman_bits_per_frame": stats["huffman_bits"] / delta_frames,
                     "psnr_mean_db": float(np.mean(curve)),
                     "psnr_min_db": float(np.min(curve)),
+                    "facial_psnr_mean_db": float(np.mean(facial)),
                     "reconstruction_exact": bool(np.array_equal(decoded.micro, stream.micro)),
                 }
             )
     return {
-        "frames": len(talking_values),
+        "frames": frames,
         "fps": float(FPS),
         "size": f"{width}x{height}",
         "default_quality_db": DEFAULT_QUALITY_DB,
         "rows": rows,
         "analysis_psnr_mean_db": float(np.mean(unquantised)),
         "analysis_psnr_min_db": float(np.min(unquantised)),
-        "decode_frames_per_second": decode_fps,
+        "analysis_facial_psnr_mean_db": float(np.mean(unquantised_facial)),
+        **timings,
     }
+
+
+def default_row(results: dict) -> dict:
+    """The row of ``coding_results`` coded at the encoder's default quality."""
+    return next(r for r in results["rows"] if r["quality_db"] == results["default_quality_db"])
 
 
 def talking_input() -> tuple[np.ndarray, list[np.ndarray]]:
@@ -108,11 +137,12 @@ def talking_input() -> tuple[np.ndarray, list[np.ndarray]]:
         path = Path(tmp) / "talking.y4m"
         render_sequence(scene, truth, path, FPS)
         frames = list(open_video(path).frames_luma())
-    return analyse(scene, frames)[0], frames
+    return analyse(AnalysisStart(scene, scene.layout.zeros()), frames)[0], frames
 
 
 def main() -> None:
-    results = coding_results(*talking_input())
+    values, frames = talking_input()
+    results = coding_results(values, frames, facial_area_mask(frames[0]))
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "coding.json").write_text(json.dumps(results, indent=2) + "\n")
     print_table(results)
@@ -125,7 +155,7 @@ def print_table(results: dict) -> None:
     )
     print(
         f"{'quality':>8} {'payload':>14} {'total':>14} {'coded':>6} "
-        f"{'entropy/Huffman':>16} {'PSNR mean/min':>15}  exact"
+        f"{'entropy/Huffman':>16} {'PSNR mean/min':>15} {'facial':>7}  exact"
     )
     for row in results["rows"]:
         mark = "*" if row["quality_db"] == results["default_quality_db"] else " "
@@ -133,13 +163,13 @@ def print_table(results: dict) -> None:
             f"{row['quality_db']:>6.0f}{mark}  {row['payload_kbit_per_s']:>7.3f} kbit/s "
             f"{row['total_kbit_per_s']:>7.3f} kbit/s {row['coded_parameters']:>6} "
             f"{row['entropy_bits_per_frame']:>7.1f}/{row['huffman_bits_per_frame']:<5.1f}b/f "
-            f"{row['psnr_mean_db']:>6.1f}/{row['psnr_min_db']:<5.1f}dB  "
-            f"{row['reconstruction_exact']}"
+            f"{row['psnr_mean_db']:>6.1f}/{row['psnr_min_db']:<5.1f}dB "
+            f"{row['facial_psnr_mean_db']:>5.1f}dB  {row['reconstruction_exact']}"
         )
     print("targets: payload <= 0.57 kbit/s (aim 0.40), PSNR >= 40 dB (aim 50), exact; * default")
     print(
-        f"decoding to y4m at {results['size']}: {results['decode_frames_per_second']:.1f} "
-        "frames/s (target >= 50)"
+        f"decoding at {results['size']}: to y4m {results['decode_y4m_frames_per_second']:.1f} "
+        f"frames/s (target >= 50), to mp4 {results['decode_mp4_frames_per_second']:.1f} frames/s"
     )
     print(f"(details: {RESULTS / 'coding.json'})")
 
