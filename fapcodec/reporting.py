@@ -56,13 +56,19 @@ def reference_quality(
 
     check_reference(stream, reference)
     full, face = [], []
-    pictures = decoded_pictures(stream, model)
-    for picture, luma in zip(pictures, reference.frames_luma(), strict=True):
+    # a container's frame count can be wrong: the frames actually there must match, too
+    references = reference.frames_luma()
+    for picture in decoded_pictures(stream, model):
+        luma = next(references, None)
+        if luma is None:
+            raise InputError(f"reference {reference.path} ends after {len(full)} frames")
         shown = rgb_to_yuv420(picture.rgb)[0]  # the luma a decoded 8-bit video carries
         full.append(psnr(luma, shown))
         face.append(psnr(luma, shown, picture.face))
         if progress:
             progress(1)
+    if next(references, None) is not None:
+        raise InputError(f"reference {reference.path} has more than {len(full)} frames")
     faced = [v for v in face if not math.isnan(v)]
     return {
         "reference": str(reference.path),
