@@ -9,18 +9,18 @@ from __future__ import annotations
 
 import contextlib
 from abc import ABC, abstractmethod
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
 from types import TracebackType
-from typing import TypeVar
+from typing import BinaryIO, TypeVar
 
 import numpy as np
 
 from fapcodec.errors import InputError
 from fapcodec.fileio import atomic_output
-from fapcodec.video.colour import rgb_to_luma, rgb_to_yuv420
+from fapcodec.video.colour import rgb_to_luma, rgb_to_yuv420, yuv420_to_rgb
 
 MAX_SIZE = 8192  # larger than any talking-head video; a bigger value is a corrupt header
 DEFAULT_FPS = Fraction(25, 2)  # the paper's 12.5 Hz
@@ -44,6 +44,42 @@ def check_fps(fps: Fraction, path: Path | str) -> Fraction:
     return rate
 
 
+def open_for_reading(path: Path) -> BinaryIO:
+    try:
+        return open(path, "rb")
+    except OSError as error:
+        raise InputError(f"cannot read {path}: {error.strerror}") from error
+
+
+def read_planes(file: BinaryIO, width: int, height: int) -> Planes | None:
+    """The next I420 frame (Y, then U, then V, no padding), or None if the file ends first."""
+    luma_size = width * height
+    chroma_size = luma_size // 4
+    data = bytearray(luma_size + 2 * chroma_size)
+    if file.readinto(data) != len(data):
+        return None
+    samples = np.frombuffer(data, np.uint8)
+    chroma_shape = (height // 2, width // 2)
+    return (
+        samples[:luma_size].reshape(height, width),
+        samples[luma_size : luma_size + chroma_size].reshape(chroma_shape),
+        samples[luma_size + chroma_size :].reshape(chroma_shape),
+    )
+
+
+@dataclass(frozen=True)
+class Timeline:
+    """When each frame of a video is shown, in seconds from the first, and when the last ends."""
+
+    times: Sequence[Fraction]  # non-decreasing, starting at 0
+    end: Fraction
+
+    @classmethod
+    def uniform(cls, frame_count: int, fps: Fraction) -> Timeline:
+        """Frame n at n / fps: formats that store a rate but no timestamps."""
+        return cls([Fraction(n) / fps for n in range(frame_count)], frame_count / fps)
+
+
 @dataclass
 class Video(ABC):
     """A video opened for reading; the ``frames_*`` iterators each restart at frame 0.
@@ -61,6 +97,15 @@ class Video(ABC):
         if self.frame_count == 0:
             raise InputError(f"{self.path}: holds no frames")
 
+    @property
+    def stored_size(self) -> tuple[int, int]:
+        """Width and height of the pictures in the file, before any conforming."""
+        return self.width, self.height
+
+    def timeline(self) -> Timeline:
+        """When each frame is shown; what resampling to another rate goes by."""
+        return Timeline.uniform(self.frame_count, self.fps)
+
     @abstractmethod
     def frames_rgb(self) -> Iterator[np.ndarray]:
         """HxWx3 uint8 RGB frames."""
@@ -72,6 +117,20 @@ class Video(ABC):
     def frames_luma(self) -> Iterator[np.ndarray]:
         """HxW float32 luma on the 16..235 scale."""
         return (rgb_to_luma(rgb) for rgb in self.frames_rgb())
+
+
+class PlanarVideo(Video):
+    """A video whose frames are 4:2:0 planes; RGB and luma derive from them."""
+
+    @abstractmethod
+    def frames_yuv(self) -> Iterator[Planes]:
+        """(Y, U, V) uint8 4:2:0 planes."""
+
+    def frames_rgb(self) -> Iterator[np.ndarray]:
+        return (yuv420_to_rgb(*planes) for planes in self.frames_yuv())
+
+    def frames_luma(self) -> Iterator[np.ndarray]:
+        return (Y.astype(np.float32) for Y, _, _ in self.frames_yuv())
 
 
 _Writer = TypeVar("_Writer", bound="VideoWriter")

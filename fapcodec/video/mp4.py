@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
 from typing import TypeVar
@@ -17,12 +17,14 @@ import av
 import numpy as np
 
 from fapcodec.errors import InputError
-from fapcodec.video.base import Planes, Video, VideoWriter, check_frame_size
+from fapcodec.video.base import Planes, Timeline, Video, VideoWriter, check_frame_size
 from fapcodec.video.colour import rgb_to_yuv420
 
 # H.264 VUI code points (ITU-T H.273): SMPTE 170M is BT.601 at 525 lines; 1 is limited range.
 _BT601 = 6
 _LIMITED_RANGE = 1
+# libavformat's flag for demuxers whose files carry no timestamps (raw elementary streams).
+_AVFMT_NOTIMESTAMPS = 0x0080
 
 _Frame = TypeVar("_Frame")
 
@@ -87,6 +89,11 @@ class AvVideo(Video):
     they carry none of swscale's YUV-to-RGB rounding (about half a level, biased down).
     """
 
+    timestamps: Timeline = field(repr=False)
+
+    def timeline(self) -> Timeline:
+        return self.timestamps
+
     def frames_rgb(self) -> Iterator[np.ndarray]:
         return self._decode(lambda frame: frame.to_ndarray(format="rgb24"))
 
@@ -108,21 +115,66 @@ class AvVideo(Video):
             stream = container.streams.video[0]
             stream.thread_type = "AUTO"
             for frame in container.decode(stream):
-                if (frame.width, frame.height) != (self.width, self.height):
-                    raise InputError(f"{self.path}: frame size changes within the video")
+                _check_same_size(frame, self.width, self.height, self.path)
                 yield convert(frame)
 
 
-def read_video(path: Path | str) -> AvVideo:
-    """Open a video file with PyAV; counts frames by decoding when the container cannot say."""
+def read_video(path: Path | str, fps: Fraction | None = None) -> AvVideo:
+    """Open a video file with PyAV, decoding it once to count its frames and time them.
+
+    Containers often state no frame count (Matroska, raw streams) or one that is not what
+    decodes, so the count is what the decoder gives. ``fps`` is the rate of a raw stream
+    that states none (an H.264 stream without timing information, MJPEG); other files
+    keep their own.
+    """
     path = Path(path)
     with _av_errors("read", path), av.open(str(path)) as container:
         if not container.streams.video:
             raise InputError(f"{path}: holds no video stream")
         stream = container.streams.video[0]
-        rate = stream.average_rate or stream.guessed_rate
-        if not rate:
-            raise InputError(f"{path}: the video stream declares no frame rate")
-        frame_count = stream.frames or sum(1 for _ in container.decode(stream))
-        width, height = stream.codec_context.width, stream.codec_context.height
-    return AvVideo(path, width, height, Fraction(rate), frame_count)
+        stream.thread_type = "AUTO"
+        frames = container.decode(stream)
+        first = next(frames, None)
+        if first is None:
+            raise InputError(f"{path}: holds no frames")
+        width, height = first.width, first.height
+        stamps = [first.pts]
+        for frame in frames:
+            _check_same_size(frame, width, height, path)
+            stamps.append(frame.pts)
+        if container.format.flags & _AVFMT_NOTIMESTAMPS or None in stamps:
+            # A raw stream's timestamps are FFmpeg's invention (25 Hz unless the codec
+            # states a rate); only the rate the bitstream itself carries counts.
+            rate = stream.codec_context.framerate or fps
+            if not rate:
+                raise InputError(f"{path}: the stream states no frame rate: give --fps F")
+            timeline = Timeline.uniform(len(stamps), Fraction(rate))
+        else:
+            rate = stream.average_rate or stream.guessed_rate or fps
+            if not rate:
+                raise InputError(f"{path}: the video stream declares no frame rate")
+            timeline = _container_timeline(stamps, Fraction(stream.time_base), Fraction(rate))
+    return AvVideo(path, width, height, Fraction(rate), len(stamps), timeline)
+
+
+def _container_timeline(stamps: list[int], tick: Fraction, fps: Fraction) -> Timeline:
+    """Times from the first frame; the last frame lasts one nominal frame period.
+
+    A time within half a tick of the nominal grid n / fps is put on it: containers round
+    (Matroska to milliseconds, so 12 frames at 29.97 Hz start at 400 ms instead of 400.4),
+    and rounding must not decide which frame is shown at an output time.
+    """
+    times, latest = [], stamps[0]
+    for stamp in stamps:
+        # The decoder returns frames in display order; a stamp that goes back is damage,
+        # and holding the previous time keeps the timeline non-decreasing.
+        latest = max(latest, stamp)
+        time = (latest - stamps[0]) * tick
+        on_grid = round(time * fps) / fps
+        times.append(on_grid if abs(time - on_grid) <= tick / 2 else time)
+    return Timeline(times, times[-1] + 1 / fps)
+
+
+def _check_same_size(frame: av.VideoFrame, width: int, height: int, path: Path) -> None:
+    if (frame.width, frame.height) != (width, height):
+        raise InputError(f"{path}: frame size changes within the video")

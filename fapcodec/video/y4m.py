@@ -16,8 +16,15 @@ from typing import BinaryIO
 import numpy as np
 
 from fapcodec.errors import InputError
-from fapcodec.video.base import Planes, Video, VideoWriter, check_frame_size
-from fapcodec.video.colour import rgb_to_yuv420, yuv420_to_rgb
+from fapcodec.video.base import (
+    PlanarVideo,
+    Planes,
+    VideoWriter,
+    check_frame_size,
+    open_for_reading,
+    read_planes,
+)
+from fapcodec.video.colour import rgb_to_yuv420
 
 _MAGIC = b"YUV4MPEG2"
 _MAX_LINE = 4096  # far beyond any real header; stops a binary file being read as one line
@@ -53,50 +60,28 @@ class Y4MWriter(VideoWriter):
 
 
 @dataclass
-class Y4MVideo(Video):
+class Y4MVideo(PlanarVideo):
     data_offset: int  # where the first FRAME marker starts
 
     def frames_yuv(self) -> Iterator[Planes]:
-        luma_size = self.width * self.height
-        chroma_shape = (self.height // 2, self.width // 2)
-        chroma_size = luma_size // 4
-        frame_size = luma_size + 2 * chroma_size
-        with _open(self.path) as file:
+        with open_for_reading(self.path) as file:
             file.seek(self.data_offset)
             for index in range(self.frame_count):
                 _read_frame_marker(file, self.path, index)
-                data = bytearray(frame_size)
-                if file.readinto(data) != frame_size:
+                planes = read_planes(file, self.width, self.height)
+                if planes is None:
                     raise _truncated(self.path, index)
-                samples = np.frombuffer(data, np.uint8)
-                yield (
-                    samples[:luma_size].reshape(self.height, self.width),
-                    samples[luma_size : luma_size + chroma_size].reshape(chroma_shape),
-                    samples[luma_size + chroma_size :].reshape(chroma_shape),
-                )
-
-    def frames_rgb(self) -> Iterator[np.ndarray]:
-        return (yuv420_to_rgb(*planes) for planes in self.frames_yuv())
-
-    def frames_luma(self) -> Iterator[np.ndarray]:
-        return (Y.astype(np.float32) for Y, _, _ in self.frames_yuv())
+                yield planes
 
 
 def read_y4m(path: Path | str) -> Y4MVideo:
     """Open a .y4m file, checking its header and that every frame is complete."""
     path = Path(path)
-    with _open(path) as file:
+    with open_for_reading(path) as file:
         header = file.readline(_MAX_LINE)
         width, height, fps = _parse_header(header, path)
         frame_count = _count_frames(file, path, width * height * 3 // 2)
     return Y4MVideo(path, width, height, fps, frame_count, data_offset=len(header))
-
-
-def _open(path: Path) -> BinaryIO:
-    try:
-        return open(path, "rb")
-    except OSError as error:
-        raise InputError(f"cannot read {path}: {error.strerror}") from error
 
 
 def _parse_header(line: bytes, path: Path) -> tuple[int, int, Fraction]:
