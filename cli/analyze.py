@@ -14,9 +14,9 @@ from fapcodec.model import load_model
 from fapcodec.params import write_parameter_csv
 from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
-from fapcodec.video import open_video
+from fapcodec.video import CIF, open_video
 
-from .common import model_option, progress_bar, quiet_option
+from .common import model_option, parse_fps, parse_size, progress_bar, quiet_option
 from .verbose import echo_analysis_statistics
 
 
@@ -28,6 +28,22 @@ from .verbose import echo_analysis_statistics
     required=True,
     type=click.Path(dir_okay=False, path_type=Path),
     help="Write the estimated parameters of every frame to this CSV.",
+)
+@click.option(
+    "--fps",
+    callback=parse_fps,
+    help="Resample VIDEO to this rate by its timestamps (default: its own). The rate of a "
+    ".yuv (required) or of PNGs [12.5], which store none.",
+)
+@click.option(
+    "--size",
+    callback=parse_size,
+    help="WIDTHxHEIGHT to analyse at: VIDEO is centre-cropped to its aspect and scaled [352x288].",
+)
+@click.option(
+    "--input-size",
+    callback=parse_size,
+    help="WIDTHxHEIGHT of the frames of a raw .yuv VIDEO (not the analysis size: --size).",
 )
 @click.option(
     "--init",
@@ -55,7 +71,18 @@ from .verbose import echo_analysis_statistics
     "--verbose", "-v", is_flag=True, help="Print per-frame iterations per level and residual."
 )
 def analyze(
-    video, faps_path, init_path, levels, max_iterations, global_only, model_path, quiet, verbose
+    video,
+    faps_path,
+    fps,
+    size,
+    input_size,
+    init_path,
+    levels,
+    max_iterations,
+    global_only,
+    model_path,
+    quiet,
+    verbose,
 ):
     """Estimate the parameters of every frame of VIDEO by analysis-by-synthesis.
 
@@ -69,8 +96,8 @@ def analyze(
       fapcodec analyze talking.y4m --faps estimated.csv
     """
     check_not_an_input(faps_path, [video, *([init_path] if init_path else [])])
-    source = open_video(video)
-    check_analysable(source.width, source.height, video)
+    source = open_video(video, fps=fps, size=size or CIF, input_size=input_size)
+    check_analysable(*source.stored_size, video)
     model = load_model(model_path)
     initial = model.layout.zeros()
     if init_path is not None:

@@ -25,12 +25,10 @@ from fapcodec.model import load_model
 from fapcodec.params import parameter_csv_text, read_parameter_csv
 from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
-from fapcodec.video import DEFAULT_FPS, open_video
+from fapcodec.video import CIF, DEFAULT_FPS, open_video
 
 from .common import model_option, parse_fps, parse_size, progress_bar, quiet_option
 from .verbose import echo_analysis_statistics
-
-CIF = (352, 288)
 
 
 @click.command()
@@ -49,9 +47,22 @@ CIF = (352, 288)
     help="Also write the unquantised estimates of the analysis to this CSV.",
 )
 @click.option(
-    "--fps", callback=parse_fps, help="Frame rate (default: the video's; 12.5 for a CSV)."
+    "--fps",
+    callback=parse_fps,
+    help="Frame rate: a video is resampled to it by its timestamps (default: its own); "
+    "the rate of a CSV [12.5], a .yuv (required) or PNGs [12.5], which store none.",
 )
-@click.option("--size", callback=parse_size, help="WIDTHxHEIGHT for a CSV input [352x288].")
+@click.option(
+    "--size",
+    callback=parse_size,
+    help="WIDTHxHEIGHT: a video is centre-cropped to its aspect and scaled to it for the "
+    "analysis; the picture of a CSV [352x288].",
+)
+@click.option(
+    "--input-size",
+    callback=parse_size,
+    help="WIDTHxHEIGHT of the frames of a raw .yuv INPUT (not the analysis size: --size).",
+)
 @click.option(
     "--quality",
     type=click.FloatRange(20, 80),
@@ -72,11 +83,22 @@ CIF = (352, 288)
     "--verbose", "-v", is_flag=True, help="Print the analysis' iterations per level and residual."
 )
 def encode(
-    source: Path, output, faps_path, fps, size, quality, refresh, model_path, quiet, verbose
+    source: Path,
+    output,
+    faps_path,
+    fps,
+    size,
+    input_size,
+    quality,
+    refresh,
+    model_path,
+    quiet,
+    verbose,
 ):
     """Analyse INPUT and code its parameters into a stream.
 
-    INPUT is a video (.y4m, .mp4 or a directory of PNGs), analysed frame by frame, or a
+    INPUT is a video (.y4m, .mp4, .mov, .mkv, .webm, .avi, raw .264 or .yuv, or a directory
+    of PNGs), conformed to --size and --fps and analysed frame by frame, or a
     parameter CSV, coded as it is (no analysis; --size and --fps give the picture).
 
     \b
@@ -89,8 +111,8 @@ def encode(
     is_csv = source.suffix.lower() == ".csv" and source.is_file()
     if is_csv and faps_path is not None:
         raise InputError("--faps writes the analysis' estimates; a CSV INPUT is not analysed")
-    if not is_csv and size is not None:
-        raise InputError("--size is for a CSV INPUT; a video is coded at its own size")
+    if is_csv and input_size is not None:
+        raise InputError("--input-size is the frame size of a raw .yuv INPUT, not of a CSV")
     check_not_an_input(output, [source])
     if faps_path is not None:
         check_not_an_input(faps_path, [source, output])
@@ -105,8 +127,8 @@ def encode(
             scene = Scene(model, Camera.for_size(*(size or CIF)))
             fps = fps or DEFAULT_FPS
         else:
-            video = open_video(source, fps)
-            check_analysable(video.width, video.height, source)
+            video = open_video(source, fps=fps, size=size or CIF, input_size=input_size)
+            check_analysable(*video.stored_size, source)
             scene = Scene(model, Camera.for_size(video.width, video.height))
             fps = video.fps
             stream_header(scene, fps, video.frame_count, settings)  # refuse before analysing
