@@ -8,16 +8,24 @@ import click
 import numpy as np
 
 from fapcodec.analysis.pyramid import check_analysable
+from fapcodec.encoder import analyse, start_analysis
 from fapcodec.fapfile import read_parameter_sequence
 from fapcodec.fileio import check_not_an_input
 from fapcodec.model import load_model
 from fapcodec.params import write_parameter_csv
-from fapcodec.render.camera import Camera
-from fapcodec.scene import Scene
 from fapcodec.video import CIF, open_video
 
-from .common import model_option, parse_fps, parse_size, progress_bar, quiet_option
-from .verbose import echo_analysis_statistics
+from .common import (
+    first_frame,
+    init_points_option,
+    model_option,
+    parse_fps,
+    parse_size,
+    progress_bar,
+    quiet_option,
+    texture_option,
+)
+from .verbose import echo_analysis_statistics, held_frames_note
 
 
 @click.command()
@@ -65,6 +73,8 @@ from .verbose import echo_analysis_statistics
     help="Gauss-Newton steps per pyramid level.",
 )
 @click.option("--global-only", is_flag=True, help="Estimate head rotation and translation only.")
+@texture_option
+@init_points_option
 @model_option
 @quiet_option
 @click.option(
@@ -80,6 +90,8 @@ def analyze(
     levels,
     max_iterations,
     global_only,
+    texture,
+    init_points,
     model_path,
     quiet,
     verbose,
@@ -99,19 +111,22 @@ def analyze(
     source = open_video(video, fps=fps, size=size or CIF, input_size=input_size)
     check_analysable(*source.stored_size, video)
     model = load_model(model_path)
-    initial = model.layout.zeros()
+    initial = None
     if init_path is not None:
         initial = read_parameter_sequence(init_path, model.layout)[0]
-    from fapcodec.analysis.tracker import AnalysisSettings, Tracker, track
+    from fapcodec.analysis.tracker import AnalysisSettings
 
     settings = AnalysisSettings(
         levels=levels, max_iterations=max_iterations, global_only=global_only
     )
-    tracker = Tracker(Scene(model, Camera.for_size(source.width, source.height)), settings)
+    start = start_analysis(model, first_frame(source), texture, initial, init_points)
     with progress_bar(source.frame_count, "analysing", quiet) as bar:
-        values, reports = track(tracker, source.frames_luma(), initial, progress=bar.update)
+        values, reports = analyse(start, source.frames_luma(), bar.update, settings)
     if verbose:
         echo_analysis_statistics(reports)
     write_parameter_csv(faps_path, model.layout, values)
     steps = np.mean([sum(r.iterations) for r in reports])
-    click.echo(f"analysed {len(values)} frames ({steps:.1f} steps per frame) -> {faps_path}")
+    click.echo(
+        f"analysed {len(values)} frames ({steps:.1f} steps per frame, texture "
+        f"{start.texture}){held_frames_note(reports)} -> {faps_path}"
+    )

@@ -7,7 +7,9 @@ import sys
 from fractions import Fraction
 
 import click
+import numpy as np
 
+from fapcodec.analysis.first_frame import parse_init_points
 from fapcodec.errors import FapcodecError
 
 EXIT_BAD_INPUT = 2
@@ -69,3 +71,27 @@ def progress_bar(length: int, label: str, quiet: bool):
     """A progress bar on stderr, shown only on a terminal and without --quiet."""
     hidden = quiet or not sys.stderr.isatty()
     return click.progressbar(length=length, label=label, file=sys.stderr, hidden=hidden)
+
+
+texture_option = click.option(
+    "--texture",
+    type=click.Choice(["auto", "model", "video"]),
+    default="auto",
+    show_default=True,
+    help="What the head shows: 'video' fits the head to the person in frame 0 and maps "
+    "frame 0 onto it (coded once as an intra picture); 'model' keeps the model's texture "
+    "(for synthetic video of the model); 'auto' picks 'model' when frame 0 shows the model.",
+)
+init_points_option = click.option(
+    "--init-points",
+    "init_points",
+    callback=lambda _ctx, _param, value: None if value is None else parse_init_points(value),
+    metavar="X,Y,...",
+    help="Eye centres, then mouth corners in frame 0 (pixels of the analysed picture, "
+    "image-left first: 8 numbers), when the face detector does not find the face.",
+)
+
+
+def first_frame(video) -> np.ndarray:
+    """Frame 0 of a video as RGB (its frames iterators restart at frame 0)."""
+    return next(iter(video.frames_rgb()))

@@ -10,6 +10,7 @@ import click
 
 from fapcodec.analysis.pyramid import check_analysable
 from fapcodec.coding import read_stream
+from fapcodec.coding.intra import DEFAULT_INTRA_CRF, MAX_INTRA_CRF
 from fapcodec.coding.statistics import stream_statistics
 from fapcodec.encoder import (
     DEFAULT_QUALITY_DB,
@@ -17,6 +18,7 @@ from fapcodec.encoder import (
     EncoderSettings,
     analyse,
     encode_parameters,
+    start_analysis,
     stream_header,
 )
 from fapcodec.errors import InputError
@@ -27,8 +29,17 @@ from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.video import CIF, DEFAULT_FPS, open_video
 
-from .common import model_option, parse_fps, parse_size, progress_bar, quiet_option
-from .verbose import echo_analysis_statistics
+from .common import (
+    first_frame,
+    init_points_option,
+    model_option,
+    parse_fps,
+    parse_size,
+    progress_bar,
+    quiet_option,
+    texture_option,
+)
+from .verbose import echo_analysis_statistics, held_frames_note
 
 
 @click.command()
@@ -77,6 +88,15 @@ from .verbose import echo_analysis_statistics
     show_default=True,
     help="Seconds between refresh packets (absolute values); 0 refreshes every frame.",
 )
+@texture_option
+@init_points_option
+@click.option(
+    "--intra-crf",
+    type=click.IntRange(0, MAX_INTRA_CRF),
+    default=DEFAULT_INTRA_CRF,
+    show_default=True,
+    help="AV1 quality of the intra picture (frame 0) of a real video; higher is smaller.",
+)
 @model_option
 @quiet_option
 @click.option(
@@ -91,6 +111,9 @@ def encode(
     input_size,
     quality,
     refresh,
+    texture,
+    init_points,
+    intra_crf,
     model_path,
     quiet,
     verbose,
@@ -100,12 +123,15 @@ def encode(
     INPUT is a video (.y4m, .mp4, .mov, .mkv, .webm, .avi, raw .264 or .yuv, or a directory
     of PNGs), conformed to --size and --fps and analysed frame by frame, or a
     parameter CSV, coded as it is (no analysis; --size and --fps give the picture).
+    A video of a real person is fitted in its first frame, which the stream carries once
+    as an AV1 intra picture (the person's texture and the background).
 
     \b
     Example:
       fapcodec synth --script talking -o talking.y4m
       fapcodec encode talking.y4m -o talking.fapc --faps estimated.csv
       fapcodec encode estimated.csv --size 352x288 --fps 12.5 -o again.fapc
+      fapcodec encode person.y4m -o person.fapc --init-points 150,110,200,110,155,170,195,170
     """
     started = time.perf_counter()
     is_csv = source.suffix.lower() == ".csv" and source.is_file()
@@ -118,6 +144,7 @@ def encode(
         check_not_an_input(faps_path, [source, output])
     model = load_model(model_path)
     settings = EncoderSettings(quality_db=quality, refresh_seconds=refresh)
+    intra, note = None, ""
     with contextlib.ExitStack() as outputs:
         # claimed before the slow analysis, so a bad output path fails at once
         stream_tmp = outputs.enter_context(atomic_output(output))
@@ -129,14 +156,23 @@ def encode(
         else:
             video = open_video(source, fps=fps, size=size or CIF, input_size=input_size)
             check_analysable(*video.stored_size, source)
-            scene = Scene(model, Camera.for_size(video.width, video.height))
             fps = video.fps
-            stream_header(scene, fps, video.frame_count, settings)  # refuse before analysing
+            stream_header(
+                Scene(model, Camera.for_size(video.width, video.height)),
+                fps,
+                video.frame_count,
+                settings,
+            )  # refuse before analysing
+            start = start_analysis(
+                model, first_frame(video), texture, init_points=init_points, intra_crf=intra_crf
+            )
+            scene, intra = start.scene, start.intra
             with progress_bar(video.frame_count, "analysing", quiet) as bar:
-                values, reports = analyse(scene, video.frames_luma(), progress=bar.update)
+                values, reports = analyse(start, video.frames_luma(), progress=bar.update)
             if verbose:
                 echo_analysis_statistics(reports)
-        stream = encode_parameters(scene, values, fps, settings)
+            note = held_frames_note(reports)
+        stream = encode_parameters(scene, values, fps, settings, intra=intra)
         stream_tmp.write_bytes(stream.data)
         if faps_tmp is not None:
             faps_tmp.write_text(parameter_csv_text(model.layout, values))
@@ -145,5 +181,5 @@ def encode(
         f"encoded {len(values)} frames {scene.camera.width}x{scene.camera.height} at "
         f"{float(fps):g} Hz: FAP payload {stats['payload_kbit_per_s']:.3f} kbit/s, total "
         f"{stats['total_kbit_per_s']:.3f} kbit/s ({len(stream.data)} bytes) in "
-        f"{time.perf_counter() - started:.1f} s -> {output}"
+        f"{time.perf_counter() - started:.1f} s{note} -> {output}"
     )

@@ -18,7 +18,8 @@ def echo_analysis_statistics(reports: Sequence[FrameReport]) -> None:
     for k, report in enumerate(reports):
         click.echo(
             f"frame {k}: iterations per level {' '.join(map(str, report.iterations))}, "
-            f"residual {report.residual:.2f}",
+            f"residual {report.residual:.2f}, light gain {report.gain:.3f} offset "
+            f"{report.offset:+.1f}" + (f", held: {report.gave_up}" if report.gave_up else ""),
             err=True,
         )
     if reports:
@@ -30,3 +31,12 @@ def echo_analysis_statistics(reports: Sequence[FrameReport]) -> None:
             f"max {np.max(residuals):.2f}",
             err=True,
         )
+
+
+def held_frames_note(reports: Sequence[FrameReport]) -> str:
+    """'' when every frame's estimate was trusted, else how many were held and why."""
+    held = [k for k, report in enumerate(reports) if report.gave_up]
+    if not held:
+        return ""
+    first = reports[held[0]].gave_up
+    return f"; held {len(held)} frames (first: frame {held[0]}, {first})"

@@ -13,8 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from fapcodec.coding import DecodedStream, StreamHeader, read_stream
+from fapcodec.coding.intra import decode_picture
 from fapcodec.errors import BitstreamError, InputError
 from fapcodec.model import HeadModel
+from fapcodec.render.appearance import Photo, photographed_scene
 from fapcodec.scene import Scene
 
 # Far beyond any FAP stream (a day at 12.5 Hz is a few MB): a larger file is not one.
@@ -50,6 +52,36 @@ def check_model(header: StreamHeader, model: HeadModel) -> None:
         )
 
 
+@dataclass(frozen=True)
+class DecodedScene:
+    """What the decoder renders: the scene and, for a real video, the person's photo and
+    the backdrop (both from the stream's intra picture)."""
+
+    scene: Scene
+    photo: Photo | None = None
+    backdrop: np.ndarray | None = None
+
+    def renderer(self):
+        from fapcodec.render.renderer import Renderer  # GL only once there is work
+
+        return Renderer(
+            self.scene.model, self.scene.camera, photo=self.photo, backdrop=self.backdrop
+        )
+
+
+def decoded_scene(stream: DecodedStream, model: HeadModel) -> DecodedScene:
+    """The scene of ``stream``: the generic head, or the person of its intra picture."""
+    check_model(stream.header, model)
+    camera = stream.header.camera
+    intra = stream.intra
+    if intra is None:
+        return DecodedScene(Scene(model, camera))
+    picture = decode_picture(intra.picture, camera.width, camera.height)
+    mapping = intra.mapping_values(model.layout)
+    scene, photo = photographed_scene(model, camera, intra.shape_values(), mapping, picture)
+    return DecodedScene(scene, photo, picture)
+
+
 def render_decoded(
     stream: DecodedStream,
     model: HeadModel,
@@ -57,11 +89,11 @@ def render_decoded(
     progress: Callable[[int], None] | None = None,
 ) -> None:
     """Render every decoded frame at the stream's picture size and camera to ``output``."""
-    from fapcodec.render.sequence import render_sequence  # GL only once there is work
+    from fapcodec.render.sequence import render_sequence
 
-    check_model(stream.header, model)
-    scene = Scene(model, stream.header.camera)
-    render_sequence(scene, stream.values(model.layout), output, stream.header.fps, progress)
+    shown = decoded_scene(stream, model)
+    values = stream.values(model.layout)
+    render_sequence(shown.scene, values, output, stream.header.fps, progress, shown.renderer())
 
 
 @dataclass(frozen=True)
@@ -72,11 +104,8 @@ class DecodedPicture:
 
 def decoded_pictures(stream: DecodedStream, model: HeadModel) -> Iterator[DecodedPicture]:
     """Every decoded frame as shown, with the facial area it covers (for quality figures)."""
-    from fapcodec.render.renderer import Renderer
-
-    check_model(stream.header, model)
-    scene = Scene(model, stream.header.camera)
-    renderer = Renderer(model, scene.camera)
+    shown = decoded_scene(stream, model)
+    scene, renderer = shown.scene, shown.renderer()
     for row in stream.values(model.layout):
         frame = renderer.render(scene.vertices(row))
         yield DecodedPicture(rgb=frame.colour_uint8(), face=frame.silhouette)

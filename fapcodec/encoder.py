@@ -16,21 +16,39 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from fapcodec.analysis.first_frame import (
+    INIT_POINTS_HINT,
+    FacePoints,
+    FirstFrameFit,
+    detect_face_points,
+    fit_first_frame,
+)
 from fapcodec.coding import EncodedStream, StreamHeader, to_micro, write_stream
 from fapcodec.coding.allocation import allocate, target_mse
 from fapcodec.coding.integrity import DEFAULT_CHECK_BITS
+from fapcodec.coding.intra import DEFAULT_INTRA_CRF, IntraPicture, decode_picture, encode_picture
 from fapcodec.coding.quantiser import layout_columns
 from fapcodec.coding.stream import MAX_REFRESH_INTERVAL, check_header
 from fapcodec.errors import InputError
+from fapcodec.model import HeadModel
+from fapcodec.model.shape import Shape
+from fapcodec.quality import psnr
+from fapcodec.render.appearance import Photo, photographed_scene
+from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
+from fapcodec.video.colour import rgb_to_luma
 
 if TYPE_CHECKING:  # the tracker imports GL, loaded only once there is work
-    from fapcodec.analysis.tracker import FrameReport
+    from fapcodec.analysis.tracker import AnalysisSettings, FrameReport
 
 # Measured on the 100-frame talking head at CIF (docs/FORMAT.md, "Rate and quality"):
 # 0.49 kbit/s of FAP payload and 43.4 dB decoded PSNR against the input.
 DEFAULT_QUALITY_DB = 44.0
 DEFAULT_REFRESH_SECONDS = 2.0
+TEXTURES = ("auto", "model", "video")
+# frame 0 this close to the generic head's render (luma PSNR inside its silhouette) is a
+# synthetic video of the model itself; a real face scores below 20 dB
+SHOWS_MODEL_DB = 30.0
 
 
 @dataclass(frozen=True)
@@ -41,15 +59,89 @@ class EncoderSettings:
     check_bits: int = DEFAULT_CHECK_BITS
 
 
+@dataclass
+class AnalysisStart:
+    """Where the analysis of a video starts: the scene (the generic or the adapted head and
+    the camera), the first frame's parameters and, for a real video, the person's photo,
+    the backdrop and the intra picture that carries both to the decoder."""
+
+    scene: Scene
+    initial: np.ndarray
+    photo: Photo | None = None
+    backdrop: np.ndarray | None = None
+    intra: IntraPicture | None = None
+    fit: FirstFrameFit | None = None  # how frame 0 was fitted, when it was
+
+    @property
+    def texture(self) -> str:
+        return "model" if self.photo is None else "video"
+
+
+def start_analysis(
+    model: HeadModel,
+    first_rgb: np.ndarray,
+    texture: str = "auto",
+    initial: np.ndarray | None = None,
+    init_points: FacePoints | None = None,
+    intra_crf: int = DEFAULT_INTRA_CRF,
+) -> AnalysisStart:
+    """Prepare the analysis of a video whose first frame is ``first_rgb``.
+
+    ``texture``: "model" renders the generic head with its own texture (synthetic video
+    of the model, started from ``initial`` or neutral); "video" fits the head to the
+    person (from ``init_points`` or detected, unless ``initial`` is given) and maps frame
+    0 onto it; "auto" takes "model" when frame 0 shows the generic head itself at the
+    start parameters, else "video".
+    """
+    height, width = first_rgb.shape[:2]
+    start = model.layout.zeros() if initial is None else np.asarray(initial, dtype=float)
+    scene = Scene(model, Camera.for_size(width, height))
+    if texture == "auto":
+        texture = "video" if init_points is not None else "model"
+        if init_points is None and not shows_model(scene, start, first_rgb):
+            texture = "video"
+    if texture == "model":
+        return AnalysisStart(scene, start)
+    if texture != "video":
+        raise InputError(f"texture '{texture}' is not one of {', '.join(TEXTURES)}")
+    fit = None
+    camera, shape = scene.camera, Shape()
+    if initial is None:
+        points = init_points or detect_face_points(first_rgb)
+        if points is None:
+            raise InputError(f"no face found in the first frame; {INIT_POINTS_HINT}")
+        fit = fit_first_frame(model, width, height, points)
+        camera, shape, start = fit.camera, fit.shape, fit.params
+    picture = encode_picture(first_rgb, intra_crf)
+    intra = IntraPicture.create(shape, start, model.layout, picture)
+    # the analysis sees what the decoder will: the decoded picture, the mapping in micro-units
+    decoded = decode_picture(picture, width, height)
+    mapping = intra.mapping_values(model.layout)
+    scene, photo = photographed_scene(model, camera, intra.shape_values(), mapping, decoded)
+    return AnalysisStart(scene, mapping, photo, decoded, intra, fit)
+
+
+def shows_model(scene: Scene, params: np.ndarray, rgb: np.ndarray) -> bool:
+    """Whether ``rgb`` shows the generic head itself at ``params`` (a synthetic video)."""
+    from fapcodec.render.renderer import Renderer
+
+    frame = Renderer(scene.model, scene.camera).render(scene.vertices(params))
+    similarity = psnr(rgb_to_luma(frame.colour_uint8()), rgb_to_luma(rgb), frame.silhouette)
+    return bool(similarity >= SHOWS_MODEL_DB)
+
+
 def analyse(
-    scene: Scene, frames_luma: Iterable[np.ndarray], progress: Callable[[int], None] | None = None
+    start: AnalysisStart,
+    frames_luma: Iterable[np.ndarray],
+    progress: Callable[[int], None] | None = None,
+    settings: AnalysisSettings | None = None,
 ) -> tuple[np.ndarray, list[FrameReport]]:
-    """The unquantised parameter estimates of every frame, starting from neutral, and how
-    the analysis of each frame went."""
+    """The unquantised parameter estimates of every frame and how the analysis of each
+    frame went."""
     from fapcodec.analysis.tracker import AnalysisSettings, Tracker, track
 
-    tracker = Tracker(scene, AnalysisSettings())
-    return track(tracker, frames_luma, scene.layout.zeros(), progress=progress)
+    tracker = Tracker(start.scene, settings or AnalysisSettings(), start.photo, start.backdrop)
+    return track(tracker, frames_luma, start.initial, progress=progress)
 
 
 def encode_parameters(
@@ -58,8 +150,10 @@ def encode_parameters(
     fps: Fraction,
     settings: EncoderSettings = EncoderSettings(),
     sensitivity: np.ndarray | None = None,
+    intra: IntraPicture | None = None,
 ) -> EncodedStream:
-    """Quantise and code ``values`` ((frames, parameters) in the scene's layout).
+    """Quantise and code ``values`` ((frames, parameters) in the scene's layout), with the
+    intra picture of a real video if given.
 
     ``sensitivity`` (per parameter, see ``image_sensitivity``) is measured by rendering
     unless given. The result holds the stream and the exact values a decoder will get.
@@ -74,7 +168,7 @@ def encode_parameters(
     mse = target_mse(settings.quality_db)
     coded = allocate(values, scene.layout, sensitivity, mse, header.refresh_interval)
     micro = to_micro(values[:, layout_columns(coded, scene.layout)])
-    return write_stream(dataclasses.replace(header, coded=coded), micro)
+    return write_stream(dataclasses.replace(header, coded=coded), micro, intra)
 
 
 def stream_header(

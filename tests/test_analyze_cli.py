@@ -22,7 +22,8 @@ GLOBAL_COLUMNS = ("tx", "ty", "tz", "fap48", "fap49", "fap50")
 
 
 def run(*args):
-    return CliRunner().invoke(main, ["analyze", "--quiet", *map(str, args)])
+    # the clips are QCIF: analysed at their own size, not conformed to the default CIF
+    return CliRunner().invoke(main, ["analyze", "--quiet", "--size", "176x144", *map(str, args)])
 
 
 @pytest.fixture(scope="module")

@@ -75,7 +75,7 @@ def model_stream(model, tmp_path):
 
 def test_encode_decode_info_on_a_tiny_clip(gl_checked, model, clip, tmp_path):
     stream, raw = tmp_path / "clip.fapc", tmp_path / "raw.csv"
-    result = run("encode", clip, "-o", stream, "--faps", raw)
+    result = run("encode", clip, "--size", "176x144", "-o", stream, "--faps", raw)
     assert_ok(result)
     summary = result.stdout.strip()
     assert summary.startswith(f"encoded {FRAMES} frames 176x144 at 12.5 Hz: FAP payload")
@@ -218,7 +218,7 @@ def test_encode_options_that_do_not_fit_the_input(model, tmp_path, model_stream)
     write_parameter_csv(script, model.layout, model.layout.zeros(2))
     out = tmp_path / "out.fapc"
     assert_user_error(run("encode", script, "-o", out, "--faps", tmp_path / "r.csv"), "--faps")
-    assert_user_error(run("encode", model_stream, "-o", out, "--size", "176x144"), "--size")
+    assert_user_error(run("encode", script, "-o", out, "--input-size", "176x144"), "--input-size")
     assert not out.exists()
 
 

@@ -292,7 +292,7 @@ def test_encode_verbose_prints_the_analysis_of_every_frame(gl_checked, tmp_path)
     clip = tmp_path / "two.y4m"
     size = "x".join(map(str, SIZE))
     assert_ok(run("synth", "--frames", 2, "--size", size, "-o", clip))
-    result = run("encode", clip, "-o", tmp_path / "two.fapc", "--verbose")
+    result = run("encode", clip, "--size", size, "-o", tmp_path / "two.fapc", "--verbose")
     assert_ok(result)
     lines = result.stderr.splitlines()
     frames = [line for line in lines if line.startswith("frame ")]

@@ -6,11 +6,19 @@ model and render again, until the change is negligible. On the coarsest level th
 global motion (head rotation about the neck pivot and translation) is estimated first,
 then all parameters; the finer levels refine all parameters. Because every step compares
 with a fresh rendering of the current estimate, errors do not accumulate between frames.
+
+Illumination: real lighting changes (a cloud, automatic exposure) would be read as motion.
+The synthetic luma is compensated by a gain and an offset over the face, estimated with
+the motion as two more unknowns of eq. (9): ``I_real = (1 + g) I_synth + o`` linearises
+to two more columns, ``I_synth`` and 1, on the right of the system (the simplest of the
+models of Eisert & Girod's illumination-compensated motion estimation). They carry over
+from frame to frame, as lighting does.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import time
 from collections import defaultdict
 from collections.abc import Callable, Iterable
@@ -20,9 +28,10 @@ import numpy as np
 
 from fapcodec.analysis.jacobian import vertex_jacobian
 from fapcodec.analysis.pyramid import auto_levels, level_camera, pyramid
-from fapcodec.analysis.solve import ObservableSolver, huber_weights, prior_weights
-from fapcodec.analysis.system import build_system
+from fapcodec.analysis.solve import LUMA_NOISE, ObservableSolver, huber_weights, prior_weights
+from fapcodec.analysis.system import build_system, smoothed
 from fapcodec.params import HEAD_ROTATION_FAPS, TRANSLATIONS
+from fapcodec.render.appearance import Photo
 from fapcodec.render.renderer import RenderedFrame, Renderer
 from fapcodec.scene import Scene
 from fapcodec.video.colour import rgb_to_luma
@@ -33,6 +42,12 @@ FAP_TOLERANCE = 1e-5
 MU_START = 1e-3  # Levenberg-Marquardt damping, relative to the information
 MU_GIVE_UP = 1e3  # no step helps any more: keep the best estimate
 MIN_PIXELS_PER_PARAMETER = 4
+# per-step prior spreads of the illumination unknowns: relative gain, offset in levels
+PRIOR_GAIN, PRIOR_OFFSET = 0.05, 5.0
+GAIN_LIMIT, OFFSET_LIMIT = 0.5, 60.0
+# divergence guard: a frame whose residual exceeds this many times the running median of
+# the previous frames' (and the floor, in luma levels) is not trusted; the estimate holds
+DIVERGENCE_FACTOR, DIVERGENCE_FLOOR, DIVERGENCE_HISTORY = 3.0, 6.0, 25
 
 
 @dataclass(frozen=True)
@@ -40,12 +55,16 @@ class AnalysisSettings:
     levels: int | None = None  # None: halve until the coarsest is about 88 pixels wide
     max_iterations: int = 8  # per level
     global_only: bool = False
+    illumination: bool = True  # estimate a gain and offset of the face's luma per frame
 
 
 @dataclass
 class FrameReport:
     iterations: list[int] = field(default_factory=list)  # per level, coarsest first
     residual: float = 0.0  # rms temporal difference on the finest level at the estimate
+    gain: float = 1.0  # of the illumination compensation (synthetic luma x gain + offset)
+    offset: float = 0.0
+    gave_up: str = ""  # why the estimate was not trusted ("" when it was)
 
 
 def synthetic_luma(frame: RenderedFrame) -> np.ndarray:
@@ -58,35 +77,60 @@ def luma_of_8bit(colour: np.ndarray) -> np.ndarray:
 
 
 class Tracker:
-    """Estimates the parameters of successive frames of one video."""
+    """Estimates the parameters of successive frames of one video.
 
-    def __init__(self, scene: Scene, settings: AnalysisSettings = AnalysisSettings()):
+    ``photo`` and ``backdrop`` make the synthetic frames show the person of a real video
+    (see ``fapcodec.render.appearance``); without them the model shows its own texture.
+    The internal state is the parameter vector followed by the illumination's gain - 1
+    and offset.
+    """
+
+    def __init__(
+        self,
+        scene: Scene,
+        settings: AnalysisSettings = AnalysisSettings(),
+        photo: Photo | None = None,
+        backdrop: np.ndarray | None = None,
+    ):
         self.scene = scene
         self.settings = settings
         camera = scene.camera
         self.levels = settings.levels or auto_levels(camera.width, camera.height)
         self.cameras = [level_camera(camera, k) for k in range(self.levels)]
-        self.renderers = [Renderer(scene.model, c) for c in self.cameras]
+        # only the full-size colour is used (see _system): the coarser renderers need no photo
+        self.renderers = [Renderer(scene.model, camera, photo=photo, backdrop=backdrop)]
+        self.renderers += [Renderer(scene.model, c) for c in self.cameras[1:]]
         layout = scene.layout
-        n = len(layout)
-        self.global_mask = np.zeros(n, bool)
+        n = self.parameters = len(layout)
+        self.global_mask = np.zeros(n + 2, bool)
         self.global_mask[: len(TRANSLATIONS)] = True
         for fap in HEAD_ROTATION_FAPS:
             self.global_mask[layout.fap_index(fap)] = True
-        self.all_mask = self.global_mask.copy() if settings.global_only else np.ones(n, bool)
+        self.global_mask[n:] = settings.illumination
+        self.all_mask = self.global_mask.copy()
+        if not settings.global_only:
+            self.all_mask[:n] = True
         self.patch_corners = scene.model.triangles[scene.model.basis.patch]
         self.timings: dict[str, float] = defaultdict(float)
-        self.prior = prior_weights(len(TRANSLATIONS), n)
-        self.limits = np.array([s.range for s in TRANSLATIONS] + [1.0] * (n - len(TRANSLATIONS)))
-        self.tolerance = np.where(
-            np.arange(n) < len(TRANSLATIONS), TRANSLATION_TOLERANCE, FAP_TOLERANCE
+        light_prior = (LUMA_NOISE / np.array([PRIOR_GAIN * 128.0, PRIOR_OFFSET])) ** 2
+        self.prior = np.concatenate([prior_weights(len(TRANSLATIONS), n), light_prior])
+        self.limits = np.array(
+            [s.range for s in TRANSLATIONS]
+            + [1.0] * (n - len(TRANSLATIONS))
+            + [GAIN_LIMIT, OFFSET_LIMIT]
         )
+        self.tolerance = np.where(
+            np.arange(n + 2) < len(TRANSLATIONS), TRANSLATION_TOLERANCE, FAP_TOLERANCE
+        )
+        self.tolerance[n:] = (1e-4, 0.01)
+        self.light = np.zeros(2)  # carried from frame to frame
 
     def estimate(self, real_luma: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, FrameReport]:
-        """Parameters of the frame ``real_luma``, starting from ``start``."""
+        """Parameters of the frame ``real_luma``, starting from ``start`` (and from the
+        previous frame's illumination)."""
         with self._timed("pyramid"):
             levels = pyramid(real_luma, self.levels)
-        params = np.array(start, dtype=float)
+        state = np.concatenate([np.asarray(start, dtype=float), self.light])
         report = FrameReport()
         for level in reversed(range(self.levels)):
             # the coarsest level finds the global motion first, as in the paper
@@ -94,26 +138,30 @@ class Tracker:
             stages = [self.global_mask, self.all_mask] if coarsest else [self.all_mask]
             steps = 0
             for active in stages:
-                params, used, cost = self._refine(level, levels[level], params, active)
+                state, used, cost = self._refine(level, levels[level], state, active)
                 steps += used
+                if np.isnan(cost):
+                    report.gave_up = "too little of the head in view"
             report.iterations.append(steps)
             if level == 0:
                 report.residual = float(np.sqrt(cost))
+        params, self.light = state[: self.parameters], state[self.parameters :]
+        report.gain, report.offset = 1.0 + float(self.light[0]), float(self.light[1])
         return params, report
 
-    def _refine(self, level, real, params, active):
+    def _refine(self, level, real, state, active):
         """Gauss-Newton steps with Levenberg-Marquardt control on one level: a step that
         raises the mean squared temporal difference is undone and retried, more damped."""
         tolerance = (self.tolerance * 4.0**level)[active]
         prior = self.prior[active]
-        mu, best, best_cost, solver = MU_START, params, np.inf, None
+        mu, best, best_cost, solver = MU_START, state, np.inf, None
         for step in range(1, self.settings.max_iterations + 1):
-            candidate = self._system(level, real, params, active)
+            candidate = self._system(level, real, state, active)
             cost = float(np.mean(candidate.b**2)) if len(candidate.b) else 0.0
             if len(candidate.b) < MIN_PIXELS_PER_PARAMETER * int(active.sum()):
-                return best if solver else params, step, cost  # the head is out of view
+                return best if solver else state, step, np.nan  # the head is out of view
             if cost <= best_cost:
-                best, best_cost = params, cost
+                best, best_cost = state, cost
                 with self._timed("solve"):
                     solver = ObservableSolver(
                         candidate.A, candidate.b, huber_weights(candidate), prior
@@ -124,18 +172,20 @@ class Tracker:
                 if mu > MU_GIVE_UP:
                     break
             update = solver.step(mu)
-            params = best.copy()
-            params[active] = np.clip(
+            state = best.copy()
+            state[active] = np.clip(
                 best[active] + update, -self.limits[active], self.limits[active]
             )
             if np.all(np.abs(update) <= tolerance):
-                return params, step, best_cost
+                return state, step, best_cost
         return best, step, best_cost
 
-    def _system(self, level: int, real, params: np.ndarray, active: np.ndarray):
+    def _system(self, level: int, real, state: np.ndarray, active: np.ndarray):
+        n = self.parameters
+        params, (gain, offset) = state[:n], state[n:]
         with self._timed("model"):
             # the system gets one column per active parameter
-            vertices, jacobian = vertex_jacobian(self.scene, params, active, compact=True)
+            vertices, jacobian = vertex_jacobian(self.scene, params, active[:n], compact=True)
         with self._timed("render"):
             frame = self.renderers[level].render(vertices)
             # on coarser levels the full-size render only feeds the synthetic image
@@ -148,15 +198,21 @@ class Tracker:
         with self._timed("pyramid"):
             synthetic = pyramid(luma_of_8bit(colour), level + 1)[level]
         with self._timed("system"):
-            return build_system(
+            system = build_system(
                 frame,
-                synthetic,
+                (1.0 + gain) * synthetic + offset,
                 real,
                 self.cameras[level],
                 self.renderers[level].triangles,
                 self.patch_corners,
                 jacobian,
             )
+            if not active[n:].any():
+                return system
+            # d(I_t)/d(gain) = I_synth and d(I_t)/d(offset) = 1, on the right of eq. (9)
+            shown = smoothed(synthetic)[system.rows, system.cols]
+            light = np.stack([shown, np.ones_like(shown)], axis=1)[:, active[n:]]
+            return dataclasses.replace(system, A=np.hstack([system.A, light]))
 
     @contextlib.contextmanager
     def _timed(self, stage: str):
@@ -174,11 +230,28 @@ def track(
     initial: np.ndarray,
     progress: Callable[[int], None] | None = None,
 ) -> tuple[np.ndarray, list[FrameReport]]:
-    """Estimate every frame from the previous estimate; the first from ``initial``."""
+    """Estimate every frame from the previous estimate; the first from ``initial``.
+
+    Divergence guard: a frame whose residual is far above the recent ones (a hand over the
+    face, a cut, a head leaving the picture) keeps the previous frame's estimate, and the
+    next frame starts from it again; such frames are marked in their report (``gave_up``).
+    """
     values, reports = [], []
     params = np.asarray(initial, dtype=float)
+    recent: list[float] = []
     for frame in frames:
-        params, report = tracker.estimate(frame, params)
+        light = tracker.light.copy()
+        estimate, report = tracker.estimate(frame, params)
+        usual = float(np.median(recent)) if recent else np.inf
+        if report.gave_up == "" and report.residual > max(
+            DIVERGENCE_FACTOR * usual, DIVERGENCE_FLOOR
+        ):
+            report.gave_up = f"residual {report.residual:.1f} against {usual:.1f} usually"
+        if report.gave_up:
+            tracker.light = light
+        else:
+            params = estimate
+            recent = [*recent, report.residual][-DIVERGENCE_HISTORY:]
         values.append(params)
         reports.append(report)
         if progress:

@@ -17,6 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fapcodec.model import HeadModel
+from fapcodec.model.shape import Shape, adapt_model
+from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 
 # Objects frame 0 can show as they are; the others keep the model's texture.
@@ -76,3 +79,17 @@ def photo_from_frame(scene: Scene, params: np.ndarray, image: np.ndarray, geomet
         vertex_uv=uv.astype(np.float32),
         vertex_weight=weight.astype(np.float32),
     )
+
+
+def photographed_scene(
+    model: HeadModel, camera: Camera, shape: Shape, mapping: np.ndarray, picture: np.ndarray
+) -> tuple[Scene, Photo]:
+    """The scene of a real video and the person's photo on it: the generic ``model``
+    adapted by ``shape``, seen by ``camera``, with ``picture`` (the decoded frame 0) mapped
+    on at the parameters ``mapping``. The encoder and the decoder both build it from what
+    the stream carries, so both render the same person."""
+    from fapcodec.render.renderer import Renderer
+
+    scene = Scene(adapt_model(model, shape), camera)
+    geometry = Renderer(scene.model, camera).render(scene.vertices(mapping))
+    return scene, photo_from_frame(scene, mapping, picture, geometry)

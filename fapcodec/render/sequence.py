@@ -19,9 +19,11 @@ def render_sequence(
     output: Path,
     fps: Fraction,
     progress: Callable[[int], None] | None = None,
+    renderer: Renderer | None = None,
 ) -> None:
-    """Render every row of ``values`` and write the frames to ``output`` (atomically)."""
-    renderer = Renderer(scene.model, scene.camera)
+    """Render every row of ``values`` and write the frames to ``output`` (atomically),
+    with ``renderer`` if given (one showing a person's photo) or the model's own texture."""
+    renderer = renderer or Renderer(scene.model, scene.camera)
     with open_video_writer(output, scene.camera.width, scene.camera.height, fps) as writer:
         for row in values:
             writer.write(renderer.render_colour(scene.vertices(row)))
