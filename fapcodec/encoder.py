@@ -73,6 +73,13 @@ class AnalysisStart:
     fit: FirstFrameFit | None = None  # how frame 0 was fitted, when it was
 
     @property
+    def settings(self) -> AnalysisSettings:
+        """The analysis settings that suit the video: tuned for real faces with a photo."""
+        from fapcodec.analysis.tracker import REAL_VIDEO_SETTINGS, AnalysisSettings
+
+        return AnalysisSettings() if self.photo is None else REAL_VIDEO_SETTINGS
+
+    @property
     def texture(self) -> str:
         return "model" if self.photo is None else "video"
 
@@ -137,10 +144,10 @@ def analyse(
     settings: AnalysisSettings | None = None,
 ) -> tuple[np.ndarray, list[FrameReport]]:
     """The unquantised parameter estimates of every frame and how the analysis of each
-    frame went."""
-    from fapcodec.analysis.tracker import AnalysisSettings, Tracker, track
+    frame went (``settings``: default those of ``start``)."""
+    from fapcodec.analysis.tracker import Tracker, track
 
-    tracker = Tracker(start.scene, settings or AnalysisSettings(), start.photo, start.backdrop)
+    tracker = Tracker(start.scene, settings or start.settings, start.photo, start.backdrop)
     return track(tracker, frames_luma, start.initial, progress=progress)
 
 

@@ -23,10 +23,11 @@ PRIOR_TRANSLATION = 10.0  # mm: a plausible change between two frames
 PRIOR_FAP = 0.05  # of the FAP range: below this precision a direction is not observed
 
 
-def prior_weights(n_translations: int, n_parameters: int) -> np.ndarray:
+def prior_weights(n_translations: int, n_parameters: int, noise: float = LUMA_NOISE):
+    """Information weights of the per-step prior, relative to pixels of rms ``noise``."""
     prior = np.full(n_parameters, PRIOR_FAP)
     prior[:n_translations] = PRIOR_TRANSLATION
-    return (LUMA_NOISE / prior) ** 2
+    return (noise / prior) ** 2
 
 
 def huber_weights(system: LinearSystem) -> np.ndarray:
@@ -40,13 +41,30 @@ def huber_weights(system: LinearSystem) -> np.ndarray:
 
 class ObservableSolver:
     """The normal equations of one system, whitened by the prior and diagonalised once, so
-    that retrying a step with more damping costs nothing."""
+    that retrying a step with more damping costs nothing.
 
-    def __init__(self, A: np.ndarray, b: np.ndarray, weights: np.ndarray, prior: np.ndarray):
+    ``anchor`` (information weights, like ``prior``) optionally pulls the parameters'
+    absolute values, ``state``, towards 0: on real video, where the model never matches
+    the picture exactly, an expression the picture does not clearly show relaxes to
+    neutral instead of wandering."""
+
+    def __init__(
+        self,
+        A: np.ndarray,
+        b: np.ndarray,
+        weights: np.ndarray,
+        prior: np.ndarray,
+        anchor: np.ndarray | None = None,
+        state: np.ndarray | None = None,
+    ):
         Aw = A * weights[:, None]
+        normal, right = Aw.T @ A, Aw.T @ b
+        if anchor is not None:
+            normal = normal + np.diag(anchor)
+            right = right - anchor * state
         self.scale = 1.0 / np.sqrt(prior)  # whitening by the prior's standard deviations
-        H = (Aw.T @ A) * np.outer(self.scale, self.scale)
-        g = (Aw.T @ b) * self.scale
+        H = normal * np.outer(self.scale, self.scale)
+        g = right * self.scale
         information, directions = np.linalg.eigh(H)
         observable = information >= 1.0  # the picture says more than the prior
         self.information = information[observable]

@@ -44,6 +44,7 @@ MU_GIVE_UP = 1e3  # no step helps any more: keep the best estimate
 MIN_PIXELS_PER_PARAMETER = 4
 # per-step prior spreads of the illumination unknowns: relative gain, offset in levels
 PRIOR_GAIN, PRIOR_OFFSET = 0.05, 5.0
+ANCHOR_GAIN, ANCHOR_OFFSET = 0.2, 20.0  # and spreads of their absolute values
 GAIN_LIMIT, OFFSET_LIMIT = 0.5, 60.0
 # divergence guard: a frame whose residual exceeds this many times the running median of
 # the previous frames' (and the floor, in luma levels) is not trusted; the estimate holds
@@ -56,6 +57,17 @@ class AnalysisSettings:
     max_iterations: int = 8  # per level
     global_only: bool = False
     illumination: bool = True  # estimate a gain and offset of the face's luma per frame
+    # rms luma difference (levels) the model cannot explain even at the right parameters:
+    # a rendering of the model itself leaves about 2, a real face far more
+    luma_noise: float = LUMA_NOISE
+    # spread of the FAPs' absolute values (range units) that pulls them towards neutral;
+    # None: no pull, as for synthetic video, where the model is exact
+    expression_anchor: float | None = None
+
+
+# Real video: the generic head with a photo matches a face only roughly (measured on the
+# development clips: 6-10 levels rms after the fit); an expression must be clearly seen
+REAL_VIDEO_SETTINGS = AnalysisSettings(luma_noise=8.0, expression_anchor=0.25)
 
 
 @dataclass
@@ -112,8 +124,17 @@ class Tracker:
             self.all_mask[:n] = True
         self.patch_corners = scene.model.triangles[scene.model.basis.patch]
         self.timings: dict[str, float] = defaultdict(float)
-        light_prior = (LUMA_NOISE / np.array([PRIOR_GAIN * 128.0, PRIOR_OFFSET])) ** 2
-        self.prior = np.concatenate([prior_weights(len(TRANSLATIONS), n), light_prior])
+        noise = settings.luma_noise
+        light_prior = (noise / np.array([PRIOR_GAIN * 128.0, PRIOR_OFFSET])) ** 2
+        self.prior = np.concatenate([prior_weights(len(TRANSLATIONS), n, noise), light_prior])
+        # absolute pulls: the light towards gain 1 and offset 0, the FAPs towards neutral
+        self.anchor = np.zeros(n + 2)
+        self.anchor[n:] = (noise / np.array([ANCHOR_GAIN * 128.0, ANCHOR_OFFSET])) ** 2
+        if settings.expression_anchor is not None:
+            faps = np.ones(n, bool)
+            faps[: len(TRANSLATIONS)] = False
+            faps &= ~self.global_mask[:n]
+            self.anchor[:n][faps] = (noise / settings.expression_anchor) ** 2
         self.limits = np.array(
             [s.range for s in TRANSLATIONS]
             + [1.0] * (n - len(TRANSLATIONS))
@@ -164,7 +185,12 @@ class Tracker:
                 best, best_cost = state, cost
                 with self._timed("solve"):
                     solver = ObservableSolver(
-                        candidate.A, candidate.b, huber_weights(candidate), prior
+                        candidate.A,
+                        candidate.b,
+                        huber_weights(candidate),
+                        prior,
+                        self.anchor[active],
+                        state[active],
                     )
                 mu = max(mu / 3.0, MU_START)
             else:

@@ -2,13 +2,14 @@
 
 The paper's real-video experiment textures a laser scan; we texture the fitted generic
 head with the first frame itself (projective texture mapping). Each rendered vertex gets
-the texture coordinate of its projection into frame 0 at the fitted parameters, and a
-weight saying how well frame 0 saw it: 1 where it faced the camera and was not hidden,
-falling to 0 at grazing angles and behind other surfaces. What frame 0 did not show (the
-mouth cavity, the teeth, surfaces turned away) keeps the model's own texture. Rendering
-the model at the fitted parameters then reproduces frame 0 up to resampling, so the
-analysis-by-synthesis loop compares every later frame with the person, not with the
-generic face.
+the texture coordinate of its projection into frame 0 at the fitted parameters and its
+depth there; the renderer compares, per pixel, that depth with the depth frame 0 saw at
+that texture coordinate (as in shadow mapping), so a surface point shows the photo where
+frame 0 saw it and the model's own texture where it was hidden: the mouth cavity and the
+teeth behind the lips, eyelid undersides, the back of the head. Surface points outside
+frame 0's picture take its nearest edge. Rendering the model at the fitted parameters
+reproduces frame 0 up to resampling, so the analysis-by-synthesis loop compares every
+later frame with the person, not with the generic face.
 """
 
 from __future__ import annotations
@@ -22,62 +23,30 @@ from fapcodec.model.shape import Shape, adapt_model
 from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 
-# Objects frame 0 can show as they are; the others keep the model's texture.
-PHOTOGRAPHED_OBJECTS = ("skin", "neck", "eyeball_l", "eyeball_r")
-DEPTH_TOLERANCE = 2.0  # mm: a vertex farther behind the visible surface was hidden
-# |cos| of the viewing angle: below the first the photo is smeared (weight 0), above the
-# second it is sharp (weight 1)
-GRAZING, FACING = 0.2, 0.5
-BORDER = 2  # pixels: projections closer to the picture's edge are not trusted
+DEPTH_TOLERANCE = 2.0  # mm: a point this far behind the surface frame 0 saw was hidden
 
 
 @dataclass(frozen=True)
 class Photo:
     image: np.ndarray  # (H, W, 3) uint8 RGB: the (decoded) first frame
+    depth: np.ndarray  # (H, W) float32: camera z frame 0 saw, mm; 0 off the model
     vertex_uv: np.ndarray  # (V, 2) float32: texture coordinates in image (t = 0 at the top)
-    vertex_weight: np.ndarray  # (V,) float32 in [0, 1]: photo versus model texture
+    vertex_depth: np.ndarray  # (V,) float32: each vertex's camera z in frame 0, mm
 
 
 def photo_from_frame(scene: Scene, params: np.ndarray, image: np.ndarray, geometry) -> Photo:
     """Map ``image`` (frame 0, at the camera's size) onto the model at ``params``;
-    ``geometry`` is the model rendered there (a ``RenderedFrame``) for the visibility."""
+    ``geometry`` is the model rendered there (a ``RenderedFrame``), for the visibility."""
     camera = scene.camera
     if image.shape != (camera.height, camera.width, 3):
         raise ValueError(f"a photo of shape {image.shape} does not fit the camera")
-    model = scene.model
     vertices = scene.vertices(params)
-    pixels = camera.project(vertices)
-    uv = (pixels + 0.5) / np.array([camera.width, camera.height])
-
-    from fapcodec.render.renderer import vertex_normals
-
-    normals = vertex_normals(vertices, model.basis.triangles)
-    facing = np.abs(np.sum(normals * vertices, axis=1)) / np.linalg.norm(vertices, axis=1)
-    weight = np.clip((facing - GRAZING) / (FACING - GRAZING), 0.0, 1.0)
-
-    column, row = np.rint(pixels).astype(int).T
-    inside = (
-        (column >= BORDER)
-        & (column < camera.width - BORDER)
-        & (row >= BORDER)
-        & (row < camera.height - BORDER)
-    )
-    seen_depth = np.zeros(len(vertices))
-    seen_depth[inside] = geometry.depth[row[inside], column[inside]]
-    visible = inside & (seen_depth > 0) & (vertices[:, 2] <= seen_depth + DEPTH_TOLERANCE)
-
-    photographed = np.zeros(len(vertices), bool)
-    for name in PHOTOGRAPHED_OBJECTS:
-        if name in model.object_names:
-            k = model.object_names.index(name)
-            photographed[np.unique(model.basis.triangles[model.rendered_object == k])] = True
-    # a vertex shared with a non-photographed object (a lip edge at the cavity) keeps
-    # the photo: it is on the surface frame 0 saw
-    weight = np.where(visible & photographed, weight, 0.0)
+    uv = (camera.project(vertices) + 0.5) / np.array([camera.width, camera.height])
     return Photo(
         image=np.ascontiguousarray(image, dtype=np.uint8),
+        depth=np.ascontiguousarray(geometry.depth, dtype=np.float32),
         vertex_uv=uv.astype(np.float32),
-        vertex_weight=weight.astype(np.float32),
+        vertex_depth=vertices[:, 2].astype(np.float32),
     )
 
 

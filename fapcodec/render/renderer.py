@@ -17,7 +17,7 @@ from importlib import resources
 import numpy as np
 
 from fapcodec.model.assets import HeadModel
-from fapcodec.render.appearance import Photo
+from fapcodec.render.appearance import DEPTH_TOLERANCE, Photo
 from fapcodec.render.camera import Camera
 from fapcodec.render.context import gl_context
 
@@ -116,21 +116,31 @@ class Renderer:
         uv = (model.basis.N @ model.texture_coordinates)[corners].astype("f4")
         shade = baked_shading(model)[corners].astype("f4")
         self._positions = ctx.buffer(reserve=len(corners) * 12)
+        corner_count = len(corners)
         if photo is None:
-            photo_uv = np.zeros((len(corners), 2), "f4")
-            photo_weight = np.zeros(len(corners), "f4")
-            photo_image = np.zeros((1, 1, 3), np.uint8)
+            photo_uv = np.zeros((corner_count, 2), "f4")
+            photo_depth = np.zeros(corner_count, "f4")  # 0: never in front of the photo
+            photo_image, seen_depth = np.zeros((1, 1, 3), np.uint8), np.zeros((1, 1), "f4")
         else:
             photo_uv = photo.vertex_uv[corners].astype("f4")
-            photo_weight = photo.vertex_weight[corners].astype("f4")
-            photo_image = np.ascontiguousarray(photo.image)
+            photo_depth = photo.vertex_depth[corners].astype("f4")
+            photo_image, seen_depth = np.ascontiguousarray(photo.image), photo.depth
+        self._program["use_photo"].value = photo is not None
+        self._program["depth_tolerance"].value = DEPTH_TOLERANCE
         self._photo = ctx.texture(
             (photo_image.shape[1], photo_image.shape[0]), 3, photo_image.tobytes()
         )
         # the photo is mapped about 1:1 onto the picture: no mipmaps needed
         self._photo.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self._photo.repeat_x = self._photo.repeat_y = False
-        self._buffers = [ctx.buffer(a.tobytes()) for a in (uv, shade, photo_uv, photo_weight)]
+        seen = np.ascontiguousarray(seen_depth, dtype="f4")
+        self._photo_depth = ctx.texture(
+            (seen.shape[1], seen.shape[0]), 1, seen.tobytes(), dtype="f4"
+        )
+        # interpolating depth across an occlusion edge would invent surfaces
+        self._photo_depth.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self._photo_depth.repeat_x = self._photo_depth.repeat_y = False
+        self._buffers = [ctx.buffer(a.tobytes()) for a in (uv, shade, photo_uv, photo_depth)]
         self._vao = ctx.vertex_array(
             self._program,
             [
@@ -138,7 +148,7 @@ class Renderer:
                 (self._buffers[0], "2f", "in_uv"),
                 (self._buffers[1], "1f", "in_shade"),
                 (self._buffers[2], "2f", "in_photo_uv"),
-                (self._buffers[3], "1f", "in_photo_weight"),
+                (self._buffers[3], "1f", "in_photo_depth"),
             ],
         )
         size = (camera.width, camera.height)
@@ -185,8 +195,10 @@ class Renderer:
         self._fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         self._texture.use(0)
         self._photo.use(1)
+        self._photo_depth.use(2)
         self._program["albedo"].value = 0
         self._program["photo"].value = 1
+        self._program["photo_depth"].value = 2
         self._vao.render(moderngl.TRIANGLES)
 
     def _read_colour(self) -> np.ndarray:
