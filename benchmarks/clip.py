@@ -1,18 +1,18 @@
 """``make bench CLIP=path``: a real clip, conformed to CIF 12.5 Hz, through fapcodec's CLI.
 
-The clip is conformed the way the reference experiment did it (../shared/clips/README:
-``ffmpeg -vf "crop='min(iw,ih*11/9)':'min(ih,iw*9/11)',scale=352:288,fps=12.5"``): a centre
-crop to 11:9, bicubic scaling of each plane to 352x288 (FFmpeg's default filter), then for
-each output instant k/12.5 s the input frame nearest in time (the fps filter's rounding).
-fapcodec.video has no such conversion yet, so it is here; the classic codecs and fapcodec
-code the very same conformed frames: fapcodec gets them as a y4m through
-``fapcodec encode``, is decoded with ``fapcodec decode`` to a y4m, and is measured on it.
+The clip is conformed by ``fapcodec.video.open_video(path, fps, size)``, as ``fapcodec
+encode --fps 12.5`` would read it: a centre crop to 11:9, scaling to 352x288 and a
+resampling to 12.5 Hz by timestamps, as the reference experiment did (../shared/clips/README;
+fapcodec shows each instant's latest frame where ffmpeg's ``fps`` filter takes the nearest).
+The classic codecs and fapcodec code the very same frames: fapcodec gets them as a y4m
+through ``fapcodec encode``, is decoded with ``fapcodec decode`` to a y4m, and is measured
+on it.
 """
 
 from __future__ import annotations
 
 import contextlib
-import math
+import itertools
 import subprocess
 import sys
 import time
@@ -27,42 +27,16 @@ from fapcodec.coding.statistics import stream_statistics
 from fapcodec.decoder import read_stream_file
 from fapcodec.errors import FapcodecError
 from fapcodec.quality import psnr
-from fapcodec.video import Y4MWriter, open_video
+from fapcodec.video import CIF, Y4MWriter, open_video
 
-CIF = (352, 288)
 FPS = Fraction(25, 2)
-CROP_ASPECT = Fraction(11, 9)  # CIF's picture aspect with its 12:11 pixels
 FAPCODEC = Path(sys.executable).with_name("fapcodec")
 CLI_TIMEOUT_SECONDS = 3600
 
 
 def conform(path: Path, max_frames: int) -> list[Planes]:
     """The first ``max_frames`` frames of ``path`` at CIF and 12.5 Hz, as 4:2:0 planes."""
-    import cv2
-
-    video = open_video(path)
-    width, height = video.width, video.height
-    crop_w = min(width, int(height * CROP_ASPECT)) // 2 * 2  # even: 4:2:0 chroma
-    crop_h = min(height, int(width / CROP_ASPECT)) // 2 * 2
-    x0, y0 = (width - crop_w) // 4 * 2, (height - crop_h) // 4 * 2
-    step = float(video.fps / FPS)  # input frames per output frame
-    frames: list[Planes] = []
-    for index, planes in enumerate(video.frames_yuv()):
-        # every output instant whose nearest input frame is this one (none when dropping)
-        while len(frames) < max_frames and math.floor(len(frames) * step + 0.5) == index:
-            frames.append(
-                tuple(
-                    cv2.resize(
-                        plane[y0 // s : (y0 + crop_h) // s, x0 // s : (x0 + crop_w) // s],
-                        (CIF[0] // s, CIF[1] // s),
-                        interpolation=cv2.INTER_CUBIC,
-                    )
-                    for plane, s in zip(planes, (1, 2, 2), strict=True)
-                )
-            )
-        if len(frames) == max_frames:
-            break
-    return frames
+    return list(itertools.islice(open_video(path, fps=FPS, size=CIF).frames_yuv(), max_frames))
 
 
 @dataclass(frozen=True)

@@ -128,7 +128,7 @@ def test_no_face_is_a_clear_error():
         facial_area_mask(np.full((288, 352), 128.0))
 
 
-def test_conform_crops_to_11_9_scales_and_takes_the_nearest_frames(tmp_path):
+def test_conform_crops_to_11_9_scales_and_resamples(tmp_path):
     # 30 Hz, 330x262: 11:9 keeps 320 columns, 4 cut on the left (even, for the chroma)
     # and 6 on the right; each frame's luma is 20 + 2 * its index
     path = tmp_path / "clip.y4m"
@@ -142,6 +142,6 @@ def test_conform_crops_to_11_9_scales_and_takes_the_nearest_frames(tmp_path):
     assert len(frames) == 12 + 1  # instants 0, 0.08, ..., 0.96 s within the 1 s clip
     for k, (Y, U, V) in enumerate(frames):
         assert Y.shape == (CIF[1], CIF[0]) and U.shape == V.shape == (CIF[1] // 2, CIF[0] // 2)
-        nearest = math.floor(k * 30 / 12.5 + 0.5)
-        assert np.all(20 + 2 * nearest == Y)
+        shown = math.floor(k * 30 / 12.5)  # the latest source frame at k / 12.5 s
+        assert np.all(20 + 2 * shown == Y)
     assert len(conform(path, max_frames=5)) == 5
