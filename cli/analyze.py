@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import click
@@ -114,12 +115,10 @@ def analyze(
     initial = None
     if init_path is not None:
         initial = read_parameter_sequence(init_path, model.layout)[0]
-    from fapcodec.analysis.tracker import AnalysisSettings
-
-    settings = AnalysisSettings(
-        levels=levels, max_iterations=max_iterations, global_only=global_only
-    )
     start = start_analysis(model, first_frame(source), texture, initial, init_points)
+    settings = dataclasses.replace(
+        start.settings, levels=levels, max_iterations=max_iterations, global_only=global_only
+    )
     with progress_bar(source.frame_count, "analysing", quiet) as bar:
         values, reports = analyse(start, source.frames_luma(), bar.update, settings)
     if verbose:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import time
 from pathlib import Path
 
@@ -15,6 +16,7 @@ from fapcodec.coding.statistics import stream_statistics
 from fapcodec.encoder import (
     DEFAULT_QUALITY_DB,
     DEFAULT_REFRESH_SECONDS,
+    REAL_VIDEO_QUALITY_DB,
     EncoderSettings,
     analyse,
     encode_parameters,
@@ -77,9 +79,9 @@ from .verbose import echo_analysis_statistics, held_frames_note
 @click.option(
     "--quality",
     type=click.FloatRange(20, 80),
-    default=DEFAULT_QUALITY_DB,
-    show_default=True,
-    help="PSNR (dB) the quantisation error alone may leave; higher costs more bits.",
+    help="PSNR (dB) the quantisation error alone may leave; higher costs more bits "
+    f"[default: {DEFAULT_QUALITY_DB:g} for video of the model, {REAL_VIDEO_QUALITY_DB:g} for "
+    "a real video, whose analysis leaves more error than that anyway].",
 )
 @click.option(
     "--refresh",
@@ -143,7 +145,7 @@ def encode(
     if faps_path is not None:
         check_not_an_input(faps_path, [source, output])
     model = load_model(model_path)
-    settings = EncoderSettings(quality_db=quality, refresh_seconds=refresh)
+    settings = EncoderSettings(quality_db=quality or DEFAULT_QUALITY_DB, refresh_seconds=refresh)
     intra, note = None, ""
     with contextlib.ExitStack() as outputs:
         # claimed before the slow analysis, so a bad output path fails at once
@@ -167,6 +169,8 @@ def encode(
                 model, first_frame(video), texture, init_points=init_points, intra_crf=intra_crf
             )
             scene, intra = start.scene, start.intra
+            if quality is None:
+                settings = dataclasses.replace(settings, quality_db=start.quality_db)
             with progress_bar(video.frame_count, "analysing", quiet) as bar:
                 values, reports = analyse(start, video.frames_luma(), progress=bar.update)
             if verbose:

@@ -45,6 +45,9 @@ if TYPE_CHECKING:  # the tracker imports GL, loaded only once there is work
 # 0.49 kbit/s of FAP payload and 43.4 dB decoded PSNR against the input.
 DEFAULT_QUALITY_DB = 44.0
 DEFAULT_REFRESH_SECONDS = 2.0
+# A real face is matched to 28-32 dB by the analysis (development clips); spending bits to
+# keep quantisation 44 dB away from the estimates buys nothing there
+REAL_VIDEO_QUALITY_DB = 36.0
 TEXTURES = ("auto", "model", "video")
 # frame 0 this close to the generic head's render (luma PSNR inside its silhouette) is a
 # synthetic video of the model itself; a real face scores below 20 dB
@@ -71,6 +74,11 @@ class AnalysisStart:
     backdrop: np.ndarray | None = None
     intra: IntraPicture | None = None
     fit: FirstFrameFit | None = None  # how frame 0 was fitted, when it was
+
+    @property
+    def quality_db(self) -> float:
+        """The default ``EncoderSettings.quality_db`` for this video."""
+        return DEFAULT_QUALITY_DB if self.photo is None else REAL_VIDEO_QUALITY_DB
 
     @property
     def settings(self) -> AnalysisSettings:

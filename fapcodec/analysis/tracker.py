@@ -170,6 +170,14 @@ class Tracker:
         report.gain, report.offset = 1.0 + float(self.light[0]), float(self.light[1])
         return params, report
 
+    def residual(self, real_luma: np.ndarray, params: np.ndarray) -> float:
+        """The rms temporal difference on the finest level at ``params`` (and the current
+        illumination)."""
+        real = pyramid(real_luma, 1)[0]
+        state = np.concatenate([np.asarray(params, dtype=float), self.light])
+        b = self._system(0, real, state, self.global_mask).b
+        return float(np.sqrt(np.mean(b**2))) if len(b) else np.inf
+
     def _refine(self, level, real, state, active):
         """Gauss-Newton steps with Levenberg-Marquardt control on one level: a step that
         raises the mean squared temporal difference is undone and retried, more damped."""
@@ -259,8 +267,10 @@ def track(
     """Estimate every frame from the previous estimate; the first from ``initial``.
 
     Divergence guard: a frame whose residual is far above the recent ones (a hand over the
-    face, a cut, a head leaving the picture) keeps the previous frame's estimate, and the
-    next frame starts from it again; such frames are marked in their report (``gave_up``).
+    face, a cut, a head leaving the picture) and which the previous frame's estimate fits
+    better keeps that estimate, and the next frame starts from it again; such frames are
+    marked in their report (``gave_up``). A large residual that the estimate still lowers
+    (fast motion) is accepted.
     """
     values, reports = [], []
     params = np.asarray(initial, dtype=float)
@@ -272,7 +282,14 @@ def track(
         if report.gave_up == "" and report.residual > max(
             DIVERGENCE_FACTOR * usual, DIVERGENCE_FLOOR
         ):
-            report.gave_up = f"residual {report.residual:.1f} against {usual:.1f} usually"
+            tracker.light, light = light, tracker.light
+            holding = tracker.residual(frame, params)
+            tracker.light, light = light, tracker.light
+            if holding <= report.residual:
+                report.gave_up = (
+                    f"residual {report.residual:.1f} against {usual:.1f} usually and "
+                    f"{holding:.1f} holding the previous estimate"
+                )
         if report.gave_up:
             tracker.light = light
         else:

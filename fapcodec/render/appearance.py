@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from fapcodec.model import HeadModel
@@ -23,7 +24,12 @@ from fapcodec.model.shape import Shape, adapt_model
 from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 
-DEPTH_TOLERANCE = 2.0  # mm: a point this far behind the surface frame 0 saw was hidden
+DEPTH_TOLERANCE = 3.0  # mm: a point this far behind the surface frame 0 saw was hidden
+# The depth frame 0 saw is taken as the farthest within this many pixels: a steep surface
+# (chin, neck, the silhouette) changes depth by more than the tolerance from one pixel to
+# the next, and the photo would flicker in stripes there; a hidden surface (teeth behind
+# the lips, an eyelid's underside) lies far behind everything near it.
+DEPTH_REACH = 1  # pixels
 
 
 @dataclass(frozen=True)
@@ -44,7 +50,7 @@ def photo_from_frame(scene: Scene, params: np.ndarray, image: np.ndarray, geomet
     uv = (camera.project(vertices) + 0.5) / np.array([camera.width, camera.height])
     return Photo(
         image=np.ascontiguousarray(image, dtype=np.uint8),
-        depth=np.ascontiguousarray(geometry.depth, dtype=np.float32),
+        depth=cv2.dilate(geometry.depth.astype(np.float32), _square(2 * DEPTH_REACH + 1)),
         vertex_uv=uv.astype(np.float32),
         vertex_depth=vertices[:, 2].astype(np.float32),
     )
@@ -62,3 +68,7 @@ def photographed_scene(
     scene = Scene(adapt_model(model, shape), camera)
     geometry = Renderer(scene.model, camera).render(scene.vertices(mapping))
     return scene, photo_from_frame(scene, mapping, picture, geometry)
+
+
+def _square(size: int) -> np.ndarray:
+    return np.ones((size, size), np.uint8)
