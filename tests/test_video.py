@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import os
 from fractions import Fraction
 from pathlib import Path
 
@@ -14,6 +13,7 @@ import pytest
 from cli_assertions import assert_user_error
 from click.testing import CliRunner
 from fapcodec_cli.main import main
+from shared_data import CLIPS, require_clips
 
 from fapcodec.errors import InputError
 from fapcodec.video import (
@@ -683,9 +683,6 @@ def test_frames_after_the_last_pick_are_not_read(tmp_path: Path) -> None:
 
 # --- the development clips --------------------------------------------------------------
 
-CLIPS = Path(__file__).resolve().parents[1].parent / "shared" / "clips"
-
-
 def readme_clips() -> list[tuple[str, Fraction, int]]:
     """(file, fps, frames) from the table in the clips' README."""
     rows = []
@@ -699,10 +696,7 @@ def readme_clips() -> list[tuple[str, Fraction, int]]:
 
 
 def test_development_clips_conform_to_cif_at_12_5_hz() -> None:
-    if not CLIPS.is_dir():
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"{CLIPS} is required under CI")
-        pytest.skip(f"{CLIPS} is absent")
+    require_clips()
     clips = readme_clips()
     assert len(clips) == 4
     for name, fps, frames in clips:

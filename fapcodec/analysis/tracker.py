@@ -49,6 +49,9 @@ GAIN_LIMIT, OFFSET_LIMIT = 0.5, 60.0
 # divergence guard: a frame whose residual exceeds this many times the running median of
 # the previous frames' (and the floor, in luma levels) is not trusted; the estimate holds
 DIVERGENCE_FACTOR, DIVERGENCE_FLOOR, DIVERGENCE_HISTORY = 3.0, 6.0, 25
+# ... unless the estimate explains the change: fast motion leaves a large residual, but far
+# less than the previous estimate does; an occluder or a cut is not explained by motion
+EXPLAINED_BY_MOTION = 0.8
 
 
 @dataclass(frozen=True)
@@ -267,10 +270,10 @@ def track(
     """Estimate every frame from the previous estimate; the first from ``initial``.
 
     Divergence guard: a frame whose residual is far above the recent ones (a hand over the
-    face, a cut, a head leaving the picture) and which the previous frame's estimate fits
-    better keeps that estimate, and the next frame starts from it again; such frames are
-    marked in their report (``gave_up``). A large residual that the estimate still lowers
-    (fast motion) is accepted.
+    face, a cut, a head leaving the picture) that the estimated motion does not explain
+    either (the previous frame's estimate fits nearly as well) keeps that estimate, and the
+    next frame starts from it again; such frames are marked in their report
+    (``gave_up``). A large residual that the estimate clearly lowers (fast motion) is kept.
     """
     values, reports = [], []
     params = np.asarray(initial, dtype=float)
@@ -285,7 +288,7 @@ def track(
             tracker.light, light = light, tracker.light
             holding = tracker.residual(frame, params)
             tracker.light, light = light, tracker.light
-            if holding <= report.residual:
+            if report.residual > EXPLAINED_BY_MOTION * holding:
                 report.gave_up = (
                     f"residual {report.residual:.1f} against {usual:.1f} usually and "
                     f"{holding:.1f} holding the previous estimate"

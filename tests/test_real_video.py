@@ -1,0 +1,303 @@
+"""Real video (issue 5): shape adaptation, first-frame fitting, the photo texture, the intra
+picture, illumination compensation, the divergence guard, and the whole chain on a clip."""
+
+from __future__ import annotations
+
+import json
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from cli_assertions import assert_ok, assert_user_error
+from click.testing import CliRunner
+from fapcodec_cli.main import main
+from shared_data import require_clips
+from stream_helpers import header
+
+from fapcodec.analysis.first_frame import (
+    EYES,
+    LIP_CORNERS,
+    FacePoints,
+    detect_face_points,
+    fit_first_frame,
+    parse_init_points,
+)
+from fapcodec.coding import read_stream, write_stream
+from fapcodec.coding.intra import IntraPicture, decode_picture, encode_picture
+from fapcodec.errors import BitstreamError, InputError
+from fapcodec.model.shape import SHAPE_NAMES, Shape, adapt_model
+from fapcodec.quality import psnr
+from fapcodec.render.camera import Camera
+from fapcodec.scene import Scene
+from fapcodec.video import Y4MWriter
+from fapcodec.video.colour import rgb_to_luma
+
+SMALL = (176, 144)
+
+
+def run(command, *args):
+    return CliRunner().invoke(main, [command, *map(str, args)])
+
+
+def shape_with(**values) -> Shape:
+    return Shape(tuple(values.get(name, 0.0) for name in SHAPE_NAMES))
+
+
+def params_with(layout, **values):
+    params = layout.zeros()
+    for column, value in values.items():
+        params[layout.index(column)] = value
+    return params
+
+
+@pytest.fixture(scope="module")
+def cif_render(gl, model):
+    """RGB of the generic head at ``params`` seen by the neutral CIF camera."""
+    from fapcodec.render.renderer import Renderer
+
+    scene = Scene(model, Camera.for_size(352, 288))
+    renderer = Renderer(model, scene.camera)
+    return lambda params: renderer.render_colour(scene.vertices(params))
+
+
+# --- shape adaptation --------------------------------------------------------------------
+
+
+def test_generic_shape_is_the_model_itself(model):
+    assert adapt_model(model, Shape()) is model
+
+
+def test_shape_parameters_move_the_feature_points_they_name(model):
+    before = model.feature_positions()
+    after = adapt_model(
+        model, shape_with(eye_separation=6.0, mouth_height=4.0, face_height=0.1)
+    ).feature_positions()
+    separation = np.linalg.norm(before[EYES[0]] - before[EYES[1]])
+    assert np.linalg.norm(after[EYES[0]] - after[EYES[1]]) == pytest.approx(
+        separation + 6, abs=0.05
+    )
+    for corner in LIP_CORNERS:  # up by 4 mm, then the y scale about eye level
+        assert after[corner][1] == pytest.approx((before[corner][1] + 4.0) * 1.1, abs=0.1)
+    back = model.control_points[:, 2] < -40.0  # the back of the head only scales
+    adapted = adapt_model(model, shape_with(eye_separation=6.0, face_height=0.1))
+    assert np.allclose(adapted.control_points[back], model.control_points[back] * [1, 1.1, 1])
+
+
+def test_an_adapted_model_keeps_eyelids_on_their_eyeballs(model):
+    """Eyelid rotation pivots move with the eyes, so a closed lid lands where it did."""
+    from fapcodec.model import Deformer
+
+    adapted = adapt_model(model, shape_with(eye_separation=8.0, eye_height=5.0))
+    layout = model.layout
+    closed = params_with(layout, fap19=1.0)
+    lid = model.feature_points["3.1"]  # top of the left upper eyelid
+    moved = Deformer(adapted).control_points(closed)[lid] - adapted.control_points[lid]
+    generic = Deformer(model).control_points(closed)[lid] - model.control_points[lid]
+    assert np.allclose(moved, generic, atol=0.05)
+
+
+def test_shapes_outside_their_limits_are_refused():
+    with pytest.raises(InputError, match="face_width"):
+        shape_with(face_width=0.9)
+    assert Shape.clipped([0.9] + [0.0] * 5).values[0] == pytest.approx(0.35)
+
+
+# --- first frame ----------------------------------------------------------------------------
+
+
+def _projected_points(model, camera, params) -> FacePoints:
+    scene = Scene(model, camera)
+    vertices = scene.vertices(params)
+    points = camera.project(vertices[[model.feature_points[n] for n in (*EYES, *LIP_CORNERS)]])
+    eyes = sorted(map(tuple, points[:2]))
+    corners = sorted(map(tuple, points[2:]))
+    return FacePoints(eyes=tuple(eyes), mouth=tuple(corners), source="given")
+
+
+def test_fit_to_given_points_recovers_roll_and_position(model):
+    camera = Camera.for_size(352, 288)
+    truth = params_with(model.layout, tx=6.0, ty=-5.0, fap50=0.1)
+    points = _projected_points(model, camera, truth)
+    fit = fit_first_frame(model, camera.width, camera.height, points)
+    assert fit.rms_error < 0.5
+    assert fit.params[model.layout.fap_index(50)] == pytest.approx(0.1, abs=0.01)
+    fitted = _projected_points(adapt_model(model, fit.shape), fit.camera, fit.params)
+    assert np.allclose(np.array(fitted.eyes), np.array(points.eyes), atol=0.7)
+    assert np.allclose(np.array(fitted.mouth), np.array(points.mouth), atol=1.5)
+
+
+def test_detected_face_on_a_render_gives_its_pose(gl, model, cif_render):
+    """The Haar detector on the generic head rolled by 0.1 (1.7 degrees) and moved: the
+    fitted roll and the eyes' image positions come back."""
+    truth = params_with(model.layout, tx=-8.0, ty=6.0, fap50=0.1)
+    camera = Camera.for_size(352, 288)
+    points = detect_face_points(cif_render(truth))
+    assert points is not None
+    fit = fit_first_frame(model, 352, 288, points)
+    assert fit.params[model.layout.fap_index(50)] == pytest.approx(0.1, abs=0.06)
+    true_eyes = np.array(_projected_points(model, camera, truth).eyes)
+    fitted = _projected_points(adapt_model(model, fit.shape), fit.camera, fit.params)
+    assert np.max(np.abs(np.array(fitted.eyes) - true_eyes)) < 4.0
+
+
+def test_init_points_are_checked():
+    points = parse_init_points("150,110, 200,110, 155,170, 195,170")
+    assert points.eyes == ((150.0, 110.0), (200.0, 110.0)) and points.source == "given"
+    for bad in ("1,2,3", "a,b,c,d,e,f,g,h", "200,110,150,110,155,170,195,170"):
+        with pytest.raises(InputError, match="--init-points"):
+            parse_init_points(bad)
+
+
+# --- the photo and the intra picture ---------------------------------------------------------
+
+
+def test_intra_picture_round_trips(gl, model, cif_render):
+    rgb = cif_render(model.layout.zeros())
+    data = encode_picture(rgb, 30)
+    decoded = decode_picture(data, 352, 288)
+    assert psnr(rgb_to_luma(rgb), rgb_to_luma(decoded)) > 38.0
+    assert np.array_equal(decode_picture(data, 352, 288), decoded)  # exact, as AV1 is
+    assert len(encode_picture(rgb, 55)) < len(data)
+    with pytest.raises(BitstreamError):
+        decode_picture(data, 176, 144)
+    with pytest.raises(BitstreamError):
+        decode_picture(data[: len(data) // 3], 352, 288)
+
+
+def test_the_intra_chunk_travels_in_the_stream(model):
+    shape = shape_with(face_width=0.05, eye_height=-2.5)
+    mapping = params_with(model.layout, tx=3.25, fap50=-0.125)
+    intra = IntraPicture.create(shape, mapping, model.layout, b"\x12\x00\x0a\x0b picture")
+    micro = np.zeros((3, 0), np.int64)
+    stream = write_stream(header((), 3, model=model), micro, intra)
+    decoded = read_stream(stream.data)
+    assert decoded.minor_version == 1 and decoded.intra == intra
+    assert decoded.intra.shape_values() == shape
+    assert np.array_equal(decoded.intra.mapping_values(model.layout), mapping)
+    assert read_stream(write_stream(header((), 3, model=model), micro).data).intra is None
+    # a damaged intra chunk cannot be concealed
+    at = stream.data.index(b"INTR") + 8
+    damaged = stream.data[:at] + bytes([stream.data[at] ^ 1]) + stream.data[at + 1 :]
+    with pytest.raises(BitstreamError, match="intra picture is damaged"):
+        read_stream(damaged)
+
+
+def test_the_photo_reproduces_frame_0_and_hides_what_it_did_not_see(gl, model, cif_render):
+    from fapcodec.render.appearance import photographed_scene
+    from fapcodec.render.renderer import Renderer
+
+    camera = Camera.for_size(352, 288)
+    neutral = model.layout.zeros()
+    photo_picture = 255 - cif_render(neutral)  # a person who looks nothing like the model
+    scene, photo = photographed_scene(model, camera, Shape(), neutral, photo_picture)
+    renderer = Renderer(model, camera, photo=photo, backdrop=photo_picture)
+    again = renderer.render(scene.vertices(neutral))
+    assert psnr(rgb_to_luma(photo_picture), rgb_to_luma(again.colour_uint8())) > 60.0
+    # the open mouth shows teeth and cavity frame 0 did not see: the model's own colours
+    opened = params_with(model.layout, fap3=0.6)
+    model_only = Renderer(model, camera).render(scene.vertices(opened))
+    shown = renderer.render(scene.vertices(opened))
+    cavity = model.object_names.index("mouth_cavity")
+    inside = np.isin(shown.triangle, np.nonzero(model.rendered_object == cavity)[0])
+    assert inside.sum() > 50
+    assert np.abs(shown.colour[inside] - model_only.colour[inside]).max() < 1.0
+
+
+# --- tracking that survives real video -----------------------------------------------------------
+
+
+def test_a_brightness_ramp_is_not_read_as_motion(gl, model):
+    """Luma gains 12 % and 6 levels over 5 frames of a still head: with the illumination
+    unknowns the FAPs stay put; without them the same frames move them."""
+    from fapcodec.analysis.tracker import AnalysisSettings, Tracker, synthetic_luma, track
+    from fapcodec.render.renderer import Renderer
+
+    scene = Scene(model, Camera.for_size(*SMALL))
+    still = synthetic_luma(
+        Renderer(model, scene.camera).render(scene.vertices(model.layout.zeros()))
+    )
+    frames = [np.clip(still * (1 + 0.03 * k) + 1.5 * k, 0, 255) for k in range(5)]
+    start = model.layout.zeros()
+    compensated, reports = track(Tracker(scene), frames, start)
+    assert reports[-1].gain == pytest.approx(1.12, abs=0.01)
+    assert np.max(np.abs(compensated[:, 3:])) < 0.01
+    fooled, _ = track(Tracker(scene, AnalysisSettings(illumination=False)), frames, start)
+    assert np.max(np.abs(fooled[:, 3:])) > 5 * max(np.max(np.abs(compensated[:, 3:])), 0.002)
+
+
+def test_a_frame_hidden_by_an_occluder_is_held_and_tracking_recovers(gl, model):
+    from fapcodec.analysis.tracker import Tracker, synthetic_luma, track
+    from fapcodec.render.renderer import Renderer
+
+    scene = Scene(model, Camera.for_size(*SMALL))
+    renderer = Renderer(model, scene.camera)
+    layout = model.layout
+    truth = [params_with(layout, fap49=0.01 * k, fap3=0.02 * k) for k in range(6)]
+    frames = [synthetic_luma(renderer.render(scene.vertices(p))) for p in truth]
+    occluded = frames[3].copy()
+    occluded[30:110, 50:130] = np.random.default_rng(3).uniform(16, 235, (80, 80))  # a "hand"
+    frames[3] = occluded
+    values, reports = track(Tracker(scene), frames, truth[0])
+    assert [bool(r.gave_up) for r in reports] == [False, False, False, True, False, False]
+    assert np.array_equal(values[3], values[2])
+    assert np.abs(values[5] - truth[5]).max() < 0.01
+
+
+# --- the whole chain ---------------------------------------------------------------------------
+
+
+def _write_clip(path, frames, fps=Fraction(25, 2)):
+    height, width = frames[0].shape[:2]
+    with Y4MWriter(path, width, height, fps) as writer:
+        for frame in frames:
+            writer.write(frame)
+
+
+def test_a_face_is_fitted_coded_once_and_decoded(gl, model, cif_render, tmp_path):
+    """Encoding the generic head as if it were a person (--texture video): frame 0 is the
+    intra picture, the decoded video reproduces it, and a one-frame clip codes just it."""
+    layout = model.layout
+    frames = [cif_render(params_with(layout, fap49=0.02 * k, fap3=0.05 * k)) for k in range(3)]
+    clip, stream, decoded = tmp_path / "face.y4m", tmp_path / "face.fapc", tmp_path / "out.y4m"
+    _write_clip(clip, frames)
+    assert_ok(run("encode", clip, "-o", stream, "--texture", "video", "-q"))
+    assert read_stream(stream.read_bytes()).intra is not None
+    assert_ok(run("decode", stream, "-o", decoded, "-q"))
+    report = tmp_path / "report.json"
+    assert_ok(run("report", stream, "--reference", clip, "--json", report, "-q"))
+    quality = json.loads(report.read_text())["quality"]
+    assert quality["face_psnr_db"][0] > 34.0 and min(quality["face_psnr_db"]) > 28.0
+
+    single, single_stream = tmp_path / "one.y4m", tmp_path / "one.fapc"
+    _write_clip(single, frames[:1])
+    assert_ok(run("encode", single, "-o", single_stream, "--texture", "video", "-q"))
+    one_frame = tmp_path / "one-out.y4m"
+    assert_ok(run("decode", single_stream, "-o", one_frame, "-q"))
+    assert_ok(run("report", single_stream, "--reference", single, "--json", report, "-q"))
+    assert json.loads(report.read_text())["quality"]["psnr_db"][0] > 34.0
+
+
+def test_no_face_found_names_the_option_that_helps(gl, tmp_path):
+    clip = tmp_path / "grey.y4m"
+    _write_clip(clip, [np.full((288, 352, 3), 128, np.uint8)] * 2)
+    error = assert_user_error(run("encode", clip, "-o", tmp_path / "x.fapc", "--texture", "video"))
+    assert "no face" in error and "--init-points" in error
+    assert not (tmp_path / "x.fapc").exists()
+
+
+def test_a_development_clip_codes_at_a_low_rate(gl, tmp_path):
+    """The first 0.4 s of a real talking head at CIF 12.5 Hz: the person is found, coded
+    and decoded; the facial area (inside the model's silhouette) keeps its likeness."""
+    clip = require_clips() / "man_webcam_844.mp4"
+    stream = tmp_path / "man.fapc"
+    conformed = tmp_path / "man.y4m"
+    from fapcodec.video import open_video
+
+    video = open_video(clip, fps=Fraction(25, 2), size=(352, 288))
+    _write_clip(conformed, [f for _, f in zip(range(5), video.frames_rgb(), strict=False)])
+    assert_ok(run("encode", conformed, "-o", stream, "-q"))
+    report = tmp_path / "report.json"
+    assert_ok(run("report", stream, "--reference", conformed, "--json", report, "-q"))
+    result = json.loads(report.read_text())
+    assert result["quality"]["face_psnr_mean_db"] > 27.0
+    assert result["payload_kbit_per_s"] < 2.0
