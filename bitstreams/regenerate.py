@@ -9,6 +9,9 @@ picture's sensitivity by rendering, so this needs GL.
 - ``talking``: 30 frames of the talking head at 176x144, a refresh packet every second.
 - ``talking-damaged``: ``talking`` with one bit flipped in its packet data; the expected
   parameters show the concealment (the last good values held until the next refresh).
+- ``person``: version 1.1 with an ``INTR`` chunk: 6 frames of the talking head at CIF
+  encoded as if it were a real person (``--texture video``: the face found and fitted,
+  frame 0 the AV1 intra picture), through the whole analysis.
 """
 
 from __future__ import annotations
@@ -18,13 +21,14 @@ from fractions import Fraction
 from pathlib import Path
 
 from fapcodec.coding import read_stream
-from fapcodec.encoder import EncoderSettings, encode_parameters
+from fapcodec.encoder import EncoderSettings, analyse, encode_parameters, start_analysis
 from fapcodec.fileio import atomic_output
 from fapcodec.model import load_model
 from fapcodec.params import parameter_csv_text
 from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.synthesis import table1, talking
+from fapcodec.video.colour import rgb_to_luma
 
 HERE = Path(__file__).resolve().parent
 FPS = Fraction(25, 2)
@@ -43,6 +47,7 @@ def main() -> None:
             EncoderSettings(refresh_seconds=1.0),
         ),
     }
+    streams["person"] = person(model)
     files = {f"{name}.fapc": stream.data for name, stream in streams.items()}
     files["talking-damaged.fapc"] = flip_packet_bit(streams["talking"].data)
     for name in list(files):
@@ -59,6 +64,19 @@ def main() -> None:
         with atomic_output(HERE / name) as tmp:
             tmp.write_bytes(data)
     print(f"wrote {len(files)} files to {HERE}")
+
+
+def person(model):
+    """The talking head coded through the real-video path (fit, intra picture, photo)."""
+    from fapcodec.render.renderer import Renderer
+
+    scene = Scene(model, Camera.for_size(352, 288))
+    renderer = Renderer(model, scene.camera)
+    frames = [renderer.render_colour(scene.vertices(v)) for v in talking(model.layout, 6, 12.5)]
+    start = start_analysis(model, frames[0], texture="video")
+    values, _ = analyse(start, [rgb_to_luma(f) for f in frames])
+    settings = EncoderSettings(quality_db=start.quality_db)
+    return encode_parameters(start.scene, values, FPS, settings, intra=start.intra)
 
 
 def flip_packet_bit(data: bytes) -> bytes:

@@ -301,3 +301,13 @@ def test_a_development_clip_codes_at_a_low_rate(gl, tmp_path):
     result = json.loads(report.read_text())
     assert result["quality"]["face_psnr_mean_db"] > 27.0
     assert result["payload_kbit_per_s"] < 2.0
+
+
+def test_the_person_conformance_stream_carries_the_person():
+    from pathlib import Path
+
+    stream = read_stream((Path(__file__).parents[1] / "bitstreams" / "person.fapc").read_bytes())
+    assert stream.minor_version == 1 and stream.intra is not None
+    camera = stream.header.camera
+    picture = decode_picture(stream.intra.picture, camera.width, camera.height)
+    assert picture.shape == (camera.height, camera.width, 3) and picture.std() > 10
