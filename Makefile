@@ -31,7 +31,7 @@ demo: $(STAMP) ## synthesise the talking head, encode it (a few minutes), decode
 test: $(STAMP) ## run the test suite
 	$(BIN)/python -m pytest -q
 
-bench: $(STAMP) ## benchmark tables next to x264/x265/AV1 (~8 min); CLIP=video [CLIP_FRAMES=100] adds a clip
+bench: $(STAMP) ## benchmark tables, fapcodec next to x264/x265/AV1; CLIP=video [CLIP_FRAMES=100] adds a clip
 	$(BIN)/python -m benchmarks.run $(if $(CLIP),--clip '$(CLIP)') $(if $(CLIP_FRAMES),--clip-frames $(CLIP_FRAMES))
 
 lint: $(STAMP) ## ruff check and format check

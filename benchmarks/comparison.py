@@ -78,7 +78,7 @@ def print_comparison(result: dict) -> None:
             f"{point['facial_psnr_db']:>10.2f}"
         )
     if result["fapcodec_failure"]:
-        print(f"{'fapcodec':<15} failed ({result['fapcodec_failure']})")
+        print(f"fapcodec: failed ({result['fapcodec_failure']})")
     for label, codec in result["classic"].items():
         for point in codec["points"]:
             print(
