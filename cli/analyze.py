@@ -117,7 +117,10 @@ def analyze(
         initial = read_parameter_sequence(init_path, model.layout)[0]
     start = start_analysis(model, first_frame(source), texture, initial, init_points)
     settings = dataclasses.replace(
-        start.settings, levels=levels, max_iterations=max_iterations, global_only=global_only
+        start.settings,
+        levels=levels or start.settings.levels,
+        max_iterations=max_iterations,
+        global_only=global_only,
     )
     with progress_bar(source.frame_count, "analysing", quiet) as bar:
         values, reports = analyse(start, source.frames_luma(), bar.update, settings)

@@ -23,7 +23,8 @@ from fapcodec.analysis.first_frame import (
     detect_face_points,
     fit_first_frame,
 )
-from fapcodec.coding import EncodedStream, StreamHeader, to_micro, write_stream
+from fapcodec.analysis.pyramid import levels_for_face
+from fapcodec.coding import EncodedStream, StreamHeader, from_micro, to_micro, write_stream
 from fapcodec.coding.allocation import allocate, target_mse
 from fapcodec.coding.integrity import DEFAULT_CHECK_BITS
 from fapcodec.coding.intra import DEFAULT_INTRA_CRF, IntraPicture, decode_picture, encode_picture
@@ -85,7 +86,13 @@ class AnalysisStart:
         """The analysis settings that suit the video: tuned for real faces with a photo."""
         from fapcodec.analysis.tracker import REAL_VIDEO_SETTINGS, AnalysisSettings
 
-        return AnalysisSettings() if self.photo is None else REAL_VIDEO_SETTINGS
+        if self.photo is None:
+            return AnalysisSettings()
+        if self.fit is None:
+            return REAL_VIDEO_SETTINGS
+        camera = self.scene.camera
+        levels = levels_for_face(camera.width, camera.height, self.fit.face_width)
+        return dataclasses.replace(REAL_VIDEO_SETTINGS, levels=levels)
 
     @property
     def texture(self) -> str:
@@ -152,11 +159,24 @@ def analyse(
     settings: AnalysisSettings | None = None,
 ) -> tuple[np.ndarray, list[FrameReport]]:
     """The unquantised parameter estimates of every frame and how the analysis of each
-    frame went (``settings``: default those of ``start``)."""
-    from fapcodec.analysis.tracker import Tracker, track
+    frame went (``settings``: default those of ``start``).
+
+    In a real video frame 0 is the intra picture itself, mapped onto the model at
+    ``start.initial``: it is not estimated (the estimate could only move away from the
+    mapping it defines)."""
+    from fapcodec.analysis.tracker import FrameReport, Tracker, track
 
     tracker = Tracker(start.scene, settings or start.settings, start.photo, start.backdrop)
-    return track(tracker, frames_luma, start.initial, progress=progress)
+    frames = iter(frames_luma)
+    if start.photo is None:
+        return track(tracker, frames, start.initial, progress=progress)
+    if next(frames, None) is None:
+        raise InputError("the video holds no frames")
+    if progress:
+        progress(1)
+    values, reports = track(tracker, frames, start.initial, progress=progress)
+    values = np.vstack([start.initial[None], values.reshape(-1, len(start.initial))])
+    return values, [FrameReport(), *reports]
 
 
 def encode_parameters(
@@ -181,8 +201,13 @@ def encode_parameters(
 
         sensitivity = image_sensitivity(scene, values)
     mse = target_mse(settings.quality_db)
-    coded = allocate(values, scene.layout, sensitivity, mse, header.refresh_interval)
-    micro = to_micro(values[:, layout_columns(coded, scene.layout)])
+    # with an intra picture, what is coded is the offset from its mapping (docs/FORMAT.md)
+    micro = to_micro(values)
+    if intra is not None:
+        micro -= intra.mapping_micro(scene.layout)
+    offsets = from_micro(micro)
+    coded = allocate(offsets, scene.layout, sensitivity, mse, header.refresh_interval)
+    micro = micro[:, layout_columns(coded, scene.layout)]
     return write_stream(dataclasses.replace(header, coded=coded), micro, intra)
 
 

@@ -36,6 +36,7 @@ EYE_SIGMA, MOUTH_SIGMA, USER_SIGMA, BOX_SIGMA = 2.0, 3.0, 1.0, 0.08
 SHAPE_PRIOR = {"face_width": 0.08, "face_height": 0.08, "eye_separation": 4.0}
 SHAPE_PRIOR |= {"eye_height": 4.0, "mouth_height": 4.0}
 GAUSS_NEWTON_STEPS = 12
+FACE_WIDTH_PER_EYE_DISTANCE = 2.3
 INIT_POINTS_HINT = "give the eye centres and mouth corners with --init-points"
 
 
@@ -56,6 +57,13 @@ class FirstFrameFit:
     camera: Camera
     points: FacePoints
     rms_error: float  # pixels, of the feature points after the fit
+
+    @property
+    def face_width(self) -> float:
+        """The face's width in pixels, from its eye distance (a face is about 2.3 eye
+        distances wide between the cheeks; the generic head: 147 mm against 64 mm)."""
+        (lx, ly), (rx, ry) = self.points.eyes
+        return FACE_WIDTH_PER_EYE_DISTANCE * float(np.hypot(rx - lx, ry - ly))
 
 
 def parse_init_points(text: str) -> FacePoints:

@@ -26,11 +26,22 @@ def check_analysable(width: int, height: int, source) -> None:
         )
 
 
+COARSEST_FACE_WIDTH = 32  # pixels
+
+
 def auto_levels(width: int, height: int) -> int:
     levels = 1
     while width % 2 == 0 and height % 2 == 0 and width // 2 >= COARSEST_WIDTH:
         width, height, levels = width // 2, height // 2, levels + 1
     return levels
+
+
+def levels_for_face(width: int, height: int, face_width: float) -> int:
+    """:func:`auto_levels`, but no more than keep a face ``face_width`` pixels wide at
+    least ``COARSEST_FACE_WIDTH`` wide on the coarsest level (a small face in a wide shot
+    would leave too few pixels there to estimate anything)."""
+    fitting = 1 + int(np.floor(np.log2(max(face_width / COARSEST_FACE_WIDTH, 1.0))))
+    return max(1, min(auto_levels(width, height), fitting))
 
 
 def level_camera(camera: Camera, level: int) -> Camera:

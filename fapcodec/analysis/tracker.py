@@ -58,6 +58,8 @@ EXPLAINED_BY_MOTION = 0.8
 class AnalysisSettings:
     levels: int | None = None  # None: halve until the coarsest is about 88 pixels wide
     max_iterations: int = 8  # per level
+    # a level stops when a step lowers the mean squared difference by less than this part
+    stall: float = 1e-3
     global_only: bool = False
     illumination: bool = True  # estimate a gain and offset of the face's luma per frame
     # rms luma difference (levels) the model cannot explain even at the right parameters:
@@ -66,11 +68,16 @@ class AnalysisSettings:
     # spread of the FAPs' absolute values (range units) that pulls them towards neutral;
     # None: no pull, as for synthetic video, where the model is exact
     expression_anchor: float | None = None
+    # spreads (mm, range units) of the head pose's change from the previous frame: a head
+    # holds still unless the picture clearly shows it move; None: no pull
+    motion_anchor: tuple[float, float] | None = None
 
 
 # Real video: the generic head with a photo matches a face only roughly (measured on the
 # development clips: 6-10 levels rms after the fit); an expression must be clearly seen
-REAL_VIDEO_SETTINGS = AnalysisSettings(luma_noise=8.0, expression_anchor=0.25)
+REAL_VIDEO_SETTINGS = AnalysisSettings(
+    luma_noise=8.0, expression_anchor=0.25, motion_anchor=(3.0, 0.02)
+)
 
 
 @dataclass
@@ -130,14 +137,22 @@ class Tracker:
         noise = settings.luma_noise
         light_prior = (noise / np.array([PRIOR_GAIN * 128.0, PRIOR_OFFSET])) ** 2
         self.prior = np.concatenate([prior_weights(len(TRANSLATIONS), n, noise), light_prior])
-        # absolute pulls: the light towards gain 1 and offset 0, the FAPs towards neutral
+        # pulls on absolute values: the light towards gain 1 and offset 0, the FAPs towards
+        # neutral, the head pose towards where the frame started (self.pose_is_anchored)
         self.anchor = np.zeros(n + 2)
         self.anchor[n:] = (noise / np.array([ANCHOR_GAIN * 128.0, ANCHOR_OFFSET])) ** 2
+        self.pose_is_anchored = np.zeros(n + 2, bool)
         if settings.expression_anchor is not None:
             faps = np.ones(n, bool)
             faps[: len(TRANSLATIONS)] = False
             faps &= ~self.global_mask[:n]
             self.anchor[:n][faps] = (noise / settings.expression_anchor) ** 2
+        if settings.motion_anchor is not None:
+            translation, rotation = settings.motion_anchor
+            spread = np.where(np.arange(n) < len(TRANSLATIONS), translation, rotation)
+            self.pose_is_anchored[:n] = self.global_mask[:n]
+            self.anchor[:n][self.global_mask[:n]] = (noise / spread[self.global_mask[:n]]) ** 2
+        self.centre = np.zeros(n + 2)  # of the anchors, set per frame
         self.limits = np.array(
             [s.range for s in TRANSLATIONS]
             + [1.0] * (n - len(TRANSLATIONS))
@@ -155,6 +170,7 @@ class Tracker:
         with self._timed("pyramid"):
             levels = pyramid(real_luma, self.levels)
         state = np.concatenate([np.asarray(start, dtype=float), self.light])
+        self.centre = np.where(self.pose_is_anchored, state, 0.0)
         report = FrameReport()
         for level in reversed(range(self.levels)):
             # the coarsest level finds the global motion first, as in the paper
@@ -164,7 +180,8 @@ class Tracker:
             for active in stages:
                 state, used, cost = self._refine(level, levels[level], state, active)
                 steps += used
-                if np.isnan(cost):
+                # a coarse level with too few pixels is skipped; the finest one decides
+                if np.isnan(cost) and level == 0:
                     report.gave_up = "too little of the head in view"
             report.iterations.append(steps)
             if level == 0:
@@ -193,6 +210,8 @@ class Tracker:
             if len(candidate.b) < MIN_PIXELS_PER_PARAMETER * int(active.sum()):
                 return best if solver else state, step, np.nan  # the head is out of view
             if cost <= best_cost:
+                if cost > (1.0 - self.settings.stall) * best_cost:
+                    return state, step, cost  # converged as far as the picture tells
                 best, best_cost = state, cost
                 with self._timed("solve"):
                     solver = ObservableSolver(
@@ -201,7 +220,7 @@ class Tracker:
                         huber_weights(candidate),
                         prior,
                         self.anchor[active],
-                        state[active],
+                        (state - self.centre)[active],
                     )
                 mu = max(mu / 3.0, MU_START)
             else:

@@ -54,14 +54,18 @@ class IntraPicture:
     def shape_values(self) -> Shape:
         return Shape(tuple(float(v) for v in from_micro(np.array(self.shape))))
 
-    def mapping_values(self, layout: ParameterLayout) -> np.ndarray:
-        values = layout.zeros()
+    def mapping_micro(self, layout: ParameterLayout) -> np.ndarray:
+        """The mapping parameters in ``layout``'s columns, micro-units (int64)."""
+        micro = np.zeros(len(layout), np.int64)
         for number, value in self.mapping:
             column = PARAMETER_TABLE[number].column
             if column not in layout.columns:
                 raise BitstreamError(f"the intra picture is mapped with {column}, not in the model")
-            values[layout.index(column)] = from_micro(np.array(value))
-        return values
+            micro[layout.index(column)] = value
+        return micro
+
+    def mapping_values(self, layout: ParameterLayout) -> np.ndarray:
+        return from_micro(self.mapping_micro(layout))
 
 
 def encode_picture(rgb: np.ndarray, crf: int = DEFAULT_INTRA_CRF) -> bytes:

@@ -103,16 +103,20 @@ class Reconstruction:
     intra: IntraPicture | None = None  # the person (real video); None: the model's texture
 
     def values(self, layout: ParameterLayout) -> np.ndarray:
-        """(frames, parameters) in ``layout``'s columns; parameters not coded are 0."""
+        """(frames, parameters) in ``layout``'s columns; parameters not coded are 0. With an
+        intra picture the coded values are offsets from its mapping parameters, so frame 0
+        can show the mapping exactly whatever the steps."""
         try:
             columns = layout_columns(self.header.coded, layout)
         except KeyError as exc:
             raise BitstreamError(
                 f"the stream codes {exc.args[0]}, which this head model does not have"
             ) from None
-        values = layout.zeros(self.header.frame_count)
-        values[:, columns] = from_micro(self.micro)
-        return values
+        micro = np.zeros((self.header.frame_count, len(layout)), np.int64)
+        micro[:, columns] = self.micro
+        if self.intra is not None:
+            micro += self.intra.mapping_micro(layout)
+        return from_micro(micro)
 
 
 @dataclass
