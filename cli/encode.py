@@ -16,6 +16,7 @@ from fapcodec.coding.statistics import stream_statistics
 from fapcodec.encoder import (
     DEFAULT_QUALITY_DB,
     DEFAULT_REFRESH_SECONDS,
+    REAL_VIDEO_MAX_PAYLOAD,
     REAL_VIDEO_QUALITY_DB,
     EncoderSettings,
     analyse,
@@ -84,6 +85,14 @@ from .verbose import echo_analysis_statistics, held_frames_note
     "a real video, whose analysis leaves more error than that anyway].",
 )
 @click.option(
+    "--max-rate",
+    "max_rate",
+    type=click.FloatRange(0, 1000),
+    help="Cap on the FAP payload in kbit/s: the quality is lowered in 1 dB steps until the "
+    f"stream fits; 0 for no cap [default: {REAL_VIDEO_MAX_PAYLOAD:g} for a real video, "
+    "none for video of the model].",
+)
+@click.option(
     "--refresh",
     type=click.FloatRange(0, 3600),
     default=DEFAULT_REFRESH_SECONDS,
@@ -112,6 +121,7 @@ def encode(
     size,
     input_size,
     quality,
+    max_rate,
     refresh,
     texture,
     init_points,
@@ -145,7 +155,11 @@ def encode(
     if faps_path is not None:
         check_not_an_input(faps_path, [source, output])
     model = load_model(model_path)
-    settings = EncoderSettings(quality_db=quality or DEFAULT_QUALITY_DB, refresh_seconds=refresh)
+    settings = EncoderSettings(
+        quality_db=quality or DEFAULT_QUALITY_DB,
+        refresh_seconds=refresh,
+        max_payload_kbit_per_s=max_rate or None,
+    )
     intra, note = None, ""
     with contextlib.ExitStack() as outputs:
         # claimed before the slow analysis, so a bad output path fails at once
@@ -171,6 +185,10 @@ def encode(
             scene, intra = start.scene, start.intra
             if quality is None:
                 settings = dataclasses.replace(settings, quality_db=start.quality_db)
+            if max_rate is None and start.photo is not None:
+                settings = dataclasses.replace(
+                    settings, max_payload_kbit_per_s=REAL_VIDEO_MAX_PAYLOAD
+                )
             with progress_bar(video.frame_count, "analysing", quiet) as bar:
                 values, reports = analyse(start, video.frames_luma(), progress=bar.update)
             if verbose:

@@ -24,7 +24,14 @@ from fapcodec.analysis.first_frame import (
     fit_first_frame,
 )
 from fapcodec.analysis.pyramid import levels_for_face
-from fapcodec.coding import EncodedStream, StreamHeader, from_micro, to_micro, write_stream
+from fapcodec.coding import (
+    EncodedStream,
+    StreamHeader,
+    from_micro,
+    read_stream,
+    to_micro,
+    write_stream,
+)
 from fapcodec.coding.allocation import allocate, target_mse
 from fapcodec.coding.integrity import DEFAULT_CHECK_BITS
 from fapcodec.coding.intra import DEFAULT_INTRA_CRF, IntraPicture, decode_picture, encode_picture
@@ -49,6 +56,9 @@ DEFAULT_REFRESH_SECONDS = 2.0
 # A real face is matched to 28-32 dB by the analysis (development clips); spending bits to
 # keep quantisation 44 dB away from the estimates buys nothing there
 REAL_VIDEO_QUALITY_DB = 36.0
+# ... and its FAP payload is capped at this (the paper's 0.57 kbit/s, rounded down)
+REAL_VIDEO_MAX_PAYLOAD = 0.5
+QUALITY_STEP_DB, MIN_QUALITY_DB = 1.0, 20.0
 TEXTURES = ("auto", "model", "video")
 # frame 0 this close to the generic head's render (luma PSNR inside its silhouette) is a
 # synthetic video of the model itself; a real face scores below 20 dB
@@ -61,6 +71,9 @@ class EncoderSettings:
     quality_db: float = DEFAULT_QUALITY_DB
     refresh_seconds: float = DEFAULT_REFRESH_SECONDS
     check_bits: int = DEFAULT_CHECK_BITS
+    # a cap on the FAP payload: the quality is lowered in steps of QUALITY_STEP_DB until
+    # the stream fits (None: no cap)
+    max_payload_kbit_per_s: float | None = None
 
 
 @dataclass
@@ -200,15 +213,28 @@ def encode_parameters(
         from fapcodec.render.sensitivity import image_sensitivity
 
         sensitivity = image_sensitivity(scene, values)
-    mse = target_mse(settings.quality_db)
     # with an intra picture, what is coded is the offset from its mapping (docs/FORMAT.md)
     micro = to_micro(values)
     if intra is not None:
         micro -= intra.mapping_micro(scene.layout)
     offsets = from_micro(micro)
-    coded = allocate(offsets, scene.layout, sensitivity, mse, header.refresh_interval)
-    micro = micro[:, layout_columns(coded, scene.layout)]
-    return write_stream(dataclasses.replace(header, coded=coded), micro, intra)
+    quality = settings.quality_db
+    while True:
+        mse = target_mse(quality)
+        coded = allocate(offsets, scene.layout, sensitivity, mse, header.refresh_interval)
+        columns = layout_columns(coded, scene.layout)
+        stream = write_stream(dataclasses.replace(header, coded=coded), micro[:, columns], intra)
+        cap = settings.max_payload_kbit_per_s
+        if cap is None or quality <= MIN_QUALITY_DB or payload_kbit_per_s(stream) <= cap:
+            return stream
+        quality -= QUALITY_STEP_DB
+
+
+def payload_kbit_per_s(stream: EncodedStream) -> float:
+    """The FAP payload of a stream written by this encoder (as ``fapcodec info`` counts it)."""
+    from fapcodec.coding.statistics import stream_statistics
+
+    return stream_statistics(read_stream(stream.data))["payload_kbit_per_s"]
 
 
 def stream_header(

@@ -311,3 +311,21 @@ def test_the_person_conformance_stream_carries_the_person():
     camera = stream.header.camera
     picture = decode_picture(stream.intra.picture, camera.width, camera.height)
     assert picture.shape == (camera.height, camera.width, 3) and picture.std() > 10
+
+
+def test_a_payload_cap_lowers_the_quality_until_the_stream_fits(gl, model):
+    from fapcodec.encoder import EncoderSettings, encode_parameters, payload_kbit_per_s
+    from fapcodec.synthesis import talking
+
+    scene = Scene(model, Camera.for_size(*SMALL))
+    values = talking(model.layout, 25, 12.5)
+    free = encode_parameters(scene, values, Fraction(25, 2), EncoderSettings(quality_db=50))
+    cap = 0.5 * payload_kbit_per_s(free)
+    capped = encode_parameters(
+        scene, values, Fraction(25, 2), EncoderSettings(quality_db=50, max_payload_kbit_per_s=cap)
+    )
+    assert payload_kbit_per_s(capped) <= cap < payload_kbit_per_s(free)
+    assert (
+        np.abs(capped.values(model.layout) - values).max()
+        > np.abs(free.values(model.layout) - values).max()
+    )
