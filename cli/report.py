@@ -69,8 +69,13 @@ def report(stream_path: Path, reference_path, json_path, plot_path, model_path, 
     reference = model = None
     if reference_path is not None:
         model = load_model(model_path)
-        reference = open_video(reference_path)
     stream = read_stream_file(stream_path, model)
+    if reference_path is not None:
+        # conformed as encode conforms its input: the original clip is a valid reference
+        camera = stream.header.camera
+        reference = open_video(
+            reference_path, fps=stream.header.fps, size=(camera.width, camera.height)
+        )
     figures = stream_report(stream)
     with contextlib.ExitStack() as files:
         # claimed before the rendering, so a bad output path fails at once

@@ -220,15 +220,14 @@ def write_y4m(path, frames: int, size) -> None:
             writer.write(rng.integers(0, 256, (size[1], size[0], 3), dtype=np.uint8))
 
 
-@pytest.mark.parametrize(
-    "frames, size, words",
-    [(12, (64, 48), ["64x48", "176x144"]), (5, SIZE, ["5 frames", "the stream 12"])],
-)
-def test_a_reference_that_does_not_match_is_refused(model, tmp_path, frames, size, words):
+def test_a_reference_that_does_not_match_is_refused(model, tmp_path):
+    """A reference of another size or rate is conformed (as encode conforms its input);
+    one that still holds another number of frames is refused."""
     stream_path = tmp_path / "s.fapc"
     stream_path.write_bytes(busy_stream(model, frames=12))
     reference = tmp_path / "reference.y4m"
-    write_y4m(reference, frames, size)
+    write_y4m(reference, 5, (352, 288))
+    words = ["5 frames", "the stream 12"]
     outputs = tmp_path / "r.json", tmp_path / "r.png"
     result = run(
         "report", stream_path, "--reference", reference, "--json", outputs[0], "--plot", outputs[1]
