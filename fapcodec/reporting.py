@@ -128,6 +128,7 @@ def summary_lines(path: Path | str, stats: dict) -> list[str]:
             + " (bits)",
         ),
         ("header", f"{stats['header_bytes']} bytes"),
+        *([("intra", _intra_text(stats["intra"]))] if stats.get("intra") else []),
     ]
     if stats["skipped_chunks"]:
         lines.append(("skipped", ", ".join(stats["skipped_chunks"])))
@@ -268,3 +269,8 @@ def write_plot(path: Path | str, report: dict, title: str) -> None:
     if report["active_faps"]:
         tracks.legend(loc="upper left", fontsize="x-small", ncol=2)
     figure.savefig(path, format="png")
+
+
+def _intra_text(intra: dict) -> str:
+    shape = ", ".join(f"{name} {value:+.3g}" for name, value in intra["shape"].items())
+    return f"{intra['codec']} picture of {intra['picture_bytes']} bytes; shape {shape}"

@@ -76,6 +76,13 @@ def stream_statistics(stream: DecodedStream) -> dict:
         "huffman_bits": codewords,
         "damage": [{"first": d.first, "last": d.last, "reason": d.reason} for d in stream.damage],
         "skipped_chunks": stream.skipped_chunks,
+        "intra": None
+        if stream.intra is None
+        else {
+            "picture_bytes": len(stream.intra.picture),
+            "codec": "AV1",
+            "shape": stream.intra.shape_values().as_dict(),
+        },
     }
 
 
