@@ -683,6 +683,7 @@ def test_frames_after_the_last_pick_are_not_read(tmp_path: Path) -> None:
 
 # --- the development clips --------------------------------------------------------------
 
+
 def readme_clips() -> list[tuple[str, Fraction, int]]:
     """(file, fps, frames) from the table in the clips' README."""
     rows = []
