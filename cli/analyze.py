@@ -9,6 +9,7 @@ import click
 import numpy as np
 
 from fapcodec.analysis.pyramid import check_analysable
+from fapcodec.analysis.tracker import AnalysisSettings
 from fapcodec.encoder import analyse, start_analysis
 from fapcodec.fapfile import read_parameter_sequence
 from fapcodec.fileio import check_not_an_input
@@ -69,7 +70,7 @@ from .verbose import echo_analysis_statistics, held_frames_note
 @click.option(
     "--max-iterations",
     type=click.IntRange(1, 100),
-    default=8,
+    default=AnalysisSettings.max_iterations,
     show_default=True,
     help="Gauss-Newton steps per pyramid level.",
 )

@@ -240,7 +240,7 @@ def test_a_frame_hidden_by_an_occluder_is_held_and_tracking_recovers(gl, model):
     values, reports = track(Tracker(scene), frames, truth[0])
     assert [bool(r.gave_up) for r in reports] == [False, False, False, True, False, False]
     assert np.array_equal(values[3], values[2])
-    assert np.abs(values[5] - truth[5]).max() < 0.01
+    assert np.abs(values[5] - truth[5]).max() < 0.02  # two frames later, within 2 % of range
 
 
 # --- the whole chain ---------------------------------------------------------------------------

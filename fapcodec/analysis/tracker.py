@@ -57,7 +57,9 @@ EXPLAINED_BY_MOTION = 0.8
 @dataclass(frozen=True)
 class AnalysisSettings:
     levels: int | None = None  # None: halve until the coarsest is about 88 pixels wide
-    max_iterations: int = 8  # per level
+    # per level (and stage): measured on 25 talking frames at CIF, 4 gives 59.1 dB median
+    # re-render PSNR in 15 steps a frame, 8 gives 57.0 dB in 28, 3 gives 56.8 dB in 12
+    max_iterations: int = 4
     # a level stops when a step lowers the mean squared difference by less than this part
     stall: float = 1e-3
     global_only: bool = False
