@@ -50,7 +50,7 @@ if TYPE_CHECKING:  # the tracker imports GL, loaded only once there is work
     from fapcodec.analysis.tracker import AnalysisSettings, FrameReport
 
 # Measured on the 100-frame talking head at CIF (docs/FORMAT.md, "Rate and quality"):
-# 0.49 kbit/s of FAP payload and 43.4 dB decoded PSNR against the input.
+# 0.48 kbit/s of FAP payload and 43.5 dB decoded PSNR against the input.
 DEFAULT_QUALITY_DB = 44.0
 DEFAULT_REFRESH_SECONDS = 2.0
 # A real face is matched to 28-32 dB by the analysis (development clips); spending bits to
