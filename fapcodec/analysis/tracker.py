@@ -52,6 +52,7 @@ DIVERGENCE_FACTOR, DIVERGENCE_FLOOR, DIVERGENCE_HISTORY = 3.0, 6.0, 25
 # ... unless the estimate explains the change: fast motion leaves a large residual, but far
 # less than the previous estimate does; an occluder or a cut is not explained by motion
 EXPLAINED_BY_MOTION = 0.8
+MAX_HELD = 3  # frames in a row
 
 
 @dataclass(frozen=True)
@@ -295,15 +296,21 @@ def track(
     either (the previous frame's estimate fits nearly as well) keeps that estimate, and the
     next frame starts from it again; such frames are marked in their report
     (``gave_up``). A large residual that the estimate clearly lowers (fast motion) is kept.
+    After ``MAX_HELD`` held frames in a row the estimate is taken again and the residuals
+    start anew: the picture has changed for good (the head moved on behind the hand, a
+    new shot), and holding on would never catch up.
     """
     values, reports = [], []
     params = np.asarray(initial, dtype=float)
     recent: list[float] = []
+    held = 0
     for frame in frames:
         light = tracker.light.copy()
         estimate, report = tracker.estimate(frame, params)
         usual = float(np.median(recent)) if recent else np.inf
-        if report.gave_up == "" and report.residual > max(
+        if held >= MAX_HELD:
+            recent, held = [], 0
+        elif report.gave_up == "" and report.residual > max(
             DIVERGENCE_FACTOR * usual, DIVERGENCE_FLOOR
         ):
             tracker.light, light = light, tracker.light
@@ -316,7 +323,9 @@ def track(
                 )
         if report.gave_up:
             tracker.light = light
+            held += 1
         else:
+            held = 0
             params = estimate
             recent = [*recent, report.residual][-DIVERGENCE_HISTORY:]
         values.append(params)
