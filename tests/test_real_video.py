@@ -193,14 +193,18 @@ def test_the_photo_reproduces_frame_0_and_hides_what_it_did_not_see(gl, model, c
     renderer = Renderer(model, camera, photo=photo, backdrop=photo_picture)
     again = renderer.render(scene.vertices(neutral))
     assert psnr(rgb_to_luma(photo_picture), rgb_to_luma(again.colour_uint8())) > 60.0
-    # the open mouth shows teeth and cavity frame 0 did not see: the model's own colours
+    # the open mouth shows teeth and cavity frame 0 did not see: the model's own colours,
+    # in the shade of a real mouth's inside
+    from fapcodec.render.renderer import INTERIOR_SHADE
+
     opened = params_with(model.layout, fap3=0.6)
     model_only = Renderer(model, camera).render(scene.vertices(opened))
     shown = renderer.render(scene.vertices(opened))
-    cavity = model.object_names.index("mouth_cavity")
+    cavity = model.object_names.index("mouth_cavity")  # (the teeth show through the slit)
     inside = np.isin(shown.triangle, np.nonzero(model.rendered_object == cavity)[0])
     assert inside.sum() > 50
-    assert np.abs(shown.colour[inside] - model_only.colour[inside]).max() < 1.0
+    expected = INTERIOR_SHADE * model_only.colour[inside]
+    assert np.abs(shown.colour[inside] - expected).max() < 1.0
 
 
 # --- tracking that survives real video -----------------------------------------------------------

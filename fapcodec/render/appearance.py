@@ -6,7 +6,8 @@ the texture coordinate of its projection into frame 0 at the fitted parameters a
 depth there; the renderer compares, per pixel, that depth with the depth frame 0 saw at
 that texture coordinate (as in shadow mapping), so a surface point shows the photo where
 frame 0 saw it and the model's own texture where it was hidden: the mouth cavity and the
-teeth behind the lips, eyelid undersides, the back of the head. Surface points outside
+teeth behind the lips (darkened, see ``INTERIOR_SHADE`` in the renderer), eyelid
+undersides, the back of the head. Surface points outside
 frame 0's picture take its nearest edge. Rendering the model at the fitted parameters
 reproduces frame 0 up to resampling, so the analysis-by-synthesis loop compares every
 later frame with the person, not with the generic face.

@@ -25,6 +25,12 @@ NEAR, FAR = 100.0, 5000.0  # mm; the head sits about 1 m from the camera
 LIGHT_DIRECTION = np.array([-0.35, 0.45, 0.82])  # model frame: from the viewer's upper right
 AMBIENT, DIFFUSE = 0.55, 0.5
 BACKGROUND = (0.42, 0.45, 0.5)
+# With a person's photo, the model's own teeth and mouth cavity are darkened by this: in a
+# real mouth they are lit only through the lips' opening, while the baked shading lights
+# them like the face (measured on the development clips: the generic white teeth were the
+# largest error of a talking mouth)
+MOUTH_INTERIOR = ("teeth_upper", "teeth_lower", "mouth_cavity")
+INTERIOR_SHADE = 0.5
 
 
 @dataclass(frozen=True)
@@ -140,7 +146,14 @@ class Renderer:
         # interpolating depth across an occlusion edge would invent surfaces
         self._photo_depth.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self._photo_depth.repeat_x = self._photo_depth.repeat_y = False
-        self._buffers = [ctx.buffer(a.tobytes()) for a in (uv, shade, photo_uv, photo_depth)]
+        interior = np.isin(
+            model.rendered_object,
+            [k for k, name in enumerate(model.object_names) if name in MOUTH_INTERIOR],
+        )
+        interior = np.repeat(interior, 3).astype("f4")  # per corner of each triangle
+        self._program["interior_shade"].value = INTERIOR_SHADE
+        arrays = (uv, shade, photo_uv, photo_depth, interior)
+        self._buffers = [ctx.buffer(a.tobytes()) for a in arrays]
         self._vao = ctx.vertex_array(
             self._program,
             [
@@ -149,6 +162,7 @@ class Renderer:
                 (self._buffers[1], "1f", "in_shade"),
                 (self._buffers[2], "2f", "in_photo_uv"),
                 (self._buffers[3], "1f", "in_photo_depth"),
+                (self._buffers[4], "1f", "in_interior"),
             ],
         )
         size = (camera.width, camera.height)

@@ -8,10 +8,12 @@ uniform sampler2D photo;
 uniform sampler2D photo_depth;
 uniform bool use_photo;
 uniform float depth_tolerance;
+uniform float interior_shade;
 in float v_shade;
 in vec2 v_uv;
 in vec2 v_photo_uv;
 in float v_photo_depth;
+in float v_interior;
 in vec3 v_bary;
 in float v_depth;
 flat in int v_triangle;
@@ -25,6 +27,8 @@ void main() {
         // outside frame 0's picture the nearest edge of the photo is the best guess
         if (outside || (seen > 0.0 && v_photo_depth <= seen + depth_tolerance)) {
             colour = texture(photo, v_photo_uv).rgb;
+        } else if (v_interior > 0.5) {
+            colour *= interior_shade;  // a real mouth's inside is lit through the lips only
         }
     }
     out_colour = vec4(colour, 1.0);

@@ -9,10 +9,12 @@ in vec2 in_uv;
 in float in_shade;
 in vec2 in_photo_uv;
 in float in_photo_depth;
+in float in_interior;
 out float v_shade;
 out vec2 v_uv;
 out vec2 v_photo_uv;
 out float v_photo_depth;
+out float v_interior;
 out vec3 v_bary;
 out float v_depth;
 flat out int v_triangle;
@@ -31,5 +33,6 @@ void main() {
     v_uv = in_uv;
     v_photo_uv = in_photo_uv;
     v_photo_depth = in_photo_depth;
+    v_interior = in_interior;
     v_depth = z;
 }
