@@ -56,7 +56,7 @@ class FirstFrameFit:
     params: np.ndarray  # the first frame's parameters on the adapted model
     camera: Camera
     points: FacePoints
-    rms_error: float  # pixels, of the feature points after the fit
+    rms_error: float  # pixels, of the eye centres after the fit
 
     @property
     def face_width(self) -> float:
