@@ -193,11 +193,11 @@ class Tracker:
         report.gain, report.offset = 1.0 + float(self.light[0]), float(self.light[1])
         return params, report
 
-    def residual(self, real_luma: np.ndarray, params: np.ndarray) -> float:
-        """The rms temporal difference on the finest level at ``params`` (and the current
-        illumination)."""
+    def residual(self, real_luma: np.ndarray, params: np.ndarray, light: np.ndarray) -> float:
+        """The rms temporal difference on the finest level at ``params`` and ``light``
+        (gain - 1, offset)."""
         real = pyramid(real_luma, 1)[0]
-        state = np.concatenate([np.asarray(params, dtype=float), self.light])
+        state = np.concatenate([np.asarray(params, dtype=float), light])
         b = self._system(0, real, state, self.global_mask).b
         return float(np.sqrt(np.mean(b**2))) if len(b) else np.inf
 
@@ -313,9 +313,7 @@ def track(
         elif report.gave_up == "" and report.residual > max(
             DIVERGENCE_FACTOR * usual, DIVERGENCE_FLOOR
         ):
-            tracker.light, light = light, tracker.light
-            holding = tracker.residual(frame, params)
-            tracker.light, light = light, tracker.light
+            holding = tracker.residual(frame, params, light)
             if report.residual > EXPLAINED_BY_MOTION * holding:
                 report.gave_up = (
                     f"residual {report.residual:.1f} against {usual:.1f} usually and "

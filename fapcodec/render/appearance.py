@@ -51,7 +51,9 @@ def photo_from_frame(scene: Scene, params: np.ndarray, image: np.ndarray, geomet
     uv = (camera.project(vertices) + 0.5) / np.array([camera.width, camera.height])
     return Photo(
         image=np.ascontiguousarray(image, dtype=np.uint8),
-        depth=cv2.dilate(geometry.depth.astype(np.float32), _square(2 * DEPTH_REACH + 1)),
+        depth=cv2.dilate(
+            geometry.depth.astype(np.float32), np.ones((2 * DEPTH_REACH + 1,) * 2, np.uint8)
+        ),
         vertex_uv=uv.astype(np.float32),
         vertex_depth=vertices[:, 2].astype(np.float32),
     )
@@ -69,7 +71,3 @@ def photographed_scene(
     scene = Scene(adapt_model(model, shape), camera)
     geometry = Renderer(scene.model, camera).render(scene.vertices(mapping))
     return scene, photo_from_frame(scene, mapping, picture, geometry)
-
-
-def _square(size: int) -> np.ndarray:
-    return np.ones((size, size), np.uint8)
