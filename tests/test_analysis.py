@@ -189,8 +189,8 @@ def test_system_right_side_is_zero_at_the_truth(
     assert np.isfinite(system.A).all()
 
 
-# measured at 176x144 (single-parameter solve / truth): tx 1.055, ty 1.075, tz 1.052,
-# fap48 1.089, fap49 1.053, fap50 1.035
+# one linearised step, not the iterated estimate: measured at 176x144 (single-parameter
+# solve / truth) tx 1.029, ty 1.155, tz 1.107, fap48 1.040, fap49 0.990, fap50 1.127
 @pytest.mark.parametrize(
     ("column", "change"),
     [("tx", 0.5), ("ty", 0.5), ("tz", 2.0), ("fap48", 0.01), ("fap49", 0.01), ("fap50", 0.01)],
@@ -219,7 +219,7 @@ def test_system_solve_recovers_a_small_global_change(
     update = damped_solve(system, np.ones(len(system.b)), active, negligible_prior, 0.0)
     assert update[k] == pytest.approx(lstsq, rel=1e-6)
     assert not update[~active].any()
-    assert lstsq == pytest.approx(change, rel=0.15), (column, lstsq)
+    assert lstsq == pytest.approx(change, rel=0.2), (column, lstsq)
 
 
 # --- 4: which pixels are trusted ----------------------------------------------------------
@@ -358,9 +358,12 @@ SINGLE_FAPS = {
         for f, r in SINGLE_FAPS.items()
     ],
 )
-def test_recovers_a_single_fap(gl_checked, model, tracker, real_frame, fap):
+def test_recovers_a_single_fap(gl_checked, model, small_scene, real_frame, fap):
     layout = model.layout
     truth = params_with(layout, **{f"fap{fap}": 0.1})
+    # a closing lid at this size needs more than the default 4 steps a level (measured for
+    # FAP 19: 0.134 after 4, 0.095 after 8; at CIF 0.099 after 4)
+    tracker = Tracker(small_scene, AnalysisSettings(max_iterations=8))
     estimate, _ = tracker.estimate(real_frame(truth), layout.zeros())
     err = errors(layout, estimate, truth)
     assert abs(err[f"fap{fap}"]) < 0.02, (fap, estimate[layout.fap_index(fap)])

@@ -82,6 +82,24 @@ def neutral_frame(renderer, neutral_vertices):
     return renderer.render(neutral_vertices)
 
 
+def test_colour_is_antialiased_an_edge_moving_a_tenth_of_a_pixel_moves_a_fraction(
+    gl_checked, renderer, neutral_vertices
+):
+    """A pixel on the silhouette changes with the part of it the head covers, not all at
+    once: a tenth of a pixel of motion changes no pixel by half the contrast across the
+    edges (it crosses one of 4 samples, two where edges meet), where an aliased render
+    flips whole pixels."""
+    camera = renderer.camera
+    depth = float(np.median(neutral_vertices[:, 2]))
+    shift = np.array([0.1 * depth / camera.fx, 0.0, 0.0])  # mm for 0.1 px across
+    before = rgb_to_luma(renderer.render(neutral_vertices).colour)
+    after = rgb_to_luma(renderer.render(neutral_vertices + shift).colour)
+    change = np.abs(after - before)
+    contrast = np.ptp(before)
+    assert change.max() > 1.0  # the edges did move
+    assert change.max() < 0.5 * contrast, (change.max(), contrast)
+
+
 def test_render_output_shapes_and_background(gl_checked, renderer, neutral_frame):
     f = neutral_frame
     h, w = renderer.camera.height, renderer.camera.width
@@ -96,7 +114,12 @@ def test_render_output_shapes_and_background(gl_checked, renderer, neutral_frame
     assert np.all(f.depth[sil] > 0.0)
     assert f.colour.min() >= 0.0 and f.colour.max() <= 255.0
     background = np.array(renderer.background, np.float32) * 255.0
-    np.testing.assert_allclose(f.colour[~sil], np.broadcast_to(background, f.colour[~sil].shape))
+    # antialiased: pixels next to the silhouette blend the head in, the rest are background
+    near = cv2.dilate(sil.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    away = ~near
+    np.testing.assert_allclose(f.colour[away], np.broadcast_to(background, f.colour[away].shape))
+    blended = np.abs(f.colour[near & ~sil] - background).max(axis=1) > 1.0
+    assert 0.2 < blended.mean() < 1.0  # the samples the head covers, not whole pixels
     # corner pixels of a head-and-shoulders framing are background at the top
     assert not sil[0, 0] and not sil[0, -1]
 

@@ -246,8 +246,8 @@ class Tracker:
             # the system gets one column per active parameter
             vertices, jacobian = vertex_jacobian(self.scene, params, active[:n], compact=True)
         with self._timed("render"):
-            frame = self.renderers[level].render(vertices)
-            # on coarser levels the full-size render only feeds the synthetic image
+            # on coarser levels the full-size colour only feeds the synthetic image
+            frame = self.renderers[level].render(vertices, colour=level == 0)
             colour = (
                 frame.colour_uint8() if level == 0 else self.renderers[0].render_colour(vertices)
             )

@@ -7,6 +7,14 @@ with the geometry would break the brightness constancy that eq. (4) assumes.
 One call gives the colour image, the depth z of eq. (9), and per pixel the rendered
 triangle and the barycentric coordinates of the visible surface point in it (eq. 6),
 interpolated perspective-correctly, so they are the 3D barycentrics of that point.
+
+The model's colour is antialiased (4 samples a pixel), as a camera integrates light over each
+pixel: an edge that moves by a fraction of a pixel changes the pixels along it by that
+fraction, so the picture is a smooth function of the parameters, which eq. (9)
+linearises. Aliased, a pixel flips from lip to mouth cavity all at once (measured on the
+talking head: a dozen such pixels along the lips held the median re-render PSNR at
+53 dB). The geometry (triangle, barycentrics, depth) is of one point per pixel, its
+centre, and comes from a second, single-sampled pass.
 """
 
 from __future__ import annotations
@@ -31,11 +39,13 @@ BACKGROUND = (0.42, 0.45, 0.5)
 # largest error of a talking mouth)
 MOUTH_INTERIOR = ("teeth_upper", "teeth_lower", "mouth_cavity")
 INTERIOR_SHADE = 0.5
+COLOUR_SAMPLES = 4  # per pixel; the most llvmpipe offers
 
 
 @dataclass(frozen=True)
 class RenderedFrame:
-    colour: np.ndarray  # (H, W, 3) float32 RGB in [0, 255], unrounded
+    colour: np.ndarray | None  # (H, W, 3) float32 RGB in [0, 255], unrounded; None if
+    # only the geometry was asked for
     depth: np.ndarray  # (H, W) float32 camera z in mm, 0 where no model is visible
     triangle: np.ndarray  # (H, W) int32 rendered triangle index, -1 on the background
     barycentric: np.ndarray  # (H, W, 3) float32
@@ -102,6 +112,11 @@ class Renderer:
         self.triangles = model.basis.triangles
         ctx = gl_context()
         self._ctx = ctx
+        # A photo's visibility test runs per fragment at the pixel's centre: on the
+        # silhouette, a pixel the head only partly covers has its centre where frame 0 saw
+        # no head, and would show the model's own texture there. The photo carries the
+        # camera's own antialiasing; the model alone is antialiased here.
+        self._samples = min(COLOUR_SAMPLES, ctx.max_samples) if photo is None else 0
         self._program = ctx.program(
             vertex_shader=_shader("head.vert.glsl"), fragment_shader=_shader("head.frag.glsl")
         )
@@ -112,11 +127,12 @@ class Renderer:
         self._texture = ctx.texture((texture.shape[1], texture.shape[0]), 3, texture.tobytes())
         self._texture.build_mipmaps()
         self._texture.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
-        # Anisotropic filtering keeps the texture's level of detail from jumping as a surface
-        # turns; isotropic trilinear filtering blurs in steps that the analysis reads as
-        # motion (measured: 58.6 dB -> 39.6 dB median PSNR on 25 talking frames). It costs
-        # about half the draw time on llvmpipe.
-        self._texture.anisotropy = 8.0
+        # The texture's level of detail must not jump as a surface turns: the analysis reads
+        # such steps as motion. Single-sampled, isotropic trilinear filtering does (measured:
+        # 58.6 dB -> 39.6 dB median PSNR on 25 talking frames) and anisotropic filtering
+        # does not; multisampled, trilinear is as good (59.0 against 60.0 dB on 30 frames)
+        # where anisotropic filtering would double the draw time on llvmpipe.
+        self._texture.anisotropy = 1.0 if self._samples > 1 else 8.0
         self._texture.repeat_x = self._texture.repeat_y = False
         corners = self.triangles.reshape(-1)
         uv = (model.basis.N @ model.texture_coordinates)[corners].astype("f4")
@@ -166,17 +182,26 @@ class Renderer:
             ],
         )
         size = (camera.width, camera.height)
-        self._colour = ctx.texture(size, 4, dtype="f4")
-        self._geometry = ctx.texture(size, 4, dtype="f4")
-        self._depth = ctx.depth_renderbuffer(size)
-        self._fbo = ctx.framebuffer([self._colour, self._geometry], self._depth)
+        self._multisampled = ctx.framebuffer(
+            [ctx.renderbuffer(size, 4, samples=self._samples, dtype="f4")],
+            ctx.depth_renderbuffer(size, samples=self._samples),
+        )
+        self._colour = ctx.framebuffer([ctx.renderbuffer(size, 4, dtype="f4")])
+        # the fragment shader's colour output lands in an unread renderbuffer here
+        self._geometry = ctx.framebuffer(
+            [ctx.renderbuffer(size, 4, dtype="f4"), ctx.renderbuffer(size, 4, dtype="f4")],
+            ctx.depth_renderbuffer(size),
+        )
 
-    def render(self, vertices_camera: np.ndarray) -> RenderedFrame:
-        """Render rendered-mesh vertices given in the camera frame (mm)."""
-        self._draw(vertices_camera)
-        colour = self._read_colour()
+    def render(self, vertices_camera: np.ndarray, colour: bool = True) -> RenderedFrame:
+        """Render rendered-mesh vertices given in the camera frame (mm); ``colour=False``
+        skips the colour pass when only the geometry is needed."""
+        self._upload(vertices_camera)
+        self._draw(self._geometry)
+        colour = self._read_colour() if colour else None
         w, h = self.camera.width, self.camera.height
-        geometry = np.frombuffer(self._fbo.read(components=4, attachment=1, dtype="f4"), "f4")
+        geometry = self._geometry.read(components=4, attachment=1, dtype="f4")
+        geometry = np.frombuffer(geometry, "f4")
         geometry = geometry.reshape(h, w, 4)[::-1]
         triangle = np.rint(geometry[..., 3]).astype(np.int32) - 1  # cleared to 0: -1 = none
         bary = np.empty((h, w, 3), np.float32)
@@ -194,19 +219,21 @@ class Renderer:
     def render_colour(self, vertices_camera: np.ndarray) -> np.ndarray:
         """Only the 8-bit colour image (what a decoder shows), without reading back the
         geometry; equal to ``render(...).colour_uint8()``."""
-        self._draw(vertices_camera)
+        self._upload(vertices_camera)
         return np.clip(np.rint(self._read_colour()), 0, 255).astype(np.uint8)
 
-    def _draw(self, vertices_camera: np.ndarray) -> None:
+    def _upload(self, vertices_camera: np.ndarray) -> None:
+        v = np.asarray(vertices_camera, dtype=np.float32)
+        self._positions.write(v[self.triangles.reshape(-1)].tobytes())
+
+    def _draw(self, framebuffer) -> None:
         import moderngl
 
         ctx = self._ctx
-        v = np.asarray(vertices_camera, dtype=np.float32)
-        self._positions.write(v[self.triangles.reshape(-1)].tobytes())
-        self._fbo.use()
+        framebuffer.use()
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.disable(moderngl.CULL_FACE)
-        self._fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        framebuffer.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         self._texture.use(0)
         self._photo.use(1)
         self._photo_depth.use(2)
@@ -216,15 +243,18 @@ class Renderer:
         self._vao.render(moderngl.TRIANGLES)
 
     def _read_colour(self) -> np.ndarray:
-        """(H, W, 3) float32 in [0, 255], the background filled in (alpha 0 where the
-        model did not draw)."""
+        """Draws the antialiased colour: (H, W, 3) float32 in [0, 255], the background
+        filled in where the model covers less than the whole pixel (alpha: the part of
+        the samples it covers, the colour weighted by it)."""
+        self._draw(self._multisampled)
+        self._ctx.copy_framebuffer(self._colour, self._multisampled)
         w, h = self.camera.width, self.camera.height
-        rgba = np.frombuffer(self._fbo.read(components=4, attachment=0, dtype="f4"), "f4")
+        rgba = np.frombuffer(self._colour.read(components=4, dtype="f4"), "f4")
         rgba = rgba.reshape(h, w, 4)[::-1]
         colour = rgba[..., :3] * 255.0
-        uncovered = rgba[..., 3] == 0.0
+        uncovered = (1.0 - rgba[..., 3])[..., None]
         if self._backdrop is None:
-            colour[uncovered] = np.array(self.background, np.float32) * 255.0
+            colour += uncovered * (np.array(self.background, np.float32) * 255.0)
         else:
-            colour[uncovered] = self._backdrop[uncovered]
+            colour += uncovered * self._backdrop
         return colour
