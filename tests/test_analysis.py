@@ -429,19 +429,24 @@ def test_hierarchy_converges_from_a_pose_offset(gl_checked, model, tracker, real
 
 
 def test_hierarchy_matters_for_a_larger_pose_offset(gl_checked, model, small_scene, real_frame):
-    """Yaw 0.8 (14 degrees), pitch -0.4, 8 mm up and sideways: measured with the default
-    two levels 0.0024 and 0.029 mm; on the finest level alone it is stuck at 0.30 and 8.6 mm
-    (residual 8.8 luma levels). Without the illumination unknowns, which (measured) also
-    get the finest level alone out of this start, so the hierarchy is what is compared."""
+    """Yaw 0.8 (14 degrees), pitch -0.4, 8 mm up and sideways. With the default two levels
+    the coarse one takes the offset and the finest needs few steps (measured: 16 coarse
+    steps, 4 fine, errors 0.0024 and 0.02 mm). The finest level alone gets there too, as
+    a level keeps stepping while the fit still improves, but with all 16 steps at full
+    size. Without the illumination unknowns, so that the hierarchy is what is compared."""
     layout = model.layout
     truth = params_with(layout, fap49=0.8, fap48=-0.4, ty=8.0, tx=8.0)
-    hierarchical = Tracker(small_scene, AnalysisSettings(illumination=False))
-    rotation, translation = _pose_errors(layout, hierarchical, real_frame, truth)
-    assert rotation < 0.005 and translation < 0.2, (rotation, translation)
-    flat = Tracker(small_scene, AnalysisSettings(levels=1, illumination=False))
-    flat_rotation, flat_translation = _pose_errors(layout, flat, real_frame, truth)
-    assert flat_rotation >= 3 * max(rotation, 0.005), flat_rotation
-    assert flat_translation >= 3 * max(translation, 0.2), flat_translation
+    real = real_frame(truth)
+    steps = {}
+    for levels in (None, 1):
+        tracker = Tracker(small_scene, AnalysisSettings(levels=levels, illumination=False))
+        estimate, report = tracker.estimate(real, layout.zeros())
+        err = errors(layout, estimate, truth)
+        rotation = max(abs(err[f"fap{f}"]) for f in HEAD_ROTATION_FAPS)
+        translation = max(abs(err[c]) for c in ("tx", "ty", "tz"))
+        assert rotation < 0.005 and translation < 0.2, (levels, rotation, translation)
+        steps[levels] = report.iterations[-1]  # on the finest level
+    assert steps[1] >= 3 * steps[None], steps
 
 
 def test_hidden_eyeballs_stay_put(gl_checked, model, tracker, real_frame):

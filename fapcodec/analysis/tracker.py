@@ -42,6 +42,9 @@ FAP_TOLERANCE = 1e-5
 MU_START = 1e-3  # Levenberg-Marquardt damping, relative to the information
 MU_GIVE_UP = 1e3  # no step helps any more: keep the best estimate
 MIN_PIXELS_PER_PARAMETER = 4
+# a level whose last step still lowered the mean squared difference by more than this part
+# (a large change between two frames) gets more steps, up to this many times the setting
+FAR_FROM_CONVERGED, EXTRA_ITERATIONS = 0.01, 3
 # per-step prior spreads of the illumination unknowns: relative gain, offset in levels
 PRIOR_GAIN, PRIOR_OFFSET = 0.05, 5.0
 ANCHOR_GAIN, ANCHOR_OFFSET = 0.2, 20.0  # and spreads of their absolute values
@@ -207,7 +210,9 @@ class Tracker:
         tolerance = (self.tolerance * 4.0**level)[active]
         prior = self.prior[active]
         mu, best, best_cost, solver = MU_START, state, np.inf, None
-        for step in range(1, self.settings.max_iterations + 1):
+        limit, step = self.settings.max_iterations, 0
+        while step < limit:
+            step += 1
             candidate = self._system(level, real, state, active)
             cost = float(np.mean(candidate.b**2)) if len(candidate.b) else 0.0
             if len(candidate.b) < MIN_PIXELS_PER_PARAMETER * int(active.sum()):
@@ -215,6 +220,8 @@ class Tracker:
             if cost <= best_cost:
                 if cost > (1.0 - self.settings.stall) * best_cost:
                     return state, step, cost  # converged as far as the picture tells
+                if step == limit and cost < (1.0 - FAR_FROM_CONVERGED) * best_cost:
+                    limit = min(limit + 1, EXTRA_ITERATIONS * self.settings.max_iterations)
                 best, best_cost = state, cost
                 with self._timed("solve"):
                     solver = ObservableSolver(
