@@ -200,7 +200,11 @@ def run(talking_frames: int, clip: Path | None, clip_frames: int) -> None:
             Tracker(scene, AnalysisSettings(global_only=True)), frames, truth
         )
     with clock.part("analysis: Table 1 pair"):
-        results = {"table1": table1_run(tracker), "talking": talking_results}
+        # a sequence of its own: a fresh tracker, as `fapcodec analyze` would start it
+        results = {
+            "table1": table1_run(Tracker(scene, AnalysisSettings())),
+            "talking": talking_results,
+        }
     with clock.part("fapcodec: code and decode the estimates, 6 qualities"):
         coding = coding_results(estimate, frames, face)
     with clock.part("classic codecs: talking head"):
