@@ -226,14 +226,14 @@ class Renderer:
         v = np.asarray(vertices_camera, dtype=np.float32)
         self._positions.write(v[self.triangles.reshape(-1)].tobytes())
 
-    def _draw(self, framebuffer) -> None:
+    def _draw(self, framebuffer, clear=(0.0, 0.0, 0.0)) -> None:
         import moderngl
 
         ctx = self._ctx
         framebuffer.use()
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.disable(moderngl.CULL_FACE)
-        framebuffer.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        framebuffer.clear(*clear, 0.0, depth=1.0)
         self._texture.use(0)
         self._photo.use(1)
         self._photo_depth.use(2)
@@ -244,17 +244,19 @@ class Renderer:
 
     def _read_colour(self) -> np.ndarray:
         """Draws the antialiased colour: (H, W, 3) float32 in [0, 255], the background
-        filled in where the model covers less than the whole pixel (alpha: the part of
-        the samples it covers, the colour weighted by it)."""
-        self._draw(self._multisampled)
+        filled in where the model covers less than the whole pixel. The flat background is
+        the clear colour, so the resolve blends it in with the part of the samples the
+        model leaves uncovered; a backdrop (single-sampled: a pixel is covered or not) is
+        filled in where alpha is 0."""
+        self._draw(
+            self._multisampled, clear=self.background if self._backdrop is None else (0,) * 3
+        )
         self._ctx.copy_framebuffer(self._colour, self._multisampled)
         w, h = self.camera.width, self.camera.height
         rgba = np.frombuffer(self._colour.read(components=4, dtype="f4"), "f4")
         rgba = rgba.reshape(h, w, 4)[::-1]
-        colour = rgba[..., :3] * 255.0
-        uncovered = (1.0 - rgba[..., 3])[..., None]
-        if self._backdrop is None:
-            colour += uncovered * (np.array(self.background, np.float32) * 255.0)
-        else:
-            colour += uncovered * self._backdrop
+        colour = rgba[..., :3] * np.float32(255.0)
+        if self._backdrop is not None:
+            uncovered = rgba[..., 3] == 0.0
+            colour[uncovered] = self._backdrop[uncovered]
         return colour
