@@ -183,7 +183,7 @@ def test_the_intra_chunk_travels_in_the_stream(model):
         read_stream(damaged)
 
 
-def test_the_photo_reproduces_frame_0_and_hides_what_it_did_not_see(gl, model, cif_render):
+def test_the_photo_reproduces_frame_0_and_shows_what_covered_the_unseen(gl, model, cif_render):
     from fapcodec.render.appearance import photographed_scene
     from fapcodec.render.renderer import Renderer
 
@@ -194,23 +194,26 @@ def test_the_photo_reproduces_frame_0_and_hides_what_it_did_not_see(gl, model, c
     renderer = Renderer(model, camera, photo=photo, backdrop=photo_picture)
     again = renderer.render(scene.vertices(neutral))
     assert psnr(rgb_to_luma(photo_picture), rgb_to_luma(again.colour_uint8())) > 60.0
-    # the open mouth shows teeth and cavity frame 0 did not see: the model's own colours,
-    # in the shade of a real mouth's inside
-    from fapcodec.render.renderer import INTERIOR_SHADE
-
+    # the open mouth shows the cavity frame 0 did not see: not the model's own colours but
+    # the photo where the cavity projected in frame 0, behind the closed lips
     opened = params_with(model.layout, fap3=0.6)
     model_only = Renderer(model, camera).render(scene.vertices(opened))
     shown = renderer.render(scene.vertices(opened))
-    cavity = model.object_names.index("mouth_cavity")  # (the teeth show through the slit)
+    cavity = model.object_names.index("mouth_cavity")
     inside = np.isin(shown.triangle, np.nonzero(model.rendered_object == cavity)[0])
-    # away from its edges: the model alone is antialiased and filtered differently
     inside = cv2.erode(inside.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
     assert inside.sum() > 50
-    expected = INTERIOR_SHADE * model_only.colour[inside]
+    corners = model.basis.triangles[shown.triangle[inside]]
+    uv = np.einsum("nc,ncd->nd", shown.barycentric[inside], photo.vertex_uv[corners])
+    pixel = uv * np.array([camera.width, camera.height]) - 0.5
+    expected = cv2.remap(
+        photo_picture.astype(np.float32),
+        pixel[:, 0].astype(np.float32)[:, None],
+        pixel[:, 1].astype(np.float32)[:, None],
+        cv2.INTER_LINEAR,
+    )[:, 0]
     assert np.abs(shown.colour[inside] - expected).mean() < 2.0
-    assert shown.colour[inside].sum() / model_only.colour[inside].sum() == pytest.approx(
-        INTERIOR_SHADE, abs=0.02
-    )
+    assert np.abs(shown.colour[inside] - model_only.colour[inside]).mean() > 30.0
 
 
 # --- tracking that survives real video -----------------------------------------------------------

@@ -25,7 +25,7 @@ from importlib import resources
 import numpy as np
 
 from fapcodec.model.assets import HeadModel
-from fapcodec.render.appearance import DEPTH_TOLERANCE, Photo
+from fapcodec.render.appearance import Photo
 from fapcodec.render.camera import Camera
 from fapcodec.render.context import gl_context
 
@@ -33,12 +33,6 @@ NEAR, FAR = 100.0, 5000.0  # mm; the head sits about 1 m from the camera
 LIGHT_DIRECTION = np.array([-0.35, 0.45, 0.82])  # model frame: from the viewer's upper right
 AMBIENT, DIFFUSE = 0.55, 0.5
 BACKGROUND = (0.42, 0.45, 0.5)
-# With a person's photo, the model's own teeth and mouth cavity are darkened by this: in a
-# real mouth they are lit only through the lips' opening, while the baked shading lights
-# them like the face (measured on the development clips: the generic white teeth were the
-# largest error of a talking mouth)
-MOUTH_INTERIOR = ("teeth_upper", "teeth_lower", "mouth_cavity")
-INTERIOR_SHADE = 0.5
 COLOUR_SAMPLES = 4  # per pixel; the most llvmpipe offers
 
 
@@ -86,8 +80,8 @@ class Renderer:
     """Renders one model at one picture size; reuse it for every frame of a sequence.
 
     With a ``photo`` (a person's first frame mapped onto the model, see
-    ``fapcodec.render.appearance``) the surface it saw shows the photo and the rest the
-    model's own texture; ``backdrop`` (an (H, W, 3) uint8 picture of the camera's size)
+    ``fapcodec.render.appearance``) the surface shows the photo instead of the model's own
+    texture; ``backdrop`` (an (H, W, 3) uint8 picture of the camera's size)
     fills what the model does not cover, else the flat ``background`` colour.
     """
 
@@ -112,10 +106,9 @@ class Renderer:
         self.triangles = model.basis.triangles
         ctx = gl_context()
         self._ctx = ctx
-        # A photo's visibility test runs per fragment at the pixel's centre: on the
-        # silhouette, a pixel the head only partly covers has its centre where frame 0 saw
-        # no head, and would show the model's own texture there. The photo carries the
-        # camera's own antialiasing; the model alone is antialiased here.
+        # The photo carries the camera's own antialiasing; the model alone is antialiased
+        # here (measured: multisampling the photo lowers the facial PSNR of the development
+        # clips, vtc1nw 26.0 -> 25.3 dB, woman 24.8 -> 24.4 dB)
         self._samples = min(COLOUR_SAMPLES, ctx.max_samples) if photo is None else 0
         self._program = ctx.program(
             vertex_shader=_shader("head.vert.glsl"), fragment_shader=_shader("head.frag.glsl")
@@ -138,37 +131,19 @@ class Renderer:
         uv = (model.basis.N @ model.texture_coordinates)[corners].astype("f4")
         shade = baked_shading(model)[corners].astype("f4")
         self._positions = ctx.buffer(reserve=len(corners) * 12)
-        corner_count = len(corners)
         if photo is None:
-            photo_uv = np.zeros((corner_count, 2), "f4")
-            photo_depth = np.zeros(corner_count, "f4")  # 0: never in front of the photo
-            photo_image, seen_depth = np.zeros((1, 1, 3), np.uint8), np.zeros((1, 1), "f4")
+            photo_uv, photo_image = np.zeros((len(corners), 2), "f4"), np.zeros((1, 1, 3), np.uint8)
         else:
             photo_uv = photo.vertex_uv[corners].astype("f4")
-            photo_depth = photo.vertex_depth[corners].astype("f4")
-            photo_image, seen_depth = np.ascontiguousarray(photo.image), photo.depth
+            photo_image = np.ascontiguousarray(photo.image)
         self._program["use_photo"].value = photo is not None
-        self._program["depth_tolerance"].value = DEPTH_TOLERANCE
         self._photo = ctx.texture(
             (photo_image.shape[1], photo_image.shape[0]), 3, photo_image.tobytes()
         )
         # the photo is mapped about 1:1 onto the picture: no mipmaps needed
         self._photo.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self._photo.repeat_x = self._photo.repeat_y = False
-        seen = np.ascontiguousarray(seen_depth, dtype="f4")
-        self._photo_depth = ctx.texture(
-            (seen.shape[1], seen.shape[0]), 1, seen.tobytes(), dtype="f4"
-        )
-        # interpolating depth across an occlusion edge would invent surfaces
-        self._photo_depth.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        self._photo_depth.repeat_x = self._photo_depth.repeat_y = False
-        interior = np.isin(
-            model.rendered_object,
-            [k for k, name in enumerate(model.object_names) if name in MOUTH_INTERIOR],
-        )
-        interior = np.repeat(interior, 3).astype("f4")  # per corner of each triangle
-        self._program["interior_shade"].value = INTERIOR_SHADE
-        arrays = (uv, shade, photo_uv, photo_depth, interior)
+        arrays = (uv, shade, photo_uv)
         self._buffers = [ctx.buffer(a.tobytes()) for a in arrays]
         self._vao = ctx.vertex_array(
             self._program,
@@ -177,8 +152,6 @@ class Renderer:
                 (self._buffers[0], "2f", "in_uv"),
                 (self._buffers[1], "1f", "in_shade"),
                 (self._buffers[2], "2f", "in_photo_uv"),
-                (self._buffers[3], "1f", "in_photo_depth"),
-                (self._buffers[4], "1f", "in_interior"),
             ],
         )
         size = (camera.width, camera.height)
@@ -236,10 +209,8 @@ class Renderer:
         framebuffer.clear(*clear, 0.0, depth=1.0)
         self._texture.use(0)
         self._photo.use(1)
-        self._photo_depth.use(2)
         self._program["albedo"].value = 0
         self._program["photo"].value = 1
-        self._program["photo_depth"].value = 2
         self._vao.render(moderngl.TRIANGLES)
 
     def _read_colour(self) -> np.ndarray:

@@ -8,13 +8,9 @@ in vec3 in_position;
 in vec2 in_uv;
 in float in_shade;
 in vec2 in_photo_uv;
-in float in_photo_depth;
-in float in_interior;
 centroid out float v_shade;
 centroid out vec2 v_uv;
 out vec2 v_photo_uv;
-out float v_photo_depth;
-out float v_interior;
 out vec3 v_bary;
 out float v_depth;
 flat out int v_triangle;
@@ -32,7 +28,5 @@ void main() {
     v_shade = in_shade;
     v_uv = in_uv;
     v_photo_uv = in_photo_uv;
-    v_photo_depth = in_photo_depth;
-    v_interior = in_interior;
     v_depth = z;
 }
