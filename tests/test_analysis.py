@@ -334,8 +334,8 @@ SINGLE_FAPS = {
     36: None,  # 0.0984
     37: None,  # 0.0987
     38: None,  # 0.0977
-    41: HELD,
-    42: HELD,
+    41: None,  # 0.0867 (held below the threshold with 0.8 px of gradient smoothing)
+    42: HELD,  # 0.0058: the other cheek, in the light's shadow side, shows less gradient
     48: None,  # 0.0997
     49: None,  # 0.0998
     50: None,  # 0.0998

@@ -23,7 +23,10 @@ import scipy.sparse as sp
 from fapcodec.render.camera import Camera
 from fapcodec.render.renderer import RenderedFrame
 
-GRADIENT_SMOOTHING = 0.8  # pixels: pre-smoothing of both images before differentiating
+# pixels: pre-smoothing of both images before differentiating. Measured on 30 talking
+# frames (median re-render PSNR): 0.45 -> 59.0 dB, 0.6 -> 59.0, 0.8 -> 58.2, 1.1 -> 58.0;
+# below 0.6 the Table 1 pair falls into a local minimum; real clips are indifferent
+GRADIENT_SMOOTHING = 0.6
 EDGE_MARGIN = 2  # pixels near the silhouette are left out: the background does not move
 OCCLUSION_REACH = 2  # pixels behind an occlusion edge that are left out
 FRONT_REACH = 1  # pixels in front of it that are left out: smoothing mixes the far side in
