@@ -335,7 +335,7 @@ SINGLE_FAPS = {
     37: None,  # 0.0987
     38: None,  # 0.0977
     41: None,  # 0.0867 (held below the threshold with 0.8 px of gradient smoothing)
-    42: HELD,  # 0.0058: the other cheek, in the light's shadow side, shows less gradient
+    42: HELD,  # 0.0058: the other cheek (measured; its texture and shading differ)
     48: None,  # 0.0997
     49: None,  # 0.0998
     50: None,  # 0.0998
