@@ -155,11 +155,12 @@ class Renderer:
             ],
         )
         size = (camera.width, camera.height)
-        self._multisampled = ctx.framebuffer(
+        # colour is drawn here (multisampled for the model alone), then resolved
+        self._colour_drawn = ctx.framebuffer(
             [ctx.renderbuffer(size, 4, samples=self._samples, dtype="f4")],
             ctx.depth_renderbuffer(size, samples=self._samples),
         )
-        self._colour = ctx.framebuffer([ctx.renderbuffer(size, 4, dtype="f4")])
+        self._colour_resolved = ctx.framebuffer([ctx.renderbuffer(size, 4, dtype="f4")])
         # the fragment shader's colour output lands in an unread renderbuffer here
         self._geometry = ctx.framebuffer(
             [ctx.renderbuffer(size, 4, dtype="f4"), ctx.renderbuffer(size, 4, dtype="f4")],
@@ -220,11 +221,11 @@ class Renderer:
         model leaves uncovered; a backdrop (single-sampled: a pixel is covered or not) is
         filled in where alpha is 0."""
         self._draw(
-            self._multisampled, clear=self.background if self._backdrop is None else (0,) * 3
+            self._colour_drawn, clear=self.background if self._backdrop is None else (0,) * 3
         )
-        self._ctx.copy_framebuffer(self._colour, self._multisampled)
+        self._ctx.copy_framebuffer(self._colour_resolved, self._colour_drawn)
         w, h = self.camera.width, self.camera.height
-        rgba = np.frombuffer(self._colour.read(components=4, dtype="f4"), "f4")
+        rgba = np.frombuffer(self._colour_resolved.read(components=4, dtype="f4"), "f4")
         rgba = rgba.reshape(h, w, 4)[::-1]
         colour = rgba[..., :3] * np.float32(255.0)
         if self._backdrop is not None:
