@@ -23,9 +23,10 @@ import scipy.sparse as sp
 from fapcodec.render.camera import Camera
 from fapcodec.render.renderer import RenderedFrame
 
-# pixels: pre-smoothing of both images before differentiating. Measured on 30 talking
-# frames (median re-render PSNR): 0.45 -> 59.0 dB, 0.6 -> 59.0, 0.8 -> 58.2, 1.1 -> 58.0;
-# below 0.6 the Table 1 pair falls into a local minimum; real clips are indifferent
+# pixels: pre-smoothing of both images before differentiating (the default; the tracker's
+# settings choose). Measured on 30 talking frames (median re-render PSNR): 0.45 -> 59.0 dB,
+# 0.6 -> 59.0, 0.8 -> 58.2, 1.1 -> 58.0; below 0.6 the Table 1 pair falls into a local
+# minimum
 GRADIENT_SMOOTHING = 0.6
 EDGE_MARGIN = 2  # pixels near the silhouette are left out: the background does not move
 OCCLUSION_REACH = 2  # pixels behind an occlusion edge that are left out
@@ -40,8 +41,8 @@ class LinearSystem:
     cols: np.ndarray
 
 
-def smoothed(image: np.ndarray) -> np.ndarray:
-    return cv2.GaussianBlur(np.asarray(image, np.float32), (0, 0), GRADIENT_SMOOTHING)
+def smoothed(image: np.ndarray, sigma: float = GRADIENT_SMOOTHING) -> np.ndarray:
+    return cv2.GaussianBlur(np.asarray(image, np.float32), (0, 0), sigma)
 
 
 def gradients(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -119,6 +120,7 @@ def build_system(
     triangles: np.ndarray,
     patch_corners: np.ndarray,
     vertex_jacobian: np.ndarray,
+    smoothing: float = GRADIENT_SMOOTHING,
 ) -> LinearSystem:
     """Eq. (9) at every usable pixel.
 
@@ -129,7 +131,7 @@ def build_system(
     mask = usable_pixels(frame, patch_corners)
     # both images are pre-smoothed once; gradients and the temporal difference come from
     # the same smoothed images, so I_t holds no detail finer than the gradients can explain
-    synthetic, real = smoothed(synthetic), smoothed(real)
+    synthetic, real = smoothed(synthetic, smoothing), smoothed(real, smoothing)
     gx_s, gy_s = gradients(synthetic)
     gx_r, gy_r = gradients(real)
     rows, cols = np.nonzero(mask)

@@ -29,7 +29,7 @@ import numpy as np
 from fapcodec.analysis.jacobian import vertex_jacobian
 from fapcodec.analysis.pyramid import auto_levels, level_camera, pyramid
 from fapcodec.analysis.solve import LUMA_NOISE, ObservableSolver, huber_weights, prior_weights
-from fapcodec.analysis.system import build_system, smoothed
+from fapcodec.analysis.system import GRADIENT_SMOOTHING, build_system, smoothed
 from fapcodec.params import HEAD_ROTATION_FAPS, TRANSLATIONS
 from fapcodec.render.appearance import Photo
 from fapcodec.render.renderer import RenderedFrame, Renderer
@@ -71,6 +71,7 @@ class AnalysisSettings:
     # rms luma difference (levels) the model cannot explain even at the right parameters:
     # a rendering of the model itself leaves about 2, a real face far more
     luma_noise: float = LUMA_NOISE
+    gradient_smoothing: float = GRADIENT_SMOOTHING  # pixels (see fapcodec.analysis.system)
     # spread of the FAPs' absolute values (range units) that pulls them towards neutral;
     # None: no pull, as for synthetic video, where the model is exact
     expression_anchor: float | None = None
@@ -80,9 +81,11 @@ class AnalysisSettings:
 
 
 # Real video: the generic head with a photo matches a face only roughly (measured on the
-# development clips: 6-10 levels rms after the fit); an expression must be clearly seen
+# development clips: 6-10 levels rms after the fit); an expression must be clearly seen.
+# A real picture's noise wants the smoothing antialiased renders do not need (measured,
+# facial PSNR with 0.6 against 0.8 px: suzie 21.7 against 23.1 dB, the others within 0.15)
 REAL_VIDEO_SETTINGS = AnalysisSettings(
-    luma_noise=8.0, expression_anchor=0.25, motion_anchor=(3.0, 0.02)
+    luma_noise=8.0, expression_anchor=0.25, motion_anchor=(3.0, 0.02), gradient_smoothing=0.8
 )
 
 
@@ -272,11 +275,12 @@ class Tracker:
                 self.renderers[level].triangles,
                 self.patch_corners,
                 jacobian,
+                self.settings.gradient_smoothing,
             )
             if not active[n:].any():
                 return system
             # d(I_t)/d(gain) = I_synth and d(I_t)/d(offset) = 1, on the right of eq. (9)
-            shown = smoothed(synthetic)[system.rows, system.cols]
+            shown = smoothed(synthetic, self.settings.gradient_smoothing)[system.rows, system.cols]
             light = np.stack([shown, np.ones_like(shown)], axis=1)[:, active[n:]]
             return dataclasses.replace(system, A=np.hstack([system.A, light]))
 
