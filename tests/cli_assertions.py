@@ -1,4 +1,17 @@
-"""Assertions shared by the command-line tests."""
+"""Helpers and assertions shared by the command-line tests."""
+
+from click.testing import CliRunner
+from fapcodec_cli.main import main
+
+
+def run(command, *args):
+    """``fapcodec COMMAND ARGS...`` in-process; the click result."""
+    return CliRunner().invoke(main, [command, *map(str, args)])
+
+
+def run_quiet(command, *args):
+    """:func:`run` without the progress bar."""
+    return run(command, "--quiet", *args)
 
 
 def assert_ok(result):

@@ -9,6 +9,7 @@ from fractions import Fraction
 import numpy as np
 import pytest
 from cli_assertions import assert_ok, assert_user_error
+from cli_assertions import run_quiet as run
 from click.testing import CliRunner
 from fapcodec_cli.main import main
 from stream_helpers import header, join, packets_offset, small_stream, split
@@ -22,10 +23,6 @@ from fapcodec.video import Y4MWriter, open_video
 
 SIZE = (176, 144)
 FRAMES = 4
-
-
-def run(command, *args):
-    return CliRunner().invoke(main, [command, "--quiet", *map(str, args)])
 
 
 def info(*args):

@@ -8,9 +8,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from cli_assertions import assert_ok, assert_user_error
-from click.testing import CliRunner
-from fapcodec_cli.main import main
+from cli_assertions import assert_ok, assert_user_error, run
 
 from fapcodec.errors import InputError
 from fapcodec.fapfile import (
@@ -29,10 +27,6 @@ from fapcodec.synthesis import talking
 from fapcodec.video import Y4MWriter, open_video
 
 SIZE = (64, 48)
-
-
-def run(command, *args):
-    return CliRunner().invoke(main, [command, *map(str, args)])
 
 
 def mask_line(*faps, fields=FAP_COUNT):

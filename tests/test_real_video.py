@@ -9,9 +9,7 @@ from fractions import Fraction
 import cv2
 import numpy as np
 import pytest
-from cli_assertions import assert_ok, assert_user_error
-from click.testing import CliRunner
-from fapcodec_cli.main import main
+from cli_assertions import assert_ok, assert_user_error, run
 from shared_data import require_clips
 from stream_helpers import header
 
@@ -34,10 +32,6 @@ from fapcodec.video import Y4MWriter
 from fapcodec.video.colour import rgb_to_luma
 
 SMALL = (176, 144)
-
-
-def run(command, *args):
-    return CliRunner().invoke(main, [command, *map(str, args)])
 
 
 def shape_with(**values) -> Shape:

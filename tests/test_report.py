@@ -12,6 +12,7 @@ import cv2
 import numpy as np
 import pytest
 from cli_assertions import assert_ok, assert_user_error
+from cli_assertions import run_quiet as run
 from click.testing import CliRunner
 from fapcodec_cli.main import main
 from stream_helpers import header, packets_offset
@@ -42,10 +43,6 @@ DOCUMENTED_KEYS = {
     "active_faps",
 }
 QUALITY_KEYS = {"reference", "psnr_db", "face_psnr_db", "psnr_mean_db", "face_psnr_mean_db"}
-
-
-def run(command, *args):
-    return CliRunner().invoke(main, [command, "--quiet", *map(str, args)])
 
 
 def leftovers(directory) -> list[str]:

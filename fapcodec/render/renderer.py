@@ -155,12 +155,16 @@ class Renderer:
             ],
         )
         size = (camera.width, camera.height)
-        # colour is drawn here (multisampled for the model alone), then resolved
+        # colour is drawn here, and resolved into the second one when multisampled
         self._colour_drawn = ctx.framebuffer(
             [ctx.renderbuffer(size, 4, samples=self._samples, dtype="f4")],
             ctx.depth_renderbuffer(size, samples=self._samples),
         )
-        self._colour_resolved = ctx.framebuffer([ctx.renderbuffer(size, 4, dtype="f4")])
+        self._colour_resolved = (
+            ctx.framebuffer([ctx.renderbuffer(size, 4, dtype="f4")])
+            if self._samples
+            else self._colour_drawn
+        )
         # the fragment shader's colour output lands in an unread renderbuffer here
         self._geometry = ctx.framebuffer(
             [ctx.renderbuffer(size, 4, dtype="f4"), ctx.renderbuffer(size, 4, dtype="f4")],
@@ -223,7 +227,8 @@ class Renderer:
         self._draw(
             self._colour_drawn, clear=self.background if self._backdrop is None else (0,) * 3
         )
-        self._ctx.copy_framebuffer(self._colour_resolved, self._colour_drawn)
+        if self._samples:
+            self._ctx.copy_framebuffer(self._colour_resolved, self._colour_drawn)
         w, h = self.camera.width, self.camera.height
         rgba = np.frombuffer(self._colour_resolved.read(components=4, dtype="f4"), "f4")
         rgba = rgba.reshape(h, w, 4)[::-1]
