@@ -24,9 +24,9 @@ from fapcodec.render.camera import Camera
 from fapcodec.render.renderer import RenderedFrame
 
 # pixels: pre-smoothing of both images before differentiating (the default; the tracker's
-# settings choose). Measured on 30 talking frames (median re-render PSNR): 0.45 -> 59.0 dB,
-# 0.6 -> 59.0, 0.8 -> 58.2, 1.1 -> 58.0; below 0.6 the Table 1 pair falls into a local
-# minimum
+# settings choose). `python -m benchmarks.sweep --frames 30 gradient_smoothing=...`,
+# median re-render PSNR: 0.45 -> 59.0 dB, 0.6 -> 59.0, 0.8 -> 57.9, 1.1 -> 58.0; at 0.45
+# the Table 1 pair falls into a local minimum (11.2 % mean error against 7.9)
 GRADIENT_SMOOTHING = 0.6
 EDGE_MARGIN = 2  # pixels near the silhouette are left out: the background does not move
 OCCLUSION_REACH = 2  # pixels behind an occlusion edge that are left out

@@ -61,8 +61,9 @@ MAX_HELD = 3  # frames in a row
 @dataclass(frozen=True)
 class AnalysisSettings:
     levels: int | None = None  # None: halve until the coarsest is about 88 pixels wide
-    # per level (and stage): measured on 25 talking frames at CIF, 4 gives 59.1 dB median
-    # re-render PSNR in 15 steps a frame, 8 gives 57.0 dB in 28, 3 gives 56.8 dB in 12
+    # per level (and stage), more while a step still gains (FAR_FROM_CONVERGED).
+    # `python -m benchmarks.sweep --frames 25 max_iterations=...`, median re-render PSNR:
+    # 3 -> 59.3 dB in 17.3 steps a frame, 4 -> 58.8 dB in 18.5, 8 -> 60.7 dB in 30.2
     max_iterations: int = 4
     # a level stops when a step lowers the mean squared difference by less than this part
     stall: float = 1e-3

@@ -123,8 +123,9 @@ class Renderer:
         # The texture's level of detail must not jump as a surface turns: the analysis reads
         # such steps as motion. Single-sampled, isotropic trilinear filtering does (measured:
         # 58.6 dB -> 39.6 dB median PSNR on 25 talking frames) and anisotropic filtering
-        # does not; multisampled, trilinear is as good (59.0 against 60.0 dB on 30 frames)
-        # where anisotropic filtering would double the draw time on llvmpipe.
+        # does not; multisampled, trilinear is as good (59.0 against 60.0 dB on 30 frames, a
+        # development run with the anisotropy switched), where anisotropic filtering would
+        # double the draw time on llvmpipe.
         self._texture.anisotropy = 1.0 if self._samples > 1 else 8.0
         self._texture.repeat_x = self._texture.repeat_y = False
         corners = self.triangles.reshape(-1)
