@@ -318,35 +318,31 @@ def test_recovers_a_small_pose_change(gl_checked, model, tracker, real_frame, se
     assert report.residual < 1.0  # luma levels; measured 0.02-0.05
 
 
-# The solver holds directions whose information from the picture is below the prior's
-# (fapcodec/analysis/solve.py: PRIOR_FAP = 0.05 of the range); at 176x144 the smooth cheeks
-# give too few gradients for a 1.2 mm lift to clear that bar, so their estimate stays put.
-HELD = "below the observability threshold at 176x144: the solver holds it"
 # fmt: off
 SINGLE_FAPS = {
     # FAP: (xfail reason or None); measured estimates of 0.1 in the comments
-    3: None,  # 0.0986
-    19: None,
-    20: None,  # 0.0902
-    31: None,  # 0.0963
-    32: None,  # 0.0956
-    35: None,  # 0.0973
-    36: None,  # 0.0984
-    37: None,  # 0.0987
-    38: None,  # 0.0977
-    41: None,  # 0.0867 (held below the threshold with 0.8 px of gradient smoothing)
-    42: HELD,  # 0.0058: the other cheek (measured; its texture and shading differ)
-    48: None,  # 0.0997
-    49: None,  # 0.0998
-    50: None,  # 0.0998
-    61: None,
-    62: None,  # 0.0857
-    63: None,  # 0.0899
-    64: None,  # 0.0898
-    6: "mouth ambiguity: the lip-corner stretch is nearly unobserved (measured 0.004)",
-    7: "mouth ambiguity: the lip-corner stretch is nearly unobserved (measured 0.013)",
-    53: None,  # 0.0864
-    54: None,  # 0.0824
+    3: None,  # 0.1000
+    19: None,  # 0.1149
+    20: None,  # 0.1026
+    31: None,  # 0.0989
+    32: None,  # 0.0985
+    35: None,  # 0.1024
+    36: None,  # 0.0993
+    37: None,  # 0.1003
+    38: None,  # 0.0998
+    41: None,  # 0.1028
+    42: None,  # 0.0904 (held below the observability threshold with 4 samples a pixel)
+    48: None,  # 0.1002
+    49: None,  # 0.1000
+    50: None,  # 0.1001
+    61: None,  # 0.0990
+    62: None,  # 0.1038
+    63: None,  # 0.0959
+    64: None,  # 0.1071
+    6: "mouth ambiguity: the lip-corner stretch is nearly unobserved (measured 0.003)",
+    7: "mouth ambiguity: the lip-corner stretch is nearly unobserved (measured 0.001)",
+    53: None,  # 0.0929
+    54: None,  # 0.0917
 }
 # fmt: on
 

@@ -117,7 +117,10 @@ def test_render_output_shapes_and_background(gl_checked, renderer, neutral_frame
     # antialiased: pixels next to the silhouette blend the head in, the rest are background
     near = cv2.dilate(sil.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
     away = ~near
-    np.testing.assert_allclose(f.colour[away], np.broadcast_to(background, f.colour[away].shape))
+    # (within half a level: the colour is drawn 8 bits a sample)
+    np.testing.assert_allclose(
+        f.colour[away], np.broadcast_to(background, f.colour[away].shape), atol=0.5
+    )
     blended = np.abs(f.colour[near & ~sil] - background).max(axis=1) > 1.0
     assert 0.2 < blended.mean() < 1.0  # the samples the head covers, not whole pixels
     # corner pixels of a head-and-shoulders framing are background at the top

@@ -8,13 +8,19 @@ One call gives the colour image, the depth z of eq. (9), and per pixel the rende
 triangle and the barycentric coordinates of the visible surface point in it (eq. 6),
 interpolated perspective-correctly, so they are the 3D barycentrics of that point.
 
-The model's colour is antialiased (4 samples a pixel), as a camera integrates light over each
-pixel: an edge that moves by a fraction of a pixel changes the pixels along it by that
-fraction, so the picture is a smooth function of the parameters, which eq. (9)
-linearises. Aliased, a pixel flips from lip to mouth cavity all at once (measured on the
-talking head: a dozen such pixels along the lips held the median re-render PSNR at
-53 dB). The geometry (triangle, barycentrics, depth) is of one point per pixel, its
-centre, and comes from a second, single-sampled pass.
+The model's colour is antialiased, as a camera integrates light over each pixel: an edge
+that moves by a fraction of a pixel changes the pixels along it by that fraction, so the
+picture is a smooth function of the parameters, which eq. (9) linearises. Aliased, a
+pixel flips from lip to mouth cavity all at once (measured on the talking head: a dozen
+such pixels along the lips held the median re-render PSNR at 53 dB). 4 samples a pixel
+(llvmpipe's most) still move in steps of a quarter of the edge's contrast, and those
+steps held 90 % of the re-render error; the colour is therefore drawn at twice the
+picture's size, 4 samples a pixel there, and each 2x2 block averaged: 16 samples a
+pixel. Measured with `python -m benchmarks.sweep --frames 30` (4 samples: the previous
+version; 36, three times the size: a development run): median re-render PSNR 59.0 dB
+with 4 samples, 64.1 with 16, 66.4 with 36, mean FAP error 0.52 / 0.41 / 0.40 % of range,
+at 1.13 / 0.87 / 0.60 analysed frames a second. The geometry (triangle, barycentrics, depth) is of
+one point per pixel, its centre, and comes from a second, single-sampled pass.
 """
 
 from __future__ import annotations
@@ -33,7 +39,8 @@ NEAR, FAR = 100.0, 5000.0  # mm; the head sits about 1 m from the camera
 LIGHT_DIRECTION = np.array([-0.35, 0.45, 0.82])  # model frame: from the viewer's upper right
 AMBIENT, DIFFUSE = 0.55, 0.5
 BACKGROUND = (0.42, 0.45, 0.5)
-COLOUR_SAMPLES = 4  # per pixel; the most llvmpipe offers
+COLOUR_SAMPLES = 4  # per pixel of the drawn colour; the most llvmpipe offers
+SUPERSAMPLING = 2  # the drawn colour's size, in pictures' sizes (see the module docstring)
 
 
 @dataclass(frozen=True)
@@ -113,8 +120,23 @@ class Renderer:
         self._program = ctx.program(
             vertex_shader=_shader("head.vert.glsl"), fragment_shader=_shader("head.frag.glsl")
         )
-        self._program["intrinsics"].value = (camera.fx, camera.fy, camera.X0, camera.Y0)
-        self._program["image_size"].value = (camera.width, camera.height)
+        k = self._supersampling = SUPERSAMPLING if self._samples else 1
+        # pixel centres sit at integers: the k x k block of pixel X is centred at k X + (k-1)/2
+        self._views = {
+            "geometry": (
+                (camera.fx, camera.fy, camera.X0, camera.Y0),
+                (camera.width, camera.height),
+            ),
+            "colour": (
+                (
+                    k * camera.fx,
+                    k * camera.fy,
+                    k * camera.X0 + (k - 1) / 2,
+                    k * camera.Y0 + (k - 1) / 2,
+                ),
+                (k * camera.width, k * camera.height),
+            ),
+        }
         self._program["depth_range"].value = (NEAR, FAR)
         texture = model.texture
         self._texture = ctx.texture((texture.shape[1], texture.shape[0]), 3, texture.tobytes())
@@ -156,13 +178,17 @@ class Renderer:
             ],
         )
         size = (camera.width, camera.height)
-        # colour is drawn here, and resolved into the second one when multisampled
+        drawn = (k * camera.width, k * camera.height)
+        # colour is drawn here, and resolved into the second one when multisampled; 8 bits
+        # a sample are enough when 16 are averaged (64.1 against 64.3 dB with floats, in the
+        # docstring's comparison) and draw at 0.96 against 0.73 frames a second
+        colour_format = "f1" if self._samples else "f4"
         self._colour_drawn = ctx.framebuffer(
-            [ctx.renderbuffer(size, 4, samples=self._samples, dtype="f4")],
-            ctx.depth_renderbuffer(size, samples=self._samples),
+            [ctx.renderbuffer(drawn, 4, samples=self._samples, dtype=colour_format)],
+            ctx.depth_renderbuffer(drawn, samples=self._samples),
         )
         self._colour_resolved = (
-            ctx.framebuffer([ctx.renderbuffer(size, 4, dtype="f4")])
+            ctx.framebuffer([ctx.renderbuffer(drawn, 4, dtype=colour_format)])
             if self._samples
             else self._colour_drawn
         )
@@ -176,7 +202,7 @@ class Renderer:
         """Render rendered-mesh vertices given in the camera frame (mm); ``colour=False``
         skips the colour pass when only the geometry is needed."""
         self._upload(vertices_camera)
-        self._draw(self._geometry)
+        self._draw(self._geometry, view="geometry")
         colour = self._read_colour() if colour else None
         w, h = self.camera.width, self.camera.height
         geometry = self._geometry.read(components=4, attachment=1, dtype="f4")
@@ -205,10 +231,13 @@ class Renderer:
         v = np.asarray(vertices_camera, dtype=np.float32)
         self._positions.write(v[self.triangles.reshape(-1)].tobytes())
 
-    def _draw(self, framebuffer, clear=(0.0, 0.0, 0.0)) -> None:
+    def _draw(self, framebuffer, view: str, clear=(0.0, 0.0, 0.0)) -> None:
         import moderngl
 
         ctx = self._ctx
+        intrinsics, size = self._views[view]
+        self._program["intrinsics"].value = intrinsics
+        self._program["image_size"].value = size
         framebuffer.use()
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.disable(moderngl.CULL_FACE)
@@ -226,13 +255,21 @@ class Renderer:
         model leaves uncovered; a backdrop (single-sampled: a pixel is covered or not) is
         filled in where alpha is 0."""
         self._draw(
-            self._colour_drawn, clear=self.background if self._backdrop is None else (0,) * 3
+            self._colour_drawn,
+            view="colour",
+            clear=self.background if self._backdrop is None else (0,) * 3,
         )
         if self._samples:
             self._ctx.copy_framebuffer(self._colour_resolved, self._colour_drawn)
-        w, h = self.camera.width, self.camera.height
+        w, h, k = self.camera.width, self.camera.height, self._supersampling
         rgba = np.frombuffer(self._colour_resolved.read(components=4, dtype="f4"), "f4")
-        rgba = rgba.reshape(h, w, 4)[::-1]
+        rgba = rgba.reshape(h * k, w * k, 4)[::-1]
+        if k > 1:  # the mean of each k x k block, summed by slices (reshape + mean: 5x slower)
+            total = rgba[::k, ::k].copy()
+            for i, j in np.ndindex(k, k):
+                if i or j:
+                    total += rgba[i::k, j::k]
+            rgba = total * np.float32(1.0 / k**2)
         colour = rgba[..., :3] * np.float32(255.0)
         if self._backdrop is not None:
             uncovered = rgba[..., 3] == 0.0
