@@ -86,9 +86,9 @@ def test_colour_is_antialiased_an_edge_moving_a_tenth_of_a_pixel_moves_a_fractio
     gl_checked, renderer, neutral_vertices
 ):
     """A pixel on the silhouette changes with the part of it the head covers, not all at
-    once: a tenth of a pixel of motion changes no pixel by half the contrast across the
-    edges (it crosses one of 4 samples, two where edges meet), where an aliased render
-    flips whole pixels."""
+    once: a tenth of a pixel of motion changes no pixel by a quarter of the contrast
+    across the edges (it crosses about 2 of the 16 samples, 4 where edges meet; measured
+    0.11 of it), where an aliased render flips whole pixels."""
     camera = renderer.camera
     depth = float(np.median(neutral_vertices[:, 2]))
     shift = np.array([0.1 * depth / camera.fx, 0.0, 0.0])  # mm for 0.1 px across
@@ -97,7 +97,7 @@ def test_colour_is_antialiased_an_edge_moving_a_tenth_of_a_pixel_moves_a_fractio
     change = np.abs(after - before)
     contrast = np.ptp(before)
     assert change.max() > 1.0  # the edges did move
-    assert change.max() < 0.5 * contrast, (change.max(), contrast)
+    assert change.max() < 0.25 * contrast, (change.max(), contrast)
 
 
 def test_render_output_shapes_and_background(gl_checked, renderer, neutral_frame):
