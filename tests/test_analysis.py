@@ -16,11 +16,12 @@ import pytest
 from fapcodec.analysis.jacobian import vertex_jacobian
 from fapcodec.analysis.pyramid import auto_levels, level_camera, pyramid
 from fapcodec.analysis.solve import damped_solve
-from fapcodec.analysis.system import EDGE_MARGIN, build_system, usable_pixels
+from fapcodec.analysis.system import EDGE_MARGIN, Layers, build_system, smoothed, usable_pixels
 from fapcodec.analysis.tracker import AnalysisSettings, Tracker, synthetic_luma, track
 from fapcodec.params import HEAD_ROTATION_FAPS, TRANSLATIONS
 from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
+from fapcodec.synthesis import table1
 
 SMALL = (176, 144)
 GLOBAL_COLUMNS = ("tx", "ty", "tz", "fap48", "fap49", "fap50")
@@ -497,3 +498,41 @@ def test_track_runs_every_frame_from_the_previous_estimate(
     np.testing.assert_array_equal(starts[1], values[0])
     np.testing.assert_array_equal(starts[2], values[1])
     assert np.abs(values[:, 0] - [0.0, 0.5, 1.0]).max() < 0.1
+
+
+def test_two_layer_rows_follow_the_mouths_edge(gl_checked, model, scene, renderer, patch_corners):
+    """At the Table 1 pair's open mouth nearly all of an inner-lip FAP's picture change
+    lies along the mouth's opening (benchmarks.edges); there the rows built from the
+    render of what the lips hide explain most of it, measured against central differences
+    of real renders (FAP 12: 0.76 of the change on those pixels, the jaw 0.83)."""
+    layout = model.layout
+    tracker = Tracker(scene)
+    params = table1(layout)[1]
+    active = np.zeros(len(layout), bool)
+    faps = (3, 12)
+    for fap in faps:
+        active[layout.fap_index(fap)] = True
+    vertices, J = vertex_jacobian(scene, params, active, compact=True)
+    frame = renderer.render(vertices)
+    behind = renderer.render(vertices, hidden=tracker.outer_vertices)
+    assert not np.any(tracker.outer_triangles[behind.triangle[behind.triangle >= 0]])
+    layers = Layers(
+        behind, synthetic_luma(behind), tracker.outer_triangles, tracker.inner_triangles
+    )
+    synthetic = synthetic_luma(frame)
+    args = (frame, synthetic, synthetic, scene.camera, renderer.triangles, patch_corners, J)
+    without, with_layers = build_system(*args), build_system(*args, layers=layers)
+    used = np.zeros(frame.triangle.shape, bool)
+    used[without.rows, without.cols] = True
+    edge = ~used[with_layers.rows, with_layers.cols]
+    assert edge.sum() > 100  # pixels along the mouth's opening
+    rows, cols = with_layers.rows[edge], with_layers.cols[edge]
+    smooth = lambda p: smoothed(synthetic_luma(renderer.render(scene.vertices(p))))  # noqa: E731
+    step = 0.05
+    for k, fap in enumerate(faps):
+        delta = np.zeros(len(layout))
+        delta[layout.fap_index(fap)] = step
+        change = ((smooth(params + delta) - smooth(params - delta)) / (2 * step))[rows, cols]
+        row = with_layers.A[edge, k]
+        explained = 1.0 - np.sum((change - row) ** 2) / np.sum(change**2)
+        assert explained > 0.5, (fap, explained)

@@ -10,6 +10,18 @@ order (8) this gives one equation per pixel (9)
 
 with ``I_t`` = real frame - synthetic frame and ``z`` the model's depth. Built without
 Python loops over pixels: the barycentric gather is one sparse matrix (9 entries per row).
+
+Along the edges of the outer surface's openings (lids over the eyeballs, lips over teeth
+and mouth cavity) the smoothed picture mixes two surfaces that move differently, and the
+edge moves with the front one. With the picture of what lies behind (``Layers``: the same
+view without the outer surface) the change of the smoothed picture ``S`` there is, to
+first order, with ``C`` the front surface's smoothed coverage and ``B`` the smoothed
+picture behind it,
+
+    dS = -grad S . u_front - (1 - C) grad B . (u_behind - u_front)
+
+(S = C F + (1 - C) B; the front's texture and its edge move with u_front, the surface
+behind with u_behind), so such pixels get that row instead of being left out.
 """
 
 from __future__ import annotations
@@ -31,6 +43,16 @@ GRADIENT_SMOOTHING = 0.6
 EDGE_MARGIN = 2  # pixels near the silhouette are left out: the background does not move
 OCCLUSION_REACH = 2  # pixels behind an occlusion edge that are left out
 FRONT_REACH = 1  # pixels in front of it that are left out: smoothing mixes the far side in
+
+
+@dataclass(frozen=True)
+class Layers:
+    """What the outer surface hides, for the rows along its openings' edges."""
+
+    behind: RenderedFrame  # the same view without the outer surface
+    behind_luma: np.ndarray  # its luma, as the synthetic frame's
+    outer_triangles: np.ndarray  # (rendered triangles,) bool: part of the outer surface
+    inner_triangles: np.ndarray  # ... of the objects whose edges with it get such rows
 
 
 @dataclass(frozen=True)
@@ -103,13 +125,18 @@ def occluded_pixels(frame: RenderedFrame, patch_corners: np.ndarray) -> np.ndarr
     return out
 
 
-def usable_pixels(frame: RenderedFrame, patch_corners: np.ndarray) -> np.ndarray:
-    """Pixels whose equations are trusted: inside the silhouette by a margin (the
-    background does not move with the head) and not just behind an occlusion edge."""
+def silhouette_core(frame: RenderedFrame) -> np.ndarray:
+    """Pixels inside the silhouette by EDGE_MARGIN: the background does not move with the
+    head."""
     inside = frame.silhouette.astype(np.uint8)
     kernel = np.ones((2 * EDGE_MARGIN + 1, 2 * EDGE_MARGIN + 1), np.uint8)
-    core = cv2.erode(inside, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0) > 0
-    return core & ~occluded_pixels(frame, patch_corners)
+    return cv2.erode(inside, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0) > 0
+
+
+def usable_pixels(frame: RenderedFrame, patch_corners: np.ndarray) -> np.ndarray:
+    """Pixels whose equations are trusted: inside the silhouette's core and not just behind
+    an occlusion edge."""
+    return silhouette_core(frame) & ~occluded_pixels(frame, patch_corners)
 
 
 def build_system(
@@ -121,6 +148,7 @@ def build_system(
     patch_corners: np.ndarray,
     vertex_jacobian: np.ndarray,
     smoothing: float = GRADIENT_SMOOTHING,
+    layers: Layers | None = None,
 ) -> LinearSystem:
     """Eq. (9) at every usable pixel.
 
@@ -134,25 +162,136 @@ def build_system(
     synthetic, real = smoothed(synthetic, smoothing), smoothed(real, smoothing)
     gx_s, gy_s = gradients(synthetic)
     gx_r, gy_r = gradients(real)
+    gx, gy = 0.5 * (gx_s + gx_r), 0.5 * (gy_s + gy_r)
+    geometry = (frame.triangle, frame.barycentric, frame.depth)
+    if layers is not None:
+        edge = _opening_edges(frame, layers)
+        mask &= ~edge.pixels
     rows, cols = np.nonzero(mask)
-    Ix = 0.5 * (gx_s[rows, cols] + gx_r[rows, cols])
-    Iy = 0.5 * (gy_s[rows, cols] + gy_r[rows, cols])
+    motion = _MotionRows(camera, triangles, vertex_jacobian)
+    A = motion(gx, gy, geometry, rows, cols)
+    if layers is not None:
+        r, c = edge.rows, edge.cols
+        # the smoothing of (1 - C) grad B, as one: the surface behind shows only where the
+        # outer one leaves it uncovered
+        uncovered = (~edge.outer).astype(np.float32)  # (at the band, what is inner)
+        wx, wy = (
+            smoothed(g * uncovered, smoothing)
+            for g in gradients(np.asarray(layers.behind_luma, np.float32))
+        )
+        edge_rows = (
+            motion(gx, gy, edge.front, r, c)
+            + motion(wx, wy, edge.behind, r, c)
+            - motion(wx, wy, edge.front, r, c)
+        )
+        A, rows, cols = (
+            np.vstack([A, edge_rows]),
+            np.concatenate([rows, r]),
+            np.concatenate([cols, c]),
+        )
     It = (real[rows, cols] - synthetic[rows, cols]).astype(np.float64)
-    z = frame.depth[rows, cols].astype(np.float64)
-    Xn = (cols - camera.X0) / camera.fx
-    Yn = (rows - camera.Y0) / camera.fy
-    g = np.stack(
-        [Ix * camera.fx / z, Iy * camera.fy / z, (Ix * camera.fx * Xn + Iy * camera.fy * Yn) / z],
-        axis=1,
-    )  # (n, 3): the bracket of eq. (9) per axis of t
-    corners = triangles[frame.triangle[rows, cols]]  # (n, 3) rendered vertices
-    lam = frame.barycentric[rows, cols].astype(np.float64)  # (n, 3)
-    n = len(rows)
-    values = (lam[:, :, None] * g[:, None, :]).reshape(n, 9)
-    columns = (corners[:, :, None] * 3 + np.arange(3)[None, None, :]).reshape(n, 9)
-    V, _, P = vertex_jacobian.shape
-    gather = sp.csr_matrix(
-        (values.ravel(), columns.ravel(), np.arange(0, 9 * n + 1, 9)), shape=(n, 3 * V)
-    )
-    A = gather @ vertex_jacobian.reshape(3 * V, P)
-    return LinearSystem(A=np.asarray(A), b=It, rows=rows, cols=cols)
+    return LinearSystem(A=A, b=It, rows=rows, cols=cols)
+
+
+class _MotionRows:
+    """The left side of eq. (9) at given pixels, for given gradient images and the surface
+    point whose motion they follow there (triangle, barycentrics, depth images)."""
+
+    def __init__(self, camera: Camera, triangles: np.ndarray, vertex_jacobian: np.ndarray):
+        self.camera, self.triangles = camera, triangles
+        V, _, P = vertex_jacobian.shape
+        self.jacobian = vertex_jacobian.reshape(3 * V, P)
+
+    def __call__(self, gx, gy, geometry, rows, cols) -> np.ndarray:
+        camera = self.camera
+        triangle, barycentric, depth = geometry
+        Ix, Iy = gx[rows, cols], gy[rows, cols]
+        z = depth[rows, cols].astype(np.float64)
+        Xn = (cols - camera.X0) / camera.fx
+        Yn = (rows - camera.Y0) / camera.fy
+        g = np.stack(
+            [
+                Ix * camera.fx / z,
+                Iy * camera.fy / z,
+                (Ix * camera.fx * Xn + Iy * camera.fy * Yn) / z,
+            ],
+            axis=1,
+        )  # (n, 3): the bracket of eq. (9) per axis of t
+        corners = self.triangles[triangle[rows, cols]]  # (n, 3) rendered vertices
+        lam = barycentric[rows, cols].astype(np.float64)  # (n, 3)
+        n = len(rows)
+        values = (lam[:, :, None] * g[:, None, :]).reshape(n, 9)
+        columns = (corners[:, :, None] * 3 + np.arange(3)[None, None, :]).reshape(n, 9)
+        gather = sp.csr_matrix(
+            (values.ravel(), columns.ravel(), np.arange(0, 9 * n + 1, 9)),
+            shape=(n, self.jacobian.shape[0]),
+        )
+        return np.asarray(gather @ self.jacobian)
+
+
+@dataclass(frozen=True)
+class _OpeningEdges:
+    pixels: np.ndarray  # (H, W) bool: the rows of these pixels are the two-layer ones
+    rows: np.ndarray
+    cols: np.ndarray
+    outer: np.ndarray  # (H, W) bool: the outer surface is what a pixel shows
+    front: tuple  # geometry images: the outer surface's point at each of the pixels
+    behind: tuple  # ... and the point behind it
+
+
+def _opening_edges(frame: RenderedFrame, layers: Layers) -> _OpeningEdges:
+    """Pixels within OCCLUSION_REACH of an edge between the outer surface and what shows
+    through its openings, inside the silhouette's core, with both surfaces' points: a
+    pixel of the outer surface has its own and the one behind (from ``layers.behind``); a
+    pixel behind it takes the front point of the nearest outer pixel."""
+    tri = frame.triangle
+    outer = (tri >= 0) & layers.outer_triangles[np.maximum(tri, 0)]
+    inner = (tri >= 0) & layers.inner_triangles[np.maximum(tri, 0)]
+    edge = np.zeros(tri.shape, bool)
+    for a, b in ((np.s_[:, 1:], np.s_[:, :-1]), (np.s_[1:, :], np.s_[:-1, :])):
+        meet = (outer[a] & inner[b]) | (inner[a] & outer[b])
+        edge[a] |= meet
+        edge[b] |= meet
+    r = OCCLUSION_REACH
+    band = cv2.dilate(edge.astype(np.uint8), np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0
+    behind = layers.behind
+    band &= silhouette_core(frame) & ((outer & (behind.triangle >= 0)) | inner)
+    # where the opening is a slit (outer pixels on both sides within the reach) the two
+    # lips, moving apart, meet inside one smoothing kernel, which the rows assume not
+    h, w = tri.shape
+    rows, cols = np.nonzero(band & inner)
+    slit = np.zeros(len(rows), bool)
+    for axis in ((1, 0), (0, 1)):
+        sides = []
+        for sign in (-1, 1):
+            near = np.zeros(len(rows), bool)
+            for d in range(1, r + 1):
+                nr = np.clip(rows + sign * d * axis[0], 0, h - 1)
+                nc = np.clip(cols + sign * d * axis[1], 0, w - 1)
+                near |= outer[nr, nc]
+            sides.append(near)
+        slit |= sides[0] & sides[1]
+    band[rows[slit], cols[slit]] = False
+    rows, cols = rows[~slit], cols[~slit]
+    # the nearest outer pixel of each inner one, nearest first
+    source = np.full((len(rows), 2), -1)
+    offsets = [(i, j) for i in range(-r - 1, r + 2) for j in range(-r - 1, r + 2) if i or j]
+    for dr, dc in sorted(offsets, key=lambda o: o[0] ** 2 + o[1] ** 2):
+        nr, nc = np.clip(rows + dr, 0, h - 1), np.clip(cols + dc, 0, w - 1)
+        found = (source[:, 0] < 0) & outer[nr, nc]
+        source[found] = np.stack([nr[found], nc[found]], axis=1)
+    lost = source[:, 0] < 0
+    band[rows[lost], cols[lost]] = False
+    rows, cols, source = rows[~lost], cols[~lost], source[~lost]
+    own = (frame.triangle, frame.barycentric, frame.depth)
+    front = tuple(image.copy() for image in own)
+    for image, original in zip(front, own, strict=True):
+        image[rows, cols] = original[source[:, 0], source[:, 1]]
+    back = tuple(image.copy() for image in own)
+    outer_rows, outer_cols = np.nonzero(band & outer)
+    for image, hidden in zip(
+        back, (behind.triangle, behind.barycentric, behind.depth), strict=True
+    ):
+        image[outer_rows, outer_cols] = hidden[outer_rows, outer_cols]
+    all_rows, all_cols = np.nonzero(band)
+    return _OpeningEdges(band, all_rows, all_cols, outer, front, back)

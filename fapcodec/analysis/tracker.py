@@ -29,7 +29,7 @@ import numpy as np
 from fapcodec.analysis.jacobian import vertex_jacobian
 from fapcodec.analysis.pyramid import auto_levels, level_camera, pyramid
 from fapcodec.analysis.solve import LUMA_NOISE, ObservableSolver, huber_weights, prior_weights
-from fapcodec.analysis.system import GRADIENT_SMOOTHING, build_system, smoothed
+from fapcodec.analysis.system import GRADIENT_SMOOTHING, Layers, build_system, smoothed
 from fapcodec.params import HEAD_ROTATION_FAPS, TRANSLATIONS
 from fapcodec.render.appearance import Photo
 from fapcodec.render.renderer import RenderedFrame, Renderer
@@ -56,6 +56,12 @@ DIVERGENCE_FACTOR, DIVERGENCE_FLOOR, DIVERGENCE_HISTORY = 3.0, 6.0, 25
 # less than the previous estimate does; an occluder or a cut is not explained by motion
 EXPLAINED_BY_MOTION = 0.8
 MAX_HELD = 3  # frames in a row
+# the head model's outer surface; the other objects (eyeballs, teeth, mouth cavity) show
+# through its openings (see fapcodec.analysis.system.Layers). The mouth's edges get the
+# two-layer rows; the eyes' stay left out (a development run on the Table 1 pair: with them, the
+# pitch of an eyeball under a nearly closed lid ran to 0.93 of its range)
+OUTER_OBJECTS = ("skin", "neck")
+LAYERED_OBJECTS = ("teeth_upper", "teeth_lower", "mouth_cavity")
 
 
 @dataclass(frozen=True)
@@ -73,6 +79,9 @@ class AnalysisSettings:
     # a rendering of the model itself leaves about 2, a real face far more
     luma_noise: float = LUMA_NOISE
     gradient_smoothing: float = GRADIENT_SMOOTHING  # pixels (see fapcodec.analysis.system)
+    # on the finest level, the rows along the openings' edges from a second render of what
+    # the outer surface hides, instead of leaving those pixels out
+    layered_edges: bool = True
     # spread of the FAPs' absolute values (range units) that pulls them towards neutral;
     # None: no pull, as for synthetic video, where the model is exact
     expression_anchor: float | None = None
@@ -84,9 +93,16 @@ class AnalysisSettings:
 # Real video: the generic head with a photo matches a face only roughly (measured on the
 # development clips: 6-10 levels rms after the fit); an expression must be clearly seen.
 # A real picture's noise wants the smoothing antialiased renders do not need (measured,
-# facial PSNR with 0.6 against 0.8 px: suzie 21.7 against 23.1 dB, the others within 0.15)
+# facial PSNR with 0.6 against 0.8 px: suzie 21.7 against 23.1 dB, the others within 0.15).
+# The photo shows frame 0's lips on the teeth and cavity too, so the second layer holds
+# nothing new (`make bench-real` with it: vtc1nw 25.98 -> 25.81 dB facial, man's payload
+# 0.260 -> 0.359 kbit/s at 33.88 -> 33.82 dB, the others within 0.03 dB)
 REAL_VIDEO_SETTINGS = AnalysisSettings(
-    luma_noise=8.0, expression_anchor=0.25, motion_anchor=(3.0, 0.02), gradient_smoothing=0.8
+    luma_noise=8.0,
+    expression_anchor=0.25,
+    motion_anchor=(3.0, 0.02),
+    gradient_smoothing=0.8,
+    layered_edges=False,
 )
 
 
@@ -142,7 +158,21 @@ class Tracker:
         self.all_mask = self.global_mask.copy()
         if not settings.global_only:
             self.all_mask[:n] = True
-        self.patch_corners = scene.model.triangles[scene.model.basis.patch]
+        model = scene.model
+        self.patch_corners = model.triangles[model.basis.patch]
+        objects = model.triangle_object[model.basis.patch]
+        names = model.object_names
+        self.outer_triangles = np.isin(
+            objects, [names.index(n) for n in OUTER_OBJECTS if n in names]
+        )
+        self.inner_triangles = np.isin(
+            objects, [names.index(n) for n in LAYERED_OBJECTS if n in names]
+        )
+        rendered = model.basis.triangles
+        self.outer_vertices = np.unique(rendered[self.outer_triangles])
+        # hiding the outer surface's vertices must leave every other object whole
+        shared = np.intersect1d(self.outer_vertices, rendered[~self.outer_triangles])
+        self.layered = settings.layered_edges and self.outer_triangles.any() and not len(shared)
         self.timings: dict[str, float] = defaultdict(float)
         noise = settings.luma_noise
         light_prior = (noise / np.array([PRIOR_GAIN * 128.0, PRIOR_OFFSET])) ** 2
@@ -267,6 +297,13 @@ class Tracker:
         # the level's own resolution.
         with self._timed("pyramid"):
             synthetic = pyramid(luma_of_8bit(colour), level + 1)[level]
+        layers = None
+        if level == 0 and self.layered:
+            with self._timed("render"):
+                behind = self.renderers[0].render(vertices, hidden=self.outer_vertices)
+            layers = Layers(
+                behind, synthetic_luma(behind), self.outer_triangles, self.inner_triangles
+            )
         with self._timed("system"):
             system = build_system(
                 frame,
@@ -277,6 +314,7 @@ class Tracker:
                 self.patch_corners,
                 jacobian,
                 self.settings.gradient_smoothing,
+                layers,
             )
             if not active[n:].any():
                 return system

@@ -198,9 +198,16 @@ class Renderer:
             ctx.depth_renderbuffer(size),
         )
 
-    def render(self, vertices_camera: np.ndarray, colour: bool = True) -> RenderedFrame:
+    def render(
+        self, vertices_camera: np.ndarray, colour: bool = True, hidden: np.ndarray | None = None
+    ) -> RenderedFrame:
         """Render rendered-mesh vertices given in the camera frame (mm); ``colour=False``
-        skips the colour pass when only the geometry is needed."""
+        skips the colour pass when only the geometry is needed. ``hidden`` (indices of
+        rendered vertices) leaves out every triangle on them: they go behind the camera,
+        where the clipper drops them."""
+        if hidden is not None:
+            vertices_camera = np.array(vertices_camera, dtype=np.float32)
+            vertices_camera[hidden, 2] = -FAR
         self._upload(vertices_camera)
         self._draw(self._geometry, view="geometry")
         colour = self._read_colour() if colour else None
