@@ -4,11 +4,12 @@
 At the Table 1 pair's second frame (jaw open, lids nearly closed), the smoothed synthetic
 luma's change per unit of each FAP, by central differences of real renders (a step of
 0.05 of the range: large enough that 8-bit rounding is noise, small enough to be local),
-is split by where it lies: on the pixels whose equations the analysis uses, in the band
-along occlusion edges it leaves out, along the silhouette. On the used pixels, the part
-of it that eq. (9)'s column for that FAP explains (1 - |change - column|^2 / |change|^2)
-tells whether the linearisation is right where it is applied. The figures docs/ANALYSIS.md
-quotes for the lip ambiguity come from here.
+is split by where it lies: on the pixels whose equations eq. (9) gives directly, in the
+band along occlusion edges, along the silhouette. On the direct pixels, the part of it
+that the FAP's column explains (1 - |change - column|^2 / |change|^2) tells whether the
+linearisation is right where it is applied; on the mouth's edges, the same for the
+two-layer rows (fapcodec.analysis.system.Layers), with the part of the change that lies
+there. The figures docs/ANALYSIS.md quotes for the mouth come from here.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from fapcodec.analysis.system import (
     smoothed,
     usable_pixels,
 )
-from fapcodec.analysis.tracker import synthetic_luma
+from fapcodec.analysis.tracker import Tracker, synthetic_luma
 from fapcodec.model import load_model
 from fapcodec.model.assets import HeadModel
 from fapcodec.render.camera import Camera
@@ -45,6 +46,8 @@ class Visibility:
     occlusion_band: float  # ... along occlusion edges (left out)
     silhouette_band: float  # ... along the silhouette (left out)
     explained_on_used: float  # by eq. (9)'s column, on the used pixels
+    mouth_edges: float  # part of the change on the pixels of the two-layer rows
+    explained_on_mouth_edges: float  # by those rows (nan where the FAP shows none there)
 
 
 def visibility(
@@ -54,6 +57,7 @@ def visibility(
     scene = Scene(model, Camera.for_size(*size))
     renderer = Renderer(model, scene.camera)
     patch_corners = model.triangles[model.basis.patch]
+    tracker = Tracker(scene)  # which surface is outer, which shows through it
 
     def luma(p):
         frame = renderer.render(scene.vertices(p))
@@ -68,16 +72,13 @@ def visibility(
         active[layout.fap_index(fap)] = True
     order = sorted(faps, key=layout.fap_index)  # the system's columns are in layout order
     _, jacobian = vertex_jacobian(scene, params, active, compact=True)
-    system = build_system(
-        frame,
-        synthetic,
-        synthetic,
-        scene.camera,
-        renderer.triangles,
-        patch_corners,
-        jacobian,
-        GRADIENT_SMOOTHING,
-    )
+    args = (frame, synthetic, synthetic, scene.camera, renderer.triangles, patch_corners)
+    system = build_system(*args, jacobian, GRADIENT_SMOOTHING)
+    layers = tracker.layers(renderer, scene.vertices(params))
+    layered = build_system(*args, jacobian, GRADIENT_SMOOTHING, layers)
+    direct = np.zeros(frame.triangle.shape, bool)
+    direct[system.rows, system.cols] = True
+    on_edge = ~direct[layered.rows, layered.cols]
     results = []
     for fap in faps:
         step = np.zeros(len(layout))
@@ -88,6 +89,9 @@ def visibility(
         on_used = change[system.rows, system.cols]
         column = system.A[:, order.index(fap)]
         used_energy = max(float(np.sum(on_used**2)), 1e-12)
+        on_edges = change[layered.rows[on_edge], layered.cols[on_edge]]
+        edge_column = layered.A[on_edge, order.index(fap)]
+        edge_energy = float(np.sum(on_edges**2))
         results.append(
             Visibility(
                 fap=fap,
@@ -95,18 +99,26 @@ def visibility(
                 occlusion_band=float(np.sum(change[occlusion] ** 2)) / energy,
                 silhouette_band=float(np.sum(change[silhouette] ** 2)) / energy,
                 explained_on_used=1.0 - float(np.sum((on_used - column) ** 2)) / used_energy,
+                mouth_edges=edge_energy / energy,
+                explained_on_mouth_edges=(
+                    1.0 - float(np.sum((on_edges - edge_column) ** 2)) / edge_energy
+                    if edge_energy > 1e-3 * energy
+                    else float("nan")
+                ),
             )
         )
     return results
 
 
 def print_table(rows: list[Visibility]) -> None:
-    print("FAP  used pixels  occlusion band  silhouette band  explained on used")
+    print("parts of each FAP's picture change, and how much of it the rows there explain")
+    print("FAP  direct  occlusion band  silhouette band  explained  mouth edges  explained")
     for r in rows:
         changed = f" (Table 1: {TABLE1[r.fap]:+.1f})" if r.fap in TABLE1 else ""
         print(
-            f"{r.fap:3d} {r.used:12.2f} {r.occlusion_band:15.2f} {r.silhouette_band:16.2f} "
-            f"{r.explained_on_used:18.2f}{changed}"
+            f"{r.fap:3d} {r.used:7.2f} {r.occlusion_band:15.2f} {r.silhouette_band:16.2f} "
+            f"{r.explained_on_used:10.2f} {r.mouth_edges:12.2f} "
+            f"{r.explained_on_mouth_edges:10.2f}{changed}".replace("nan", "  -")
         )
 
 

@@ -16,7 +16,7 @@ import pytest
 from fapcodec.analysis.jacobian import vertex_jacobian
 from fapcodec.analysis.pyramid import auto_levels, level_camera, pyramid
 from fapcodec.analysis.solve import damped_solve
-from fapcodec.analysis.system import EDGE_MARGIN, Layers, build_system, smoothed, usable_pixels
+from fapcodec.analysis.system import EDGE_MARGIN, build_system, smoothed, usable_pixels
 from fapcodec.analysis.tracker import AnalysisSettings, Tracker, synthetic_luma, track
 from fapcodec.params import HEAD_ROTATION_FAPS, TRANSLATIONS
 from fapcodec.render.camera import Camera
@@ -514,11 +514,9 @@ def test_two_layer_rows_follow_the_mouths_edge(gl_checked, model, scene, rendere
         active[layout.fap_index(fap)] = True
     vertices, J = vertex_jacobian(scene, params, active, compact=True)
     frame = renderer.render(vertices)
-    behind = renderer.render(vertices, hidden=tracker.outer_vertices)
-    assert not np.any(tracker.outer_triangles[behind.triangle[behind.triangle >= 0]])
-    layers = Layers(
-        behind, synthetic_luma(behind), tracker.outer_triangles, tracker.inner_triangles
-    )
+    layers = tracker.layers(renderer, vertices)
+    shown = layers.behind.triangle[layers.behind.triangle >= 0]
+    assert len(shown) and not np.any(tracker.outer_triangles[shown])  # the lips are gone
     synthetic = synthetic_luma(frame)
     args = (frame, synthetic, synthetic, scene.camera, renderer.triangles, patch_corners, J)
     without, with_layers = build_system(*args), build_system(*args, layers=layers)

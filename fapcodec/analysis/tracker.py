@@ -280,6 +280,11 @@ class Tracker:
                 return state, step, best_cost
         return best, step, best_cost
 
+    def layers(self, renderer: Renderer, vertices: np.ndarray) -> Layers:
+        """What the outer surface hides at ``vertices``, rendered by ``renderer``."""
+        behind = renderer.render(vertices, hidden=self.outer_vertices)
+        return Layers(behind, synthetic_luma(behind), self.outer_triangles, self.inner_triangles)
+
     def _system(self, level: int, real, state: np.ndarray, active: np.ndarray):
         n = self.parameters
         params, (gain, offset) = state[:n], state[n:]
@@ -300,10 +305,7 @@ class Tracker:
         layers = None
         if level == 0 and self.layered:
             with self._timed("render"):
-                behind = self.renderers[0].render(vertices, hidden=self.outer_vertices)
-            layers = Layers(
-                behind, synthetic_luma(behind), self.outer_triangles, self.inner_triangles
-            )
+                layers = self.layers(self.renderers[0], vertices)
         with self._timed("system"):
             system = build_system(
                 frame,
