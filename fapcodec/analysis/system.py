@@ -150,7 +150,9 @@ def build_system(
     smoothing: float = GRADIENT_SMOOTHING,
     layers: Layers | None = None,
 ) -> LinearSystem:
-    """Eq. (9) at every usable pixel.
+    """Eq. (9) at every usable pixel; with ``layers``, also the two-layer rows along the
+    edges of the outer surface's openings (the module docstring), whose pixels would
+    otherwise be left out.
 
     ``vertex_jacobian`` is (V, 3, P): d(camera-frame vertex)/d(parameter) at the current
     estimate. ``synthetic`` and ``real`` are luma images of the camera's size;
@@ -174,7 +176,7 @@ def build_system(
         r, c = edge.rows, edge.cols
         # the smoothing of (1 - C) grad B, as one: the surface behind shows only where the
         # outer one leaves it uncovered
-        uncovered = (~edge.outer).astype(np.float32)  # (at the band, what is inner)
+        uncovered = (~edge.outer).astype(np.float32)
         wx, wy = (
             smoothed(g * uncovered, smoothing)
             for g in gradients(np.asarray(layers.behind_luma, np.float32))
