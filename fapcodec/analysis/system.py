@@ -165,13 +165,12 @@ def build_system(
     gx_s, gy_s = gradients(synthetic)
     gx_r, gy_r = gradients(real)
     gx, gy = 0.5 * (gx_s + gx_r), 0.5 * (gy_s + gy_r)
-    geometry = (frame.triangle, frame.barycentric, frame.depth)
     if layers is not None:
         edge = _opening_edges(frame, layers)
         mask &= ~edge.pixels
     rows, cols = np.nonzero(mask)
     motion = _MotionRows(camera, triangles, vertex_jacobian)
-    A = motion(gx, gy, geometry, rows, cols)
+    A = motion(gx, gy, _points(frame, rows, cols), rows, cols)
     if layers is not None:
         r, c = edge.rows, edge.cols
         # the smoothing of (1 - C) grad B, as one: the surface behind shows only where the
@@ -195,20 +194,25 @@ def build_system(
     return LinearSystem(A=A, b=It, rows=rows, cols=cols)
 
 
+def _points(frame: RenderedFrame, rows: np.ndarray, cols: np.ndarray) -> tuple:
+    """The surface points ``frame`` shows at the pixels: triangle, barycentrics, depth."""
+    return frame.triangle[rows, cols], frame.barycentric[rows, cols], frame.depth[rows, cols]
+
+
 class _MotionRows:
-    """The left side of eq. (9) at given pixels, for given gradient images and the surface
-    point whose motion they follow there (triangle, barycentrics, depth images)."""
+    """The left side of eq. (9) at given pixels, for given gradient images and, per pixel,
+    the surface point whose motion they follow (triangle, barycentrics, depth)."""
 
     def __init__(self, camera: Camera, triangles: np.ndarray, vertex_jacobian: np.ndarray):
         self.camera, self.triangles = camera, triangles
         V, _, P = vertex_jacobian.shape
         self.jacobian = vertex_jacobian.reshape(3 * V, P)
 
-    def __call__(self, gx, gy, geometry, rows, cols) -> np.ndarray:
+    def __call__(self, gx, gy, points, rows, cols) -> np.ndarray:
         camera = self.camera
-        triangle, barycentric, depth = geometry
+        triangle, barycentric, depth = points
         Ix, Iy = gx[rows, cols], gy[rows, cols]
-        z = depth[rows, cols].astype(np.float64)
+        z = depth.astype(np.float64)
         Xn = (cols - camera.X0) / camera.fx
         Yn = (rows - camera.Y0) / camera.fy
         g = np.stack(
@@ -219,8 +223,8 @@ class _MotionRows:
             ],
             axis=1,
         )  # (n, 3): the bracket of eq. (9) per axis of t
-        corners = self.triangles[triangle[rows, cols]]  # (n, 3) rendered vertices
-        lam = barycentric[rows, cols].astype(np.float64)  # (n, 3)
+        corners = self.triangles[triangle]  # (n, 3) rendered vertices
+        lam = barycentric.astype(np.float64)  # (n, 3)
         n = len(rows)
         values = (lam[:, :, None] * g[:, None, :]).reshape(n, 9)
         columns = (corners[:, :, None] * 3 + np.arange(3)[None, None, :]).reshape(n, 9)
@@ -237,7 +241,7 @@ class _OpeningEdges:
     rows: np.ndarray
     cols: np.ndarray
     outer: np.ndarray  # (H, W) bool: the outer surface is what a pixel shows
-    front: tuple  # geometry images: the outer surface's point at each of the pixels
+    front: tuple  # per pixel (see _points): the outer surface's point
     behind: tuple  # ... and the point behind it
 
 
@@ -284,16 +288,13 @@ def _opening_edges(frame: RenderedFrame, layers: Layers) -> _OpeningEdges:
         source[found] = np.stack([nr[found], nc[found]], axis=1)
     lost = source[:, 0] < 0
     band[rows[lost], cols[lost]] = False
-    rows, cols, source = rows[~lost], cols[~lost], source[~lost]
-    own = (frame.triangle, frame.barycentric, frame.depth)
-    front = tuple(image.copy() for image in own)
-    for image, original in zip(front, own, strict=True):
-        image[rows, cols] = original[source[:, 0], source[:, 1]]
-    back = tuple(image.copy() for image in own)
-    outer_rows, outer_cols = np.nonzero(band & outer)
-    for image, hidden in zip(
-        back, (behind.triangle, behind.barycentric, behind.depth), strict=True
-    ):
-        image[outer_rows, outer_cols] = hidden[outer_rows, outer_cols]
-    all_rows, all_cols = np.nonzero(band)
-    return _OpeningEdges(band, all_rows, all_cols, outer, front, back)
+    source = source[~lost]
+    # both in raster order: the inner pixels of the band are those just kept
+    rows, cols = np.nonzero(band)
+    on_outer = outer[rows, cols]
+    front_rows, front_cols = rows.copy(), cols.copy()
+    front_rows[~on_outer], front_cols[~on_outer] = source[:, 0], source[:, 1]
+    back = _points(frame, rows, cols)
+    for own, hidden in zip(back, _points(behind, rows[on_outer], cols[on_outer]), strict=True):
+        own[on_outer] = hidden
+    return _OpeningEdges(band, rows, cols, outer, _points(frame, front_rows, front_cols), back)

@@ -160,14 +160,8 @@ class Tracker:
             self.all_mask[:n] = True
         model = scene.model
         self.patch_corners = model.triangles[model.basis.patch]
-        objects = model.triangle_object[model.basis.patch]
-        names = model.object_names
-        self.outer_triangles = np.isin(
-            objects, [names.index(n) for n in OUTER_OBJECTS if n in names]
-        )
-        self.inner_triangles = np.isin(
-            objects, [names.index(n) for n in LAYERED_OBJECTS if n in names]
-        )
+        self.outer_triangles = _triangles_of(model, OUTER_OBJECTS)
+        self.inner_triangles = _triangles_of(model, LAYERED_OBJECTS)
         rendered = model.basis.triangles
         self.outer_vertices = np.unique(rendered[self.outer_triangles])
         # hiding the outer surface's vertices must leave every other object whole
@@ -333,6 +327,12 @@ class Tracker:
             yield
         finally:
             self.timings[stage] += time.perf_counter() - start
+
+
+def _triangles_of(model, names: tuple[str, ...]) -> np.ndarray:
+    """Which rendered triangles belong to the model's objects of these names."""
+    wanted = [k for k, name in enumerate(model.object_names) if name in names]
+    return np.isin(model.rendered_object, wanted)
 
 
 def track(

@@ -180,8 +180,8 @@ class Renderer:
         size = (camera.width, camera.height)
         drawn = (k * camera.width, k * camera.height)
         # colour is drawn here, and resolved into the second one when multisampled; 8 bits
-        # a sample are enough when 16 are averaged (64.1 against 64.3 dB with floats, in the
-        # docstring's comparison) and draw at 0.96 against 0.73 frames a second
+        # a sample are enough when 16 are averaged (a development run of the docstring's
+        # comparison: 64.1 against 64.3 dB with floats, 0.96 against 0.73 frames a second)
         colour_format = "f1" if self._samples else "f4"
         self._colour_drawn = ctx.framebuffer(
             [ctx.renderbuffer(drawn, 4, samples=self._samples, dtype=colour_format)],
