@@ -458,6 +458,24 @@ def test_hidden_eyeballs_stay_put(gl_checked, model, tracker, real_frame):
     assert abs(estimate[layout.fap_index(49)] - 0.03) < 0.002
 
 
+def test_eyeballs_the_closing_lids_hide_stay_where_the_frame_started(
+    gl_checked, model, scene, renderer
+):
+    """The Table 1 pair closes the lids to 0.9 and 0.7 within one frame: the eyeballs still
+    show in the early steps, where the lids' mismatch pushes them (by up to 0.19 of the
+    range, measured at CIF), and once hidden nothing pulls them back; what the finest level
+    does not show at the estimate therefore keeps its start value."""
+    layout = model.layout
+    truth = table1(layout)
+    real = synthetic_luma(renderer.render(scene.vertices(truth[1])))
+    estimate, _ = Tracker(scene).estimate(real, truth[0])
+    for fap in (23, 24, 25, 26):
+        assert estimate[layout.fap_index(fap)] == truth[1, layout.fap_index(fap)], fap
+    for fap in (19, 20):
+        i = layout.fap_index(fap)
+        assert abs(estimate[i] - truth[1, i]) < 0.005, fap
+
+
 # --- 8-9: settings and the sequence loop --------------------------------------------------
 
 

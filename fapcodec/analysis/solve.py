@@ -46,7 +46,10 @@ class ObservableSolver:
     ``anchor`` (information weights, like ``prior``) optionally pulls the parameters'
     absolute values, ``state``, towards 0: on real video, where the model never matches
     the picture exactly, an expression the picture does not clearly show relaxes to
-    neutral instead of wandering."""
+    neutral instead of wandering.
+
+    ``shown`` tells, per parameter, whether it moves any pixel of the system at all: a FAP
+    whose region is hidden (an eyeball under a closed lid) does not."""
 
     def __init__(
         self,
@@ -59,6 +62,7 @@ class ObservableSolver:
     ):
         Aw = A * weights[:, None]
         normal, right = Aw.T @ A, Aw.T @ b
+        self.shown = np.diag(normal) > 0.0
         if anchor is not None:
             normal = normal + np.diag(anchor)
             right = right - anchor * state

@@ -203,8 +203,9 @@ class Tracker:
         previous frame's illumination)."""
         with self._timed("pyramid"):
             levels = pyramid(real_luma, self.levels)
-        state = np.concatenate([np.asarray(start, dtype=float), self.light])
-        self.centre = np.where(self.pose_is_anchored, state, 0.0)
+        initial = np.concatenate([np.asarray(start, dtype=float), self.light])
+        self.centre = np.where(self.pose_is_anchored, initial, 0.0)
+        state = initial
         report = FrameReport()
         for level in reversed(range(self.levels)):
             # the coarsest level finds the global motion first, as in the paper
@@ -212,7 +213,7 @@ class Tracker:
             stages = [self.global_mask, self.all_mask] if coarsest else [self.all_mask]
             steps = 0
             for active in stages:
-                state, used, cost = self._refine(level, levels[level], state, active)
+                state, used, cost, shown = self._refine(level, levels[level], state, active)
                 steps += used
                 # a coarse level with too few pixels is skipped; the finest one decides
                 if np.isnan(cost) and level == 0:
@@ -220,6 +221,12 @@ class Tracker:
             report.iterations.append(steps)
             if level == 0:
                 report.residual = float(np.sqrt(cost))
+                if shown is not None:
+                    # what the finest picture does not show at the estimate (an eyeball
+                    # under a closed lid) was not measured, only pushed while it still
+                    # showed: it stays where the frame started
+                    hidden = np.flatnonzero(active)[~shown]
+                    state[hidden] = initial[hidden]
         params, self.light = state[: self.parameters], state[self.parameters :]
         report.gain, report.offset = 1.0 + float(self.light[0]), float(self.light[1])
         return params, report
@@ -234,7 +241,11 @@ class Tracker:
 
     def _refine(self, level, real, state, active):
         """Gauss-Newton steps with Levenberg-Marquardt control on one level: a step that
-        raises the mean squared temporal difference is undone and retried, more damped."""
+        raises the mean squared temporal difference is undone and retried, more damped.
+
+        Returns the state, the steps taken, the mean squared difference and which of the
+        active parameters the last solved system shows (``ObservableSolver.shown``; None
+        when nothing was solved)."""
         tolerance = (self.tolerance * 4.0**level)[active]
         prior = self.prior[active]
         mu, best, best_cost, solver = MU_START, state, np.inf, None
@@ -244,10 +255,12 @@ class Tracker:
             candidate = self._system(level, real, state, active)
             cost = float(np.mean(candidate.b**2)) if len(candidate.b) else 0.0
             if len(candidate.b) < MIN_PIXELS_PER_PARAMETER * int(active.sum()):
-                return best if solver else state, step, np.nan  # the head is out of view
+                shown = solver.shown if solver else None
+                return (best if solver else state), step, np.nan, shown  # the head is out of view
             if cost <= best_cost:
                 if cost > (1.0 - self.settings.stall) * best_cost:
-                    return state, step, cost  # converged as far as the picture tells
+                    # converged as far as the picture tells
+                    return state, step, cost, solver.shown
                 if step == limit and cost < (1.0 - FAR_FROM_CONVERGED) * best_cost:
                     limit = min(limit + 1, EXTRA_ITERATIONS * self.settings.max_iterations)
                 best, best_cost = state, cost
@@ -271,8 +284,8 @@ class Tracker:
                 best[active] + update, -self.limits[active], self.limits[active]
             )
             if np.all(np.abs(update) <= tolerance):
-                return state, step, best_cost
-        return best, step, best_cost
+                return state, step, best_cost, solver.shown
+        return best, step, best_cost, solver.shown
 
     def layers(self, renderer: Renderer, vertices: np.ndarray) -> Layers:
         """What the outer surface hides at ``vertices``, rendered by ``renderer``."""
