@@ -4,6 +4,14 @@
 each argument is one run with those fields of ``AnalysisSettings`` changed (several
 separated by commas: ``luma_noise=1,max_iterations=8``; none: the defaults). The figures
 the code's comments quote for its settings come from here.
+
+Tracking a sequence is sensitive to rounding: two runs of the same code whose floating-
+point sums differ in the last bits (a different memory layout, another import order) part
+at some frame where a step is accepted in one and undone in the other, and 40 talking
+frames then measured 64.0 against 62.7 dB median and 0.61 against 1.15 % mean FAP error.
+The "from truth" columns therefore also estimate every ``--every``-th frame alone, from
+the previous frame's true parameters: without a trajectory to part, settings compare on
+what one frame's analysis does.
 """
 
 from __future__ import annotations
@@ -13,9 +21,10 @@ import dataclasses
 
 import numpy as np
 
-from benchmarks.run import FPS, table1_run, talking_reference, talking_run
+from benchmarks.run import FPS, render_luma, table1_run, talking_reference, talking_run
 from fapcodec.analysis.tracker import AnalysisSettings, Tracker
 from fapcodec.model import load_model
+from fapcodec.quality import psnr
 from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.synthesis import talking
@@ -33,28 +42,50 @@ def settings_of(text: str) -> AnalysisSettings:
     return dataclasses.replace(AnalysisSettings(), **changes)
 
 
+def from_truth_run(tracker: Tracker, frames: list[np.ndarray], truth: np.ndarray, every: int):
+    """Mean and worst re-render PSNR and mean FAP error (% of range) over the frames
+    ``every, 2 every, ...``, each estimated from the previous frame's truth."""
+    picked = range(every, len(frames), every)
+    estimates = []
+    for k in picked:
+        tracker.light = np.zeros(2)
+        estimates.append(tracker.estimate(frames[k], truth[k - 1])[0])
+    rendered = render_luma(tracker, np.array(estimates))
+    curve = np.minimum([psnr(frames[k], r) for k, r in zip(picked, rendered, strict=True)], 99.0)
+    error = np.abs(np.array(estimates) - truth[list(picked)])[:, 3:]
+    return float(curve.mean()), float(curve.min()), 100 * float(error.mean())
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.sweep", description=__doc__)
     parser.add_argument("--frames", type=int, default=30, help="talking-head frames [30]")
+    parser.add_argument(
+        "--every", type=int, default=4, help="from truth: every N-th of 100 frames [4]"
+    )
     parser.add_argument("runs", nargs="*", default=[""], help="field=value[,field=value]")
     args = parser.parse_args(argv)
     model = load_model()
     scene = Scene(model, Camera.for_size(352, 288))
     truth = talking(model.layout, args.frames, float(FPS))
     frames = [Y.astype(np.float32) for Y, _, _ in talking_reference(scene, truth)]
+    alone = talking(model.layout, 100, float(FPS))
+    alone_frames = [Y.astype(np.float32) for Y, _, _ in talking_reference(scene, alone)]
+    print(f"{'':36} {'tracked':-^58} {'from truth':-^24}")
     print(
         f"{'settings':36} {'median dB':>9} {'first10':>7} {'last10':>7} {'FAP err %':>9} "
-        f"{'steps':>5} {'fps':>5} {'Table 1 %':>9}"
+        f"{'steps':>5} {'fps':>5} {'Table 1 %':>9} {'mean dB':>7} {'worst':>6} {'FAP %':>6}"
     )
     for run in args.runs:
         settings = settings_of(run)
         _, talk = talking_run(Tracker(scene, settings), frames, truth)
         pair = table1_run(Tracker(scene, settings))
+        mean, worst, fap = from_truth_run(Tracker(scene, settings), alone_frames, alone, args.every)
         print(
             f"{run or 'defaults':36} {talk['median_psnr_db']:9.1f} "
             f"{talk['first10_mean_psnr_db']:7.1f} {talk['last10_mean_psnr_db']:7.1f} "
             f"{talk['mean_fap_error_percent']:9.2f} {talk['steps_per_frame']:5.1f} "
-            f"{talk['frames_per_second']:5.2f} {pair['changed_mean_error_percent']:9.2f}"
+            f"{talk['frames_per_second']:5.2f} {pair['changed_mean_error_percent']:9.2f} "
+            f"{mean:7.1f} {worst:6.1f} {fap:6.2f}"
         )
 
 

@@ -275,7 +275,7 @@ class Tracker:
                     )
                 mu = max(mu / 3.0, MU_START)
             else:
-                mu *= 10.0
+                mu = 2.0 * mu + 1.0  # halves the step
                 if mu > MU_GIVE_UP:
                     break
             update = solver.step(mu)
