@@ -62,6 +62,12 @@ MAX_HELD = 3  # frames in a row
 # pitch of an eyeball under a nearly closed lid ran to 0.93 of its range)
 OUTER_OBJECTS = ("skin", "neck")
 LAYERED_OBJECTS = ("teeth_upper", "teeth_lower", "mouth_cavity")
+# the view without the outer surface changes little between a frame's finest steps; it is
+# drawn again once a parameter has moved by more than this (range units, mm) since it was.
+# From truth, 25 talking frames: drawn every step 64.8 dB mean, 0.42 % FAP error, 0.71
+# frames/s; after 0.03: 64.9 dB, 0.41 %, 0.73; after 0.1: 64.7 dB, 0.43 %, 0.78 (35 draws
+# against 125); Table 1 0.129 / 0.130 / 0.130 %
+LAYERS_REDRAWN_AFTER = 0.1
 
 
 @dataclass(frozen=True)
@@ -197,6 +203,8 @@ class Tracker:
         )
         self.tolerance[n:] = (1e-4, 0.01)
         self.light = np.zeros(2)  # carried from frame to frame
+        # what the outer surface hides, and the parameters it was drawn at (see _system)
+        self._layers_drawn_at: tuple[Layers, np.ndarray] | None = None
 
     def estimate(self, real_luma: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, FrameReport]:
         """Parameters of the frame ``real_luma``, starting from ``start`` (and from the
@@ -207,6 +215,7 @@ class Tracker:
         self.centre = np.where(self.pose_is_anchored, initial, 0.0)
         state = initial
         report = FrameReport()
+        self._layers_drawn_at = None
         for level in reversed(range(self.levels)):
             # the coarsest level finds the global motion first, as in the paper
             coarsest = level == self.levels - 1
@@ -311,8 +320,14 @@ class Tracker:
             synthetic = pyramid(luma_of_8bit(colour), level + 1)[level]
         layers = None
         if level == 0 and self.layered:
-            with self._timed("render"):
-                layers = self.layers(self.renderers[0], vertices)
+            drawn = self._layers_drawn_at
+            if drawn is None or np.max(np.abs(params - drawn[1])) > LAYERS_REDRAWN_AFTER:
+                with self._timed("render"):
+                    self._layers_drawn_at = (
+                        self.layers(self.renderers[0], vertices),
+                        params.copy(),
+                    )
+            layers = self._layers_drawn_at[0]
         with self._timed("system"):
             system = build_system(
                 frame,
