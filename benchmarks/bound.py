@@ -63,6 +63,16 @@ def bounds(model: HeadModel, size: tuple[int, int], step: float = STEP) -> list[
     return [Bound(c, c in changed, float(s)) for c, s in zip(layout.columns, std, strict=True)]
 
 
+def bound_figures(rows: list[Bound]) -> dict:
+    """The mean bound over the changed FAPs and the largest over the unchanged ones that
+    show, in % of range (``make bench``'s Table 1 rows)."""
+    faps = [r for r in rows if r.column.startswith("fap") and np.isfinite(r.std)]
+    return {
+        "changed_mean_std_percent": 100 * float(np.mean([r.std for r in faps if r.changed])),
+        "unchanged_max_std_percent": 100 * max(r.std for r in faps if not r.changed),
+    }
+
+
 def print_table(rows: list[Bound]) -> None:
     faps = [r for r in rows if r.column.startswith("fap")]
     changed = [r.std for r in faps if r.changed]

@@ -3,12 +3,16 @@
 One analysis of the 100-frame talking head at CIF serves the analysis table (accuracy,
 speed), the coding table (rate, decoded PSNR, decoding speed; ``benchmarks/coding.py``)
 and the codec comparison (``benchmarks/classic.py``, ``benchmarks/comparison.py``); a
-global-motion-only analysis gives the paper's Figure 4. ``--clip PATH`` (``make bench
+global-motion-only analysis gives the paper's Figure 4, and ``benchmarks/bound.py`` the
+Cramer-Rao bound of the Table 1 pair next to its errors. ``--clip PATH`` (``make bench
 CLIP=path``) adds the comparison on a real clip conformed to CIF 12.5 Hz, with fapcodec run
 through its CLI (``benchmarks/clip.py``). Prints the tables and the time of each part;
 writes ``benchmarks/results/*.json``, ``figure4.png`` and the R-D plots ``rd_*.png``.
-Nothing is random and every encoder runs single-threaded: a run repeats its figures (the
-timings aside). The figures in README/docs come from this command.
+Nothing is random and every encoder runs single-threaded: a run in the same environment
+repeats its figures (the timings aside), but the tracked talking head is sensitive to the
+last bits of floating-point sums, and another build or memory layout can part from it at
+some frame (docs/ANALYSIS.md, "Known limits"). The figures in README/docs come from this
+command.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.bound import bound_figures, bounds
 from benchmarks.classic import Planes
 from fapcodec.analysis.tracker import AnalysisSettings, Tracker, synthetic_luma, track
 from fapcodec.encoder import DEFAULT_QUALITY_DB
@@ -205,6 +210,8 @@ def run(talking_frames: int, clip: Path | None, clip_frames: int) -> None:
             "table1": table1_run(Tracker(scene, AnalysisSettings())),
             "talking": talking_results,
         }
+    with clock.part("analysis: Table 1 pair, Cramer-Rao bound"):
+        results["table1"]["cramer_rao"] = bound_figures(bounds(model, (352, 288)))
     with clock.part("fapcodec: code and decode the estimates, 6 qualities"):
         coding = coding_results(estimate, frames, face)
     with clock.part("classic codecs: talking head"):
@@ -329,6 +336,12 @@ def print_analysis_table(results: dict) -> None:
             "Table 1: largest error, unchanged FAPs",
             f"{t1['unchanged_max_error_percent']:.3f} % of range",
             "<= 0.1 %",
+        ),
+        (
+            "Table 1: Cramer-Rao bound, changed / unchanged",
+            f"{t1['cramer_rao']['changed_mean_std_percent']:.3f} / "
+            f"{t1['cramer_rao']['unchanged_max_std_percent']:.3f} % (std)",
+            "(benchmarks.bound)",
         ),
         (
             "Talking: median PSNR of re-rendered estimates",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from benchmarks.bound import bounds, print_table
+from benchmarks.bound import bound_figures, bounds, print_table
 
 
 def test_bound_is_tight_where_the_picture_moves_and_loose_along_the_line_of_sight(
@@ -18,6 +18,8 @@ def test_bound_is_tight_where_the_picture_moves_and_loose_along_the_line_of_sigh
     # mostly along the line of sight, which the picture barely shows
     assert rows["fap3"].changed and not rows["fap17"].changed
     assert rows["fap17"].std > 5 * rows["fap3"].std
+    figures = bound_figures(list(rows.values()))
+    assert 0 < figures["changed_mean_std_percent"] < figures["unchanged_max_std_percent"]
     print_table(list(rows.values()))
     table = capsys.readouterr().out
     assert "fap17" in table and "(changed)" in table
