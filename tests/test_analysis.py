@@ -21,7 +21,7 @@ from fapcodec.analysis.tracker import AnalysisSettings, Tracker, synthetic_luma,
 from fapcodec.params import HEAD_ROTATION_FAPS, TRANSLATIONS
 from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
-from fapcodec.synthesis import table1
+from fapcodec.synthesis import table1, talking
 
 SMALL = (176, 144)
 GLOBAL_COLUMNS = ("tx", "ty", "tz", "fap48", "fap49", "fap50")
@@ -516,6 +516,23 @@ def test_track_runs_every_frame_from_the_previous_estimate(
     np.testing.assert_array_equal(starts[1], values[0])
     np.testing.assert_array_equal(starts[2], values[1])
     assert np.abs(values[:, 0] - [0.0, 0.5, 1.0]).max() < 0.1
+
+
+def test_a_nearly_closed_mouth_shows_an_upper_lip_left_too_low(gl_checked, model, scene, renderer):
+    """The talking head's frame 24: the mouth nearly closed (the inner lips 1.8 mm apart,
+    under a pixel). Started with the upper inner lip a fifth of its range too low (where a
+    tracked run once ended up), the pixels along the slit, the only ones that show it is
+    open, bring it back (measured: FAPs 4, 8, 9, 11 within 0.03, 0.04, 0.04, 0.03 of the
+    truth; with the lips' contact left out like any occlusion edge 4 and 9 stayed 0.18 and
+    0.21 too low)."""
+    layout = model.layout
+    truth = talking(layout, 25, 12.5)[24]
+    start = truth + params_with(layout, fap4=0.2, fap8=0.1, fap9=0.23, fap11=-0.11)
+    real = synthetic_luma(renderer.render(scene.vertices(truth)))
+    estimate, _ = Tracker(scene).estimate(real, start)
+    for fap in (4, 8, 9, 11):
+        i = layout.fap_index(fap)
+        assert abs(estimate[i] - truth[i]) < 0.08, (fap, estimate[i] - truth[i])
 
 
 def test_two_layer_rows_follow_the_mouths_edge(gl_checked, model, scene, renderer, patch_corners):

@@ -43,6 +43,14 @@ GRADIENT_SMOOTHING = 0.6
 EDGE_MARGIN = 2  # pixels near the silhouette are left out: the background does not move
 OCCLUSION_REACH = 2  # pixels behind an occlusion edge that are left out
 FRONT_REACH = 1  # pixels in front of it that are left out: smoothing mixes the far side in
+# ... where the lips meet over the mouth's inside. A nearly closed mouth is a slit under a
+# pixel wide between two parts of the same surface, and the pixels along it are the only
+# ones that show whether it is open: left out at the reaches above, an upper lip that ended
+# a fifth of its range too low stayed there for 25 frames of the talking head. Measured
+# (development runs): Table 1 0.130 -> 0.085 % with reach 1 and nothing in front (1 and 1:
+# 0.20 %; 0 and 0: 0.16 %; 2 and 0: 0.094 %); the same everywhere, not only at the mouth,
+# took the talking head's frames estimated from truth from 64.7 to 61.4 dB mean
+MOUTH_OCCLUSION_REACH, MOUTH_FRONT_REACH = 1, 0
 
 
 @dataclass(frozen=True)
@@ -80,7 +88,12 @@ def _apart(patch_corners: np.ndarray, ta: np.ndarray, tb: np.ndarray) -> np.ndar
     return ~(pa[:, :, None] == pb[:, None, :]).any(axis=(1, 2))
 
 
-def occluded_pixels(frame: RenderedFrame, patch_corners: np.ndarray) -> np.ndarray:
+def occluded_pixels(
+    frame: RenderedFrame,
+    patch_corners: np.ndarray,
+    reach: int = OCCLUSION_REACH,
+    front_reach: int = FRONT_REACH,
+) -> np.ndarray:
     """Pixels just behind an occlusion edge: an eyeball next to the lid over it, teeth
     next to a lip, the lower lip where the upper one overlaps it.
 
@@ -93,7 +106,7 @@ def occluded_pixels(frame: RenderedFrame, patch_corners: np.ndarray) -> np.ndarr
     """
     tri, depth = frame.triangle, frame.depth
     h, w = tri.shape
-    r = OCCLUSION_REACH
+    r = reach
     rows, cols = np.nonzero(tri >= 0)
     # first a cheap pass over 4-neighbours finds the band along occlusion edges
     edge = np.zeros(tri.shape, bool)
@@ -116,7 +129,7 @@ def occluded_pixels(frame: RenderedFrame, patch_corners: np.ndarray) -> np.ndarr
             other = np.full(len(rows), -1)
             other[inside] = tri[nr[inside], nc[inside]]
             check = (other >= 0) & (other != own) & ~occluded
-            if max(abs(dr), abs(dc)) > FRONT_REACH:  # beyond it only the far side is cut
+            if max(abs(dr), abs(dc)) > front_reach:  # beyond it only the far side is cut
                 check[check] = depth[nr[check], nc[check]] < own_depth[check]
             check[check] = _apart(patch_corners, own[check], other[check])
             occluded |= check
@@ -133,10 +146,23 @@ def silhouette_core(frame: RenderedFrame) -> np.ndarray:
     return cv2.erode(inside, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0) > 0
 
 
-def usable_pixels(frame: RenderedFrame, patch_corners: np.ndarray) -> np.ndarray:
+def usable_pixels(
+    frame: RenderedFrame, patch_corners: np.ndarray, layers: Layers | None = None
+) -> np.ndarray:
     """Pixels whose equations are trusted: inside the silhouette's core and not just behind
-    an occlusion edge."""
-    return silhouette_core(frame) & ~occluded_pixels(frame, patch_corners)
+    an occlusion edge. With ``layers``, where the view behind the outer surface shows the
+    mouth's inside, the edges there (the upper lip over the lower one as the mouth closes)
+    leave out only MOUTH_OCCLUSION_REACH behind them and nothing in front."""
+    core = silhouette_core(frame)
+    usable = core & ~occluded_pixels(frame, patch_corners)
+    if layers is None:
+        return usable
+    behind = layers.behind.triangle
+    mouth = (behind >= 0) & layers.inner_triangles[np.maximum(behind, 0)]
+    near_lips = core & ~occluded_pixels(
+        frame, patch_corners, MOUTH_OCCLUSION_REACH, MOUTH_FRONT_REACH
+    )
+    return np.where(mouth, near_lips, usable)
 
 
 def build_system(
@@ -158,7 +184,7 @@ def build_system(
     estimate. ``synthetic`` and ``real`` are luma images of the camera's size;
     ``patch_corners`` gives the control triangle of each rendered triangle.
     """
-    mask = usable_pixels(frame, patch_corners)
+    mask = usable_pixels(frame, patch_corners, layers)
     # both images are pre-smoothed once; gradients and the temporal difference come from
     # the same smoothed images, so I_t holds no detail finer than the gradients can explain
     synthetic, real = smoothed(synthetic, smoothing), smoothed(real, smoothing)
