@@ -27,8 +27,8 @@ from fapcodec.synthesis import TABLE1, table1
 from fapcodec.video.colour import rgb_to_luma
 
 ROUNDING_VARIANCE = 1.0 / 12.0  # of a uniform error in [-0.5, 0.5] level
-STEP = 0.02  # of a FAP's range (mm for translations x 10): see the module's --step
-TRANSLATION_STEP_MM = 0.2
+STEP = 0.02  # of a FAP's range, the central differences' default step (--step)
+TRANSLATION_STEP_MM = 0.2  # ... for the translations
 
 
 @dataclass(frozen=True)

@@ -9,9 +9,9 @@ Tracking a sequence is sensitive to rounding: two runs of the same code whose fl
 point sums differ in the last bits (a different memory layout, another import order) part
 at some frame where a step is accepted in one and undone in the other, and 40 talking
 frames then measured 64.0 against 62.7 dB median and 0.61 against 1.15 % mean FAP error.
-The "from truth" columns therefore also estimate every ``--every``-th frame alone, from
-the previous frame's true parameters: without a trajectory to part, settings compare on
-what one frame's analysis does.
+The "from truth" columns therefore also estimate frames 1, 1 + ``--every``, ... of 100
+alone, each from the previous frame's true parameters: without a trajectory to part,
+settings compare on what one frame's analysis does.
 """
 
 from __future__ import annotations
@@ -29,6 +29,8 @@ from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.synthesis import talking
 
+ALONE_FRAMES = 100  # of the talking head, for the "from truth" columns
+
 
 def settings_of(text: str) -> AnalysisSettings:
     """``"field=value,field=value"`` as settings (values are numbers); ``""``: defaults."""
@@ -44,8 +46,8 @@ def settings_of(text: str) -> AnalysisSettings:
 
 def from_truth_run(tracker: Tracker, frames: list[np.ndarray], truth: np.ndarray, every: int):
     """Mean and worst re-render PSNR and mean FAP error (% of range) over the frames
-    ``every, 2 every, ...``, each estimated from the previous frame's truth."""
-    picked = range(every, len(frames), every)
+    ``1, 1 + every, ...``, each estimated from the previous frame's truth."""
+    picked = range(1, len(frames), every)
     estimates = []
     for k in picked:
         tracker.light = np.zeros(2)
@@ -60,16 +62,17 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.sweep", description=__doc__)
     parser.add_argument("--frames", type=int, default=30, help="talking-head frames [30]")
     parser.add_argument(
-        "--every", type=int, default=4, help="from truth: every N-th of 100 frames [4]"
+        "--every", type=int, default=4, help="from truth: frames 1, 1 + N, ... of 100 [4]"
     )
     parser.add_argument("runs", nargs="*", default=[""], help="field=value[,field=value]")
     args = parser.parse_args(argv)
     model = load_model()
     scene = Scene(model, Camera.for_size(352, 288))
-    truth = talking(model.layout, args.frames, float(FPS))
-    frames = [Y.astype(np.float32) for Y, _, _ in talking_reference(scene, truth)]
-    alone = talking(model.layout, 100, float(FPS))
-    alone_frames = [Y.astype(np.float32) for Y, _, _ in talking_reference(scene, alone)]
+    # one rendering serves both: the script is a function of time, not of its length
+    script = talking(model.layout, max(args.frames, ALONE_FRAMES), float(FPS))
+    rendered = [Y.astype(np.float32) for Y, _, _ in talking_reference(scene, script)]
+    truth, frames = script[: args.frames], rendered[: args.frames]
+    alone, alone_frames = script[:ALONE_FRAMES], rendered[:ALONE_FRAMES]
     print(f"{'':36} {'tracked':-^58} {'from truth':-^24}")
     print(
         f"{'settings':36} {'median dB':>9} {'first10':>7} {'last10':>7} {'FAP err %':>9} "

@@ -89,10 +89,7 @@ def _apart(patch_corners: np.ndarray, ta: np.ndarray, tb: np.ndarray) -> np.ndar
 
 
 def occluded_pixels(
-    frame: RenderedFrame,
-    patch_corners: np.ndarray,
-    reach: int = OCCLUSION_REACH,
-    front_reach: int = FRONT_REACH,
+    frame: RenderedFrame, patch_corners: np.ndarray, narrow: np.ndarray | None = None
 ) -> np.ndarray:
     """Pixels just behind an occlusion edge: an eyeball next to the lid over it, teeth
     next to a lip, the lower lip where the upper one overlaps it.
@@ -102,12 +99,12 @@ def occluded_pixels(
     moves with the front surface, so a pixel with a nearer, non-adjacent surface within
     the reach of the gradient filter sees the edge move over it with the wrong motion and
     is left out; on the front side only the pixels right at the edge go, because the
-    pre-smoothing mixes what the far side disoccludes into them.
+    pre-smoothing mixes what the far side disoccludes into them. The pixels of
+    ``narrow`` ((H, W) bool) use MOUTH_OCCLUSION_REACH and MOUTH_FRONT_REACH instead.
     """
     tri, depth = frame.triangle, frame.depth
     h, w = tri.shape
-    r = reach
-    rows, cols = np.nonzero(tri >= 0)
+    r = max(OCCLUSION_REACH, MOUTH_OCCLUSION_REACH)
     # first a cheap pass over 4-neighbours finds the band along occlusion edges
     edge = np.zeros(tri.shape, bool)
     for dr, dc in ((0, 1), (1, 0)):
@@ -118,24 +115,33 @@ def occluded_pixels(
         cut[both] = _apart(patch_corners, a[both], b[both])
         edge[: h - dr, : w - dc] |= cut
         edge[dr:, dc:] |= cut
-    band = cv2.dilate(edge.astype(np.uint8), np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0
+    narrow = np.zeros(tri.shape, bool) if narrow is None else narrow
+    band = np.where(narrow, _dilated(edge, MOUTH_OCCLUSION_REACH), _dilated(edge, OCCLUSION_REACH))
     rows, cols = np.nonzero(band & (tri >= 0))
+    reach = np.where(narrow[rows, cols], MOUTH_OCCLUSION_REACH, OCCLUSION_REACH)
+    front_reach = np.where(narrow[rows, cols], MOUTH_FRONT_REACH, FRONT_REACH)
     occluded = np.zeros(len(rows), bool)
     own, own_depth = tri[rows, cols], depth[rows, cols]
     for dr in range(-r, r + 1):
         for dc in range(-r, r + 1):
+            distance = max(abs(dr), abs(dc))
             nr, nc = rows + dr, cols + dc
             inside = (nr >= 0) & (nr < h) & (nc >= 0) & (nc < w)
             other = np.full(len(rows), -1)
             other[inside] = tri[nr[inside], nc[inside]]
-            check = (other >= 0) & (other != own) & ~occluded
-            if max(abs(dr), abs(dc)) > front_reach:  # beyond it only the far side is cut
-                check[check] = depth[nr[check], nc[check]] < own_depth[check]
+            check = (other >= 0) & (other != own) & ~occluded & (distance <= reach)
+            far = check & (distance > front_reach)  # beyond it only the far side is cut
+            check[far] = depth[nr[far], nc[far]] < own_depth[far]
             check[check] = _apart(patch_corners, own[check], other[check])
             occluded |= check
     out = np.zeros(tri.shape, bool)
     out[rows[occluded], cols[occluded]] = True
     return out
+
+
+def _dilated(mask: np.ndarray, reach: int) -> np.ndarray:
+    kernel = np.ones((2 * reach + 1, 2 * reach + 1), np.uint8)
+    return cv2.dilate(mask.astype(np.uint8), kernel) > 0
 
 
 def silhouette_core(frame: RenderedFrame) -> np.ndarray:
@@ -153,16 +159,11 @@ def usable_pixels(
     an occlusion edge. With ``layers``, where the view behind the outer surface shows the
     mouth's inside, the edges there (the upper lip over the lower one as the mouth closes)
     leave out only MOUTH_OCCLUSION_REACH behind them and nothing in front."""
-    core = silhouette_core(frame)
-    usable = core & ~occluded_pixels(frame, patch_corners)
-    if layers is None:
-        return usable
-    behind = layers.behind.triangle
-    mouth = (behind >= 0) & layers.inner_triangles[np.maximum(behind, 0)]
-    near_lips = core & ~occluded_pixels(
-        frame, patch_corners, MOUTH_OCCLUSION_REACH, MOUTH_FRONT_REACH
-    )
-    return np.where(mouth, near_lips, usable)
+    mouth = None
+    if layers is not None:
+        behind = layers.behind.triangle
+        mouth = (behind >= 0) & layers.inner_triangles[np.maximum(behind, 0)]
+    return silhouette_core(frame) & ~occluded_pixels(frame, patch_corners, mouth)
 
 
 def build_system(
@@ -285,7 +286,7 @@ def _opening_edges(frame: RenderedFrame, layers: Layers) -> _OpeningEdges:
         edge[a] |= meet
         edge[b] |= meet
     r = OCCLUSION_REACH
-    band = cv2.dilate(edge.astype(np.uint8), np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0
+    band = _dilated(edge, r)
     behind = layers.behind
     band &= silhouette_core(frame) & ((outer & (behind.triangle >= 0)) | inner)
     # where the opening is a slit (outer pixels on both sides within the reach) the two
