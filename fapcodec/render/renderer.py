@@ -117,9 +117,14 @@ class Renderer:
         # here (measured: multisampling the photo lowers the facial PSNR of the development
         # clips, vtc1nw 26.0 -> 25.3 dB, woman 24.8 -> 24.4 dB)
         self._samples = min(COLOUR_SAMPLES, ctx.max_samples) if photo is None else 0
-        self._program = ctx.program(
-            vertex_shader=_shader("head.vert.glsl"), fragment_shader=_shader("head.frag.glsl")
-        )
+        # one vertex shader; the colour and the geometry passes each shade only their own
+        self._programs = {
+            view: ctx.program(
+                vertex_shader=_shader("head.vert.glsl"),
+                fragment_shader=_shader(f"{view}.frag.glsl"),
+            )
+            for view in ("colour", "geometry")
+        }
         k = self._supersampling = SUPERSAMPLING if self._samples else 1
         # pixel centres sit at integers: the k x k block of pixel X is centred at k X + (k-1)/2
         self._views = {
@@ -137,7 +142,8 @@ class Renderer:
                 (k * camera.width, k * camera.height),
             ),
         }
-        self._program["depth_range"].value = (NEAR, FAR)
+        for program in self._programs.values():
+            program["depth_range"].value = (NEAR, FAR)
         texture = model.texture
         self._texture = ctx.texture((texture.shape[1], texture.shape[0]), 3, texture.tobytes())
         self._texture.build_mipmaps()
@@ -159,7 +165,10 @@ class Renderer:
         else:
             photo_uv = photo.vertex_uv[corners].astype("f4")
             photo_image = np.ascontiguousarray(photo.image)
-        self._program["use_photo"].value = photo is not None
+        colour_program = self._programs["colour"]
+        colour_program["use_photo"].value = photo is not None
+        colour_program["albedo"].value = 0
+        colour_program["photo"].value = 1
         self._photo = ctx.texture(
             (photo_image.shape[1], photo_image.shape[0]), 3, photo_image.tobytes()
         )
@@ -168,15 +177,20 @@ class Renderer:
         self._photo.repeat_x = self._photo.repeat_y = False
         arrays = (uv, shade, photo_uv)
         self._buffers = [ctx.buffer(a.tobytes()) for a in arrays]
-        self._vao = ctx.vertex_array(
-            self._program,
-            [
-                (self._positions, "3f", "in_position"),
-                (self._buffers[0], "2f", "in_uv"),
-                (self._buffers[1], "1f", "in_shade"),
-                (self._buffers[2], "2f", "in_photo_uv"),
-            ],
-        )
+        self._vertex_arrays = {
+            "colour": ctx.vertex_array(
+                colour_program,
+                [
+                    (self._positions, "3f", "in_position"),
+                    (self._buffers[0], "2f", "in_uv"),
+                    (self._buffers[1], "1f", "in_shade"),
+                    (self._buffers[2], "2f", "in_photo_uv"),
+                ],
+            ),
+            "geometry": ctx.vertex_array(
+                self._programs["geometry"], [(self._positions, "3f", "in_position")]
+            ),
+        }
         size = (camera.width, camera.height)
         drawn = (k * camera.width, k * camera.height)
         # colour is drawn here, and resolved into the second one when multisampled; 8 bits
@@ -192,10 +206,8 @@ class Renderer:
             if self._samples
             else self._colour_drawn
         )
-        # the fragment shader's colour output lands in an unread renderbuffer here
         self._geometry = ctx.framebuffer(
-            [ctx.renderbuffer(size, 4, dtype="f4"), ctx.renderbuffer(size, 4, dtype="f4")],
-            ctx.depth_renderbuffer(size),
+            [ctx.renderbuffer(size, 4, dtype="f4")], ctx.depth_renderbuffer(size)
         )
 
     def render(
@@ -212,7 +224,7 @@ class Renderer:
         self._draw(self._geometry, view="geometry")
         colour = self._read_colour() if colour else None
         w, h = self.camera.width, self.camera.height
-        geometry = self._geometry.read(components=4, attachment=1, dtype="f4")
+        geometry = self._geometry.read(components=4, dtype="f4")
         geometry = np.frombuffer(geometry, "f4")
         geometry = geometry.reshape(h, w, 4)[::-1]
         triangle = np.rint(geometry[..., 3]).astype(np.int32) - 1  # cleared to 0: -1 = none
@@ -243,17 +255,17 @@ class Renderer:
 
         ctx = self._ctx
         intrinsics, size = self._views[view]
-        self._program["intrinsics"].value = intrinsics
-        self._program["image_size"].value = size
+        program = self._programs[view]
+        program["intrinsics"].value = intrinsics
+        program["image_size"].value = size
         framebuffer.use()
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.disable(moderngl.CULL_FACE)
         framebuffer.clear(*clear, 0.0, depth=1.0)
-        self._texture.use(0)
-        self._photo.use(1)
-        self._program["albedo"].value = 0
-        self._program["photo"].value = 1
-        self._vao.render(moderngl.TRIANGLES)
+        if view == "colour":
+            self._texture.use(0)
+            self._photo.use(1)
+        self._vertex_arrays[view].render(moderngl.TRIANGLES)
 
     def _read_colour(self) -> np.ndarray:
         """Draws the antialiased colour: (H, W, 3) float32 in [0, 255], the background
@@ -266,19 +278,23 @@ class Renderer:
             view="colour",
             clear=self.background if self._backdrop is None else (0,) * 3,
         )
+        w, h, k = self.camera.width, self.camera.height, self._supersampling
         if self._samples:
             self._ctx.copy_framebuffer(self._colour_resolved, self._colour_drawn)
-        w, h, k = self.camera.width, self.camera.height, self._supersampling
-        rgba = np.frombuffer(self._colour_resolved.read(components=4, dtype="f4"), "f4")
-        rgba = rgba.reshape(h * k, w * k, 4)[::-1]
-        if k > 1:  # the mean of each k x k block, summed by slices (reshape + mean: 5x slower)
-            total = rgba[::k, ::k].copy()
+            # 8 bits a sample: read as such and summed exactly over each k x k block, by
+            # slices (a float read, or reshape + mean, costs 4 ms more at CIF)
+            drawn = np.frombuffer(self._colour_resolved.read(components=4, dtype="f1"), np.uint8)
+            drawn = drawn.reshape(h * k, w * k, 4)[::-1]
+            total = drawn[::k, ::k].astype(np.uint16)
             for i, j in np.ndindex(k, k):
                 if i or j:
-                    total += rgba[i::k, j::k]
-            rgba = total * np.float32(1.0 / k**2)
-        colour = rgba[..., :3] * np.float32(255.0)
+                    total += drawn[i::k, j::k]
+            colour, alpha = total[..., :3] * np.float32(1.0 / k**2), total[..., 3]
+        else:
+            rgba = np.frombuffer(self._colour_resolved.read(components=4, dtype="f4"), "f4")
+            rgba = rgba.reshape(h, w, 4)[::-1]
+            colour, alpha = rgba[..., :3] * np.float32(255.0), rgba[..., 3]
         if self._backdrop is not None:
-            uncovered = rgba[..., 3] == 0.0
+            uncovered = alpha == 0
             colour[uncovered] = self._backdrop[uncovered]
         return colour
