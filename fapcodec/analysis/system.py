@@ -207,11 +207,9 @@ def build_system(
             smoothed(g * uncovered, smoothing)
             for g in gradients(np.asarray(layers.behind_luma, np.float32))
         )
-        edge_rows = (
-            motion(gx, gy, edge.front, r, c)
-            + motion(wx, wy, edge.behind, r, c)
-            - motion(wx, wy, edge.front, r, c)
-        )
+        # with W = (1 - C) grad B: grad S . u_front + W . (u_behind - u_front), gathered
+        # per surface as (grad S - W) . u_front + W . u_behind
+        edge_rows = motion(gx - wx, gy - wy, edge.front, r, c) + motion(wx, wy, edge.behind, r, c)
         A, rows, cols = (
             np.vstack([A, edge_rows]),
             np.concatenate([rows, r]),
