@@ -427,10 +427,11 @@ def test_hierarchy_converges_from_a_pose_offset(gl_checked, model, tracker, real
 
 def test_hierarchy_matters_for_a_larger_pose_offset(gl_checked, model, small_scene, real_frame):
     """Yaw 0.8 (14 degrees), pitch -0.4, 8 mm up and sideways. With the default two levels
-    the coarse one takes the offset and the finest needs few steps (measured: 16 coarse
-    steps, 4 fine, errors 0.0024 and 0.02 mm). The finest level alone gets there too, as
-    a level keeps stepping while the fit still improves, but with all 16 steps at full
-    size. Without the illumination unknowns, so that the hierarchy is what is compared."""
+    the coarse one takes the offset and the finest needs few steps (measured: 14 coarse
+    steps, 8 fine, 4 of them the closing steps on the plain rows; errors 0.00007 and 0.008
+    mm). The finest level alone gets there too, as a level keeps stepping while the fit
+    still improves, but with 21 steps at full size. Without the illumination unknowns, so
+    that the hierarchy is what is compared."""
     layout = model.layout
     truth = params_with(layout, fap49=0.8, fap48=-0.4, ty=8.0, tx=8.0)
     real = real_frame(truth)
@@ -443,7 +444,7 @@ def test_hierarchy_matters_for_a_larger_pose_offset(gl_checked, model, small_sce
         translation = max(abs(err[c]) for c in ("tx", "ty", "tz"))
         assert rotation < 0.005 and translation < 0.2, (levels, rotation, translation)
         steps[levels] = report.iterations[-1]  # on the finest level
-    assert steps[1] >= 3 * steps[None], steps
+    assert steps[1] >= 2 * steps[None], steps
 
 
 def test_hidden_eyeballs_stay_put(gl_checked, model, tracker, real_frame):

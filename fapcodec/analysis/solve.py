@@ -48,8 +48,9 @@ class ObservableSolver:
     the picture exactly, an expression the picture does not clearly show relaxes to
     neutral instead of wandering.
 
-    ``shown`` tells, per parameter, whether it moves any pixel of the system at all: a FAP
-    whose region is hidden (an eyeball under a closed lid) does not."""
+    ``shown`` tells, per parameter, whether it moves any pixel of the system at all,
+    whatever that pixel's weight: a FAP whose region is hidden (an eyeball under a closed
+    lid) does not."""
 
     def __init__(
         self,
@@ -62,7 +63,7 @@ class ObservableSolver:
     ):
         Aw = A * weights[:, None]
         normal, right = Aw.T @ A, Aw.T @ b
-        self.shown = np.diag(normal) > 0.0
+        self.shown = (A != 0.0).any(axis=0)
         if anchor is not None:
             normal = normal + np.diag(anchor)
             right = right - anchor * state

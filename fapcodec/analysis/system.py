@@ -69,6 +69,7 @@ class LinearSystem:
     b: np.ndarray  # (pixels,) I_t
     rows: np.ndarray  # (pixels,) image row and column of each equation
     cols: np.ndarray
+    two_layer: int = 0  # the last rows are this many two-layer rows (Layers)
 
 
 def smoothed(image: np.ndarray, sigma: float = GRADIENT_SMOOTHING) -> np.ndarray:
@@ -216,7 +217,8 @@ def build_system(
             np.concatenate([cols, c]),
         )
     It = (real[rows, cols] - synthetic[rows, cols]).astype(np.float64)
-    return LinearSystem(A=A, b=It, rows=rows, cols=cols)
+    two_layer = len(edge.rows) if layers is not None else 0
+    return LinearSystem(A=A, b=It, rows=rows, cols=cols, two_layer=two_layer)
 
 
 def _points(frame: RenderedFrame, rows: np.ndarray, cols: np.ndarray) -> tuple:

@@ -219,10 +219,20 @@ class Tracker:
         for level in reversed(range(self.levels)):
             # the coarsest level finds the global motion first, as in the paper
             coarsest = level == self.levels - 1
-            stages = [self.global_mask, self.all_mask] if coarsest else [self.all_mask]
+            stages = [(self.global_mask, True)] if coarsest else []
+            stages.append((self.all_mask, True))
+            if level == 0 and self.layered:
+                # the two-layer rows carry a large change of the lips (Table 1's corners:
+                # 7.8 % of range off without them), but their first-order model errs by
+                # more than what is left once the estimate is close, and steps they set
+                # then make the fit worse (see docs/ANALYSIS.md); the level ends with
+                # steps from the plain rows, judged on all rows
+                stages.append((self.all_mask, False))
             steps = 0
-            for active in stages:
-                state, used, cost, shown = self._refine(level, levels[level], state, active)
+            for active, two_layer_steps in stages:
+                state, used, cost, shown = self._refine(
+                    level, levels[level], state, active, two_layer_steps
+                )
                 steps += used
                 # a coarse level with too few pixels is skipped; the finest one decides
                 if np.isnan(cost) and level == 0:
@@ -248,9 +258,11 @@ class Tracker:
         b = self._system(0, real, state, self.global_mask).b
         return float(np.sqrt(np.mean(b**2))) if len(b) else np.inf
 
-    def _refine(self, level, real, state, active):
+    def _refine(self, level, real, state, active, two_layer_steps=True):
         """Gauss-Newton steps with Levenberg-Marquardt control on one level: a step that
         raises the mean squared temporal difference is undone and retried, more damped.
+        Without ``two_layer_steps`` the two-layer rows' equations take no part in the
+        steps; their temporal differences still count in whether a step helped.
 
         Returns the state, the steps taken, the mean squared difference and which of the
         active parameters the last solved system shows (``ObservableSolver.shown``; None
@@ -273,11 +285,14 @@ class Tracker:
                 if step == limit and cost < (1.0 - FAR_FROM_CONVERGED) * best_cost:
                     limit = min(limit + 1, EXTRA_ITERATIONS * self.settings.max_iterations)
                 best, best_cost = state, cost
+                weights = huber_weights(candidate)
+                if not two_layer_steps:
+                    weights[len(weights) - candidate.two_layer :] = 0.0
                 with self._timed("solve"):
                     solver = ObservableSolver(
                         candidate.A,
                         candidate.b,
-                        huber_weights(candidate),
+                        weights,
                         prior,
                         self.anchor[active],
                         (state - self.centre)[active],
