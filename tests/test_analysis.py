@@ -19,6 +19,7 @@ from fapcodec.analysis.solve import damped_solve
 from fapcodec.analysis.system import EDGE_MARGIN, build_system, smoothed, usable_pixels
 from fapcodec.analysis.tracker import AnalysisSettings, Tracker, synthetic_luma, track
 from fapcodec.params import HEAD_ROTATION_FAPS, TRANSLATIONS
+from fapcodec.quality import psnr
 from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.synthesis import table1, talking
@@ -534,6 +535,21 @@ def test_a_nearly_closed_mouth_shows_an_upper_lip_left_too_low(gl_checked, model
     for fap in (4, 8, 9, 11):
         i = layout.fap_index(fap)
         assert abs(estimate[i] - truth[i]) < 0.08, (fap, estimate[i] - truth[i])
+
+
+def test_a_slightly_open_mouth_is_fitted_beyond_the_two_layer_rows(
+    gl_checked, model, scene, renderer
+):
+    """The talking head's frame 17, from frame 16's truth: the mouth slightly open, the
+    lower teeth a thin strip under the cavity. Where teeth, cavity and lip meet in one
+    smoothing kernel the two-layer rows' first-order model is off by a few levels, and
+    near the estimate the steps they set made the fit worse; the closing steps on the
+    plain rows get past that (measured: re-rendered 66.0 dB against the frame; stopping
+    after the steps with the two-layer rows, 56.6 dB)."""
+    script = talking(model.layout, 18, 12.5)
+    real = synthetic_luma(renderer.render(scene.vertices(script[17])))
+    estimate, _ = Tracker(scene).estimate(real, script[16])
+    assert psnr(real, synthetic_luma(renderer.render(scene.vertices(estimate)))) > 62.0
 
 
 def test_two_layer_rows_follow_the_mouths_edge(gl_checked, model, scene, renderer, patch_corners):
