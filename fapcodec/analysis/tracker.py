@@ -68,6 +68,10 @@ LAYERED_OBJECTS = ("teeth_upper", "teeth_lower", "mouth_cavity")
 # frames/s; after 0.03: 64.9 dB, 0.41 %, 0.73; after 0.1: 64.7 dB, 0.43 %, 0.78 (35 draws
 # against 125); Table 1 0.129 / 0.130 / 0.130 %
 LAYERS_REDRAWN_AFTER = 0.1
+# a stage starts where the previous one ended, and a level that runs out of steps ends at
+# its best state, drawn some steps before: the last few renders are kept (25 talking frames
+# from truth and the Table 1 pair: 49 of 654 renders saved, the estimates identical)
+RENDERS_KEPT = 4
 
 
 @dataclass(frozen=True)
@@ -205,6 +209,9 @@ class Tracker:
         self.light = np.zeros(2)  # carried from frame to frame
         # what the outer surface hides, and the parameters it was drawn at (see _system)
         self._layers_drawn_at: tuple[Layers, np.ndarray] | None = None
+        # the last render: level, parameters, geometry, synthetic luma (see _system)
+        # the last renders by level and parameters (see RENDERS_KEPT)
+        self._rendered: dict[tuple[int, bytes], tuple[RenderedFrame, np.ndarray]] = {}
 
     def estimate(self, real_luma: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, FrameReport]:
         """Parameters of the frame ``real_luma``, starting from ``start`` (and from the
@@ -311,6 +318,20 @@ class Tracker:
                 return state, step, best_cost, solver.shown
         return best, step, best_cost, solver.shown
 
+    def _render(self, level: int, vertices: np.ndarray) -> tuple[RenderedFrame, np.ndarray]:
+        """The rendered geometry of ``level`` and its synthetic luma."""
+        with self._timed("render"):
+            # on coarser levels the full-size colour only feeds the synthetic image
+            frame = self.renderers[level].render(vertices, colour=level == 0)
+            colour = (
+                frame.colour_uint8() if level == 0 else self.renderers[0].render_colour(vertices)
+            )
+        # The synthetic image goes through the same pyramid as the real one, so that at the
+        # true parameters the two agree on every level; only the geometry is rendered at
+        # the level's own resolution.
+        with self._timed("pyramid"):
+            return frame, pyramid(luma_of_8bit(colour), level + 1)[level]
+
     def layers(self, renderer: Renderer, vertices: np.ndarray) -> Layers:
         """What the outer surface hides at ``vertices``, rendered by ``renderer``."""
         behind = renderer.render(vertices, hidden=self.outer_vertices)
@@ -322,17 +343,12 @@ class Tracker:
         with self._timed("model"):
             # the system gets one column per active parameter
             vertices, jacobian = vertex_jacobian(self.scene, params, active[:n], compact=True)
-        with self._timed("render"):
-            # on coarser levels the full-size colour only feeds the synthetic image
-            frame = self.renderers[level].render(vertices, colour=level == 0)
-            colour = (
-                frame.colour_uint8() if level == 0 else self.renderers[0].render_colour(vertices)
-            )
-        # The synthetic image goes through the same pyramid as the real one, so that at the
-        # true parameters the two agree on every level; only the geometry is rendered at
-        # the level's own resolution.
-        with self._timed("pyramid"):
-            synthetic = pyramid(luma_of_8bit(colour), level + 1)[level]
+        key = (level, params.tobytes())
+        if key not in self._rendered:
+            self._rendered[key] = self._render(level, vertices)
+            if len(self._rendered) > RENDERS_KEPT:
+                del self._rendered[next(iter(self._rendered))]  # the oldest
+        frame, synthetic = self._rendered[key]
         layers = None
         if level == 0 and self.layered:
             drawn = self._layers_drawn_at
