@@ -12,6 +12,8 @@ when a step made the fit worse.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from fapcodec.analysis.system import LinearSystem
@@ -61,9 +63,9 @@ class ObservableSolver:
         anchor: np.ndarray | None = None,
         state: np.ndarray | None = None,
     ):
+        self._A = A  # for ``shown``, asked when a stage ends, not every step
         Aw = A * weights[:, None]
         normal, right = Aw.T @ A, Aw.T @ b
-        self.shown = (A != 0.0).any(axis=0)
         if anchor is not None:
             normal = normal + np.diag(anchor)
             right = right - anchor * state
@@ -75,6 +77,11 @@ class ObservableSolver:
         self.information = information[observable]
         self.directions = directions[:, observable]
         self.projected = self.directions.T @ g
+
+    @functools.cached_property
+    def shown(self) -> np.ndarray:
+        """(parameters,) bool: the column moves some pixel (see the class docstring)."""
+        return (self._A != 0.0).any(axis=0)
 
     def step(self, mu: float) -> np.ndarray:
         """The update of the system's parameters under damping ``mu``."""

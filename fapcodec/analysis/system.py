@@ -208,7 +208,7 @@ def build_system(
             smoothed(g * uncovered, smoothing)
             for g in gradients(np.asarray(layers.behind_luma, np.float32))
         )
-        # with W = (1 - C) grad B: grad S . u_front + W . (u_behind - u_front), gathered
+        # with W = G * ((1 - C) grad B): grad S . u_front + W . (u_behind - u_front), gathered
         # per surface as (grad S - W) . u_front + W . u_behind
         edge_rows = motion(gx - wx, gy - wy, edge.front, r, c) + motion(wx, wy, edge.behind, r, c)
         A, rows, cols = (

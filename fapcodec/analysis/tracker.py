@@ -229,8 +229,8 @@ class Tracker:
             stages = [(self.global_mask, True)] if coarsest else []
             stages.append((self.all_mask, True))
             if level == 0 and self.layered:
-                # the two-layer rows carry a large change of the lips (Table 1's corners:
-                # 7.8 % of range off without them), but their first-order model errs by
+                # the two-layer rows carry a large change of the lips (without them Table
+                # 1's mean error is 7.8 % of range), but their first-order model errs by
                 # more than what is left once the estimate is close, and steps they set
                 # then make the fit worse (see docs/ANALYSIS.md); the level ends with
                 # steps from the plain rows, judged on all rows

@@ -282,7 +282,8 @@ class Renderer:
         if self._samples:
             self._ctx.copy_framebuffer(self._colour_resolved, self._colour_drawn)
             # 8 bits a sample: read as such and summed exactly over each k x k block, by
-            # slices (a float read, or reshape + mean, costs 4 ms more at CIF)
+            # slices (read as floats and summed in floats, the colour took 24.6 instead of
+            # 22.8 ms at CIF, `python -m benchmarks.draws`)
             drawn = np.frombuffer(self._colour_resolved.read(components=4, dtype="f1"), np.uint8)
             drawn = drawn.reshape(h * k, w * k, 4)[::-1]
             total = drawn[::k, ::k].astype(np.uint16)
