@@ -14,17 +14,23 @@ if TYPE_CHECKING:  # the tracker imports GL, which commands load only once there
 
 def echo_analysis_statistics(reports: Sequence[FrameReport]) -> None:
     """On stderr, per frame: the Gauss-Newton steps on each pyramid level (coarsest first)
-    and the rms temporal difference left on the finest; then the means over the frames."""
+    and the rms temporal difference left on the finest; then the means over the estimated
+    frames (a real video's frame 0 is the intra picture the head was fitted to, not
+    estimated)."""
     for k, report in enumerate(reports):
+        if not report.iterations:
+            click.echo(f"frame {k}: the intra picture, fitted, not estimated", err=True)
+            continue
         click.echo(
             f"frame {k}: iterations per level {' '.join(map(str, report.iterations))}, "
             f"residual {report.residual:.2f}, light gain {report.gain:.3f} offset "
             f"{report.offset:+.1f}" + (f", held: {report.gave_up}" if report.gave_up else ""),
             err=True,
         )
-    if reports:
-        per_level = np.mean([r.iterations for r in reports], axis=0)
-        residuals = [r.residual for r in reports]
+    estimated = [report for report in reports if report.iterations]
+    if estimated:
+        per_level = np.mean([r.iterations for r in estimated], axis=0)
+        residuals = [r.residual for r in estimated]
         click.echo(
             f"mean iterations per level (coarsest first) "
             f"{' '.join(f'{n:.1f}' for n in per_level)}, residual mean {np.mean(residuals):.2f} "

@@ -270,7 +270,12 @@ def test_a_face_is_fitted_coded_once_and_decoded(gl, model, cif_render, tmp_path
     frames = [cif_render(params_with(layout, fap49=0.02 * k, fap3=0.05 * k)) for k in range(3)]
     clip, stream, decoded = tmp_path / "face.y4m", tmp_path / "face.fapc", tmp_path / "out.y4m"
     _write_clip(clip, frames)
-    assert_ok(run("encode", clip, "-o", stream, "--texture", "video", "-q"))
+    encoded = run("encode", clip, "-o", stream, "--texture", "video", "-q", "--verbose")
+    assert_ok(encoded)
+    frame_lines = [line for line in encoded.stderr.splitlines() if line.startswith("frame ")]
+    assert frame_lines[0] == "frame 0: the intra picture, fitted, not estimated"
+    assert all("iterations per level" in line for line in frame_lines[1:])
+    assert encoded.stderr.splitlines()[-1].startswith("mean iterations per level")
     assert read_stream(stream.read_bytes()).intra is not None
     assert_ok(run("decode", stream, "-o", decoded, "-q"))
     report = tmp_path / "report.json"
