@@ -75,8 +75,7 @@ def person(model):
     frames = [renderer.render_colour(scene.vertices(v)) for v in talking(model.layout, 6, 12.5)]
     start = start_analysis(model, frames[0], texture="video")
     values, _ = analyse(start, [rgb_to_luma(f) for f in frames])
-    settings = EncoderSettings(quality_db=start.quality_db)
-    return encode_parameters(start.scene, values, FPS, settings, intra=start.intra)
+    return encode_parameters(start.scene, values, FPS, intra=start.intra)
 
 
 def flip_packet_bit(data: bytes) -> bytes:

@@ -17,7 +17,6 @@ from fapcodec.encoder import (
     DEFAULT_QUALITY_DB,
     DEFAULT_REFRESH_SECONDS,
     REAL_VIDEO_MAX_PAYLOAD,
-    REAL_VIDEO_QUALITY_DB,
     EncoderSettings,
     analyse,
     encode_parameters,
@@ -81,8 +80,7 @@ from .verbose import echo_analysis_statistics, held_frames_note
     "--quality",
     type=click.FloatRange(20, 80),
     help="PSNR (dB) the quantisation error alone may leave; higher costs more bits "
-    f"[default: {DEFAULT_QUALITY_DB:g} for video of the model, {REAL_VIDEO_QUALITY_DB:g} for "
-    "a real video, whose analysis leaves more error than that anyway].",
+    f"[default: {DEFAULT_QUALITY_DB:g}, lowered for a real video until --max-rate holds].",
 )
 @click.option(
     "--max-rate",
@@ -183,8 +181,6 @@ def encode(
                 model, first_frame(video), texture, init_points=init_points, intra_crf=intra_crf
             )
             scene, intra = start.scene, start.intra
-            if quality is None:
-                settings = dataclasses.replace(settings, quality_db=start.quality_db)
             if max_rate is None and start.photo is not None:
                 settings = dataclasses.replace(
                     settings, max_payload_kbit_per_s=REAL_VIDEO_MAX_PAYLOAD

@@ -50,13 +50,14 @@ if TYPE_CHECKING:  # the tracker imports GL, loaded only once there is work
     from fapcodec.analysis.tracker import AnalysisSettings, FrameReport
 
 # Measured on the 100-frame talking head at CIF (docs/FORMAT.md, "Rate and quality"):
-# 0.48 kbit/s of FAP payload and 43.5 dB decoded PSNR against the input.
+# 0.32 kbit/s of FAP payload and 45.3 dB decoded PSNR against the input. The same for a
+# real face, although the analysis matches it only to 25-34 dB: its error does not hide
+# the quantiser's (the estimates of `make bench-real` coded at 36 against 44 dB, facial
+# PSNR: vtc1nw 25.95 -> 27.17 dB at 0.096 -> 0.218 kbit/s, man 33.84 -> 34.18 at 0.263 ->
+# 0.414; unquantised 27.72 and 34.18; woman and suzie at the cap either way)
 DEFAULT_QUALITY_DB = 44.0
 DEFAULT_REFRESH_SECONDS = 2.0
-# A real face is matched to 28-32 dB by the analysis (development clips); spending bits to
-# keep quantisation 44 dB away from the estimates buys nothing there
-REAL_VIDEO_QUALITY_DB = 36.0
-# ... and its FAP payload is capped at this (the paper's 0.57 kbit/s, rounded down)
+# A real video's FAP payload is capped at this (the paper's 0.57 kbit/s, rounded down)
 REAL_VIDEO_MAX_PAYLOAD = 0.5
 QUALITY_STEP_DB, MIN_QUALITY_DB = 1.0, 20.0
 TEXTURES = ("auto", "model", "video")
@@ -88,11 +89,6 @@ class AnalysisStart:
     backdrop: np.ndarray | None = None
     intra: IntraPicture | None = None
     fit: FirstFrameFit | None = None  # how frame 0 was fitted, when it was
-
-    @property
-    def quality_db(self) -> float:
-        """The default ``EncoderSettings.quality_db`` for this video."""
-        return DEFAULT_QUALITY_DB if self.photo is None else REAL_VIDEO_QUALITY_DB
 
     @property
     def settings(self) -> AnalysisSettings:
