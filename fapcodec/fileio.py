@@ -33,8 +33,19 @@ def atomic_output(path: Path | str, directory: bool = False) -> Iterator[Path]:
     With ``directory=True`` the temporary path is a fresh directory. An existing output
     directory is replaced only if it holds nothing but files a previous run wrote
     (``frame_*.png``); anything else in it is the user's and the write is refused.
+
+    A symbolic link is written through: the file it points to is replaced, not the link.
+    A path that exists but is neither a file nor a directory (``/dev/stdout``, a named
+    pipe) cannot be renamed over: it is yielded itself and written directly.
     """
     path = Path(path)
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))
+    if path.exists() and not path.is_file() and not path.is_dir():
+        if directory:
+            raise InputError(f"cannot write frames to {path}: it is not a directory")
+        yield path
+        return
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise InputError(f"cannot write {path}: directory {parent} does not exist")
