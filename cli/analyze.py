@@ -18,6 +18,7 @@ from fapcodec.params import write_parameter_csv
 from fapcodec.video import CIF, open_video
 
 from .common import (
+    OutputPath,
     first_frame,
     init_points_option,
     model_option,
@@ -36,7 +37,7 @@ from .verbose import echo_analysis_statistics, held_frames_note
     "--faps",
     "faps_path",
     required=True,
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=OutputPath(),
     help="Write the estimated parameters of every frame to this CSV.",
 )
 @click.option(

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import os
 import re
 import sys
 from fractions import Fraction
+from pathlib import Path
 
 import click
 import numpy as np
@@ -47,14 +49,41 @@ def parse_fps(_ctx, _param, value: str | None):
     if value is None:
         return None
     try:
-        fps = Fraction(value.strip()).limit_denominator(1001)
+        given = Fraction(value.strip())
     except (ValueError, ZeroDivisionError):
         raise click.BadParameter(
             f"'{value}' is not a frame rate (e.g. 12.5 or 30000/1001)"
         ) from None
-    if not 0 < fps <= 240:
+    fps = given.limit_denominator(1001)
+    if not 0 < given <= 240 or fps == 0:
         raise click.BadParameter(f"{value} is outside (0, 240] frames per second")
     return fps
+
+
+class OutputPath(click.ParamType):
+    """A path to write. A trailing '/' asks for a directory, which only an output of PNG
+    frames can be, and then without a file suffix: ``out.y4m/`` is refused rather than
+    written as the file ``out.y4m`` (which may be the user's)."""
+
+    name = "path"
+
+    def __init__(self, frames: bool = False):
+        self.frames = frames
+
+    def convert(self, value, param, ctx):
+        text = os.fspath(value)
+        path = Path(text)
+        if text.endswith(("/", os.sep)):
+            if not self.frames:
+                self.fail(f"{text} ends with '/', but this output is a file", param, ctx)
+            if path.suffix:
+                self.fail(
+                    f"{text}: a directory of PNG frames is named without a suffix "
+                    f"({path.suffix} names a video file)",
+                    param,
+                    ctx,
+                )
+        return path
 
 
 model_option = click.option(

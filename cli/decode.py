@@ -14,7 +14,7 @@ from fapcodec.fileio import atomic_output, check_not_an_input
 from fapcodec.model import load_model
 from fapcodec.params import parameter_csv_text
 
-from .common import model_option, progress_bar, quiet_option
+from .common import OutputPath, model_option, progress_bar, quiet_option
 
 
 @click.command()
@@ -24,13 +24,13 @@ from .common import model_option, progress_bar, quiet_option
 @click.option(
     "-o",
     "--output",
-    type=click.Path(path_type=Path),
+    type=OutputPath(frames=True),
     help="Video: .mp4 (H.264), .y4m (lossless 4:2:0) or a directory of PNGs.",
 )
 @click.option(
     "--faps",
     "faps_path",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=OutputPath(),
     help="Write the decoded parameters to this CSV (no rendering needed for this alone).",
 )
 @model_option

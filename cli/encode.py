@@ -32,6 +32,7 @@ from fapcodec.scene import Scene
 from fapcodec.video import CIF, DEFAULT_FPS, open_video
 
 from .common import (
+    OutputPath,
     first_frame,
     init_points_option,
     model_option,
@@ -50,13 +51,13 @@ from .verbose import echo_analysis_statistics, held_frames_note
     "-o",
     "--output",
     required=True,
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=OutputPath(),
     help="The stream to write (.fapc).",
 )
 @click.option(
     "--faps",
     "faps_path",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=OutputPath(),
     help="Also write the unquantised estimates of the analysis to this CSV.",
 )
 @click.option(

@@ -17,7 +17,7 @@ from fapcodec.model import load_model
 from fapcodec.params import TRANSLATIONS, read_parameter_csv
 from fapcodec.video import DEFAULT_FPS
 
-from .common import model_option, parse_fps
+from .common import OutputPath, model_option, parse_fps
 
 
 @click.command("export-fap")
@@ -30,7 +30,7 @@ from .common import model_option, parse_fps
     "-o",
     "--output",
     required=True,
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=OutputPath(),
     help="The .fap file to write.",
 )
 @click.option("--name", help="Sequence name in the header (default: IN's name without suffix).")

@@ -15,7 +15,7 @@ from fapcodec.model import load_model
 from fapcodec.reporting import reference_quality, report_lines, write_plot
 from fapcodec.video import open_video
 
-from .common import model_option, progress_bar, quiet_option
+from .common import OutputPath, model_option, progress_bar, quiet_option
 
 
 @click.command()
@@ -31,13 +31,13 @@ from .common import model_option, progress_bar, quiet_option
 @click.option(
     "--json",
     "json_path",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=OutputPath(),
     help="Also write the report as one JSON object to this file.",
 )
 @click.option(
     "--plot",
     "plot_path",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=OutputPath(),
     help="Also draw bits per frame, PSNR per frame and the most active FAPs into this PNG.",
 )
 @model_option

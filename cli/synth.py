@@ -16,7 +16,7 @@ from fapcodec.scene import Scene
 from fapcodec.synthesis import SCRIPT_FILE_SUFFIXES, load_script, script_frame_rate
 from fapcodec.video import DEFAULT_FPS
 
-from .common import model_option, parse_fps, parse_size, progress_bar, quiet_option
+from .common import OutputPath, model_option, parse_fps, parse_size, progress_bar, quiet_option
 
 
 @click.command()
@@ -38,12 +38,12 @@ from .common import model_option, parse_fps, parse_size, progress_bar, quiet_opt
     "-o",
     "--output",
     required=True,
-    type=click.Path(dir_okay=True, path_type=Path),
+    type=OutputPath(frames=True),
     help="Video: .y4m (4:2:0), .mp4 (H.264) or a directory of PNGs.",
 )
 @click.option(
     "--truth",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=OutputPath(),
     help="Also write the rendered parameters to this CSV.",
 )
 @model_option

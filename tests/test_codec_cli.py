@@ -210,6 +210,29 @@ def test_outputs_over_the_input_are_refused(model_stream, tmp_path):
     assert model_stream.read_bytes() == before
 
 
+def test_a_trailing_slash_never_writes_a_file(model_stream, tmp_path):
+    """'x.y4m/' is refused, not written as the file x.y4m (which may be the user's)."""
+    mine = tmp_path / "mine.y4m"
+    mine.write_bytes(b"the user's")
+    assert_user_error(run("decode", model_stream, "-o", f"{mine}/"), "without a suffix")
+    exported = CliRunner().invoke(
+        main, ["export-fap", str(model_stream), "-o", f"{tmp_path}/x.fap/"]
+    )
+    assert_user_error(exported, "is a file")
+    assert mine.read_bytes() == b"the user's" and sorted(p.name for p in tmp_path.iterdir()) == [
+        "mine.y4m",
+        "model.fapc",
+    ]
+
+
+def test_a_frame_rate_that_rounds_to_zero_is_refused(model, tmp_path):
+    script = tmp_path / "p.csv"
+    write_parameter_csv(script, model.layout, model.layout.zeros(2))
+    out = tmp_path / "out.fapc"
+    assert_user_error(run("encode", script, "-o", out, "--fps", "0.0004"), "outside (0, 240]")
+    assert not out.exists()
+
+
 def test_encode_options_that_do_not_fit_the_input(model, tmp_path, model_stream):
     script = tmp_path / "p.csv"
     write_parameter_csv(script, model.layout, model.layout.zeros(2))
