@@ -12,9 +12,9 @@ from fapcodec.analysis.pyramid import check_analysable
 from fapcodec.analysis.tracker import AnalysisSettings
 from fapcodec.encoder import analyse, start_analysis
 from fapcodec.fapfile import read_parameter_sequence
-from fapcodec.fileio import check_not_an_input
+from fapcodec.fileio import atomic_output, check_not_an_input
 from fapcodec.model import load_model
-from fapcodec.params import write_parameter_csv
+from fapcodec.params import parameter_csv_text
 from fapcodec.video import CIF, open_video
 
 from .common import (
@@ -73,7 +73,8 @@ from .verbose import echo_analysis_statistics, held_frames_note
     type=click.IntRange(1, 100),
     default=AnalysisSettings.max_iterations,
     show_default=True,
-    help="Gauss-Newton steps per pyramid level.",
+    help="Gauss-Newton steps per pyramid level and stage (global motion, all parameters, "
+    "the finest level's closing steps), up to 3 times as many while a step still gains.",
 )
 @click.option("--global-only", is_flag=True, help="Estimate head rotation and translation only.")
 @texture_option
@@ -124,12 +125,15 @@ def analyze(
         max_iterations=max_iterations,
         global_only=global_only,
     )
-    with progress_bar(source.frame_count, "analysing", quiet) as bar:
-        values, reports = analyse(start, source.frames_luma(), bar.update, settings)
-    if verbose:
-        echo_analysis_statistics(reports)
-    write_parameter_csv(faps_path, model.layout, values)
-    steps = np.mean([sum(r.iterations) for r in reports])
+    # claimed before the slow analysis, so a bad output path fails at once
+    with atomic_output(faps_path) as faps_tmp:
+        with progress_bar(source.frame_count, "analysing", quiet) as bar:
+            values, reports = analyse(start, source.frames_luma(), bar.update, settings)
+        if verbose:
+            echo_analysis_statistics(reports)
+        faps_tmp.write_text(parameter_csv_text(model.layout, values))
+    # a real video's frame 0 is the intra picture, fitted, not estimated
+    steps = np.mean([sum(r.iterations) for r in reports if r.iterations] or [0])
     click.echo(
         f"analysed {len(values)} frames ({steps:.1f} steps per frame, texture "
         f"{start.texture}){held_frames_note(reports)} -> {faps_path}"

@@ -140,3 +140,14 @@ def test_output_over_the_input_is_refused(clip):
 
 def test_bad_levels_is_a_usage_error(clip, tmp_path):
     assert_user_error(run(clip, "--faps", tmp_path / "o.csv", "--levels", "0"), "--levels")
+
+
+def test_a_bad_output_path_fails_before_the_analysis(gl_checked, clip, tmp_path, monkeypatch):
+    import fapcodec_cli.analyze
+
+    def analysis_started(*_args, **_kwargs):
+        raise AssertionError("the analysis ran before the output path was checked")
+
+    monkeypatch.setattr(fapcodec_cli.analyze, "analyse", analysis_started)
+    missing = tmp_path / "missing" / "out.csv"
+    assert_user_error(run(clip, "--faps", missing), "does not exist")
