@@ -16,6 +16,7 @@ from fapcodec.coding.statistics import stream_statistics
 from fapcodec.encoder import (
     DEFAULT_QUALITY_DB,
     DEFAULT_REFRESH_SECONDS,
+    MIN_QUALITY_DB,
     REAL_VIDEO_MAX_PAYLOAD,
     EncoderSettings,
     analyse,
@@ -196,6 +197,13 @@ def encode(
         if faps_tmp is not None:
             faps_tmp.write_text(parameter_csv_text(model.layout, values))
     stats = stream_statistics(read_stream(stream.data))
+    cap = settings.max_payload_kbit_per_s
+    if cap is not None and stats["payload_kbit_per_s"] > cap:
+        click.echo(
+            f"fapcodec: warning: the FAP payload {stats['payload_kbit_per_s']:.3f} kbit/s is "
+            f"above --max-rate {cap:g} even at the lowest quality ({MIN_QUALITY_DB:g} dB)",
+            err=True,
+        )
     click.echo(
         f"encoded {len(values)} frames {scene.camera.width}x{scene.camera.height} at "
         f"{float(fps):g} Hz: FAP payload {stats['payload_kbit_per_s']:.3f} kbit/s, total "

@@ -233,6 +233,15 @@ def test_a_frame_rate_that_rounds_to_zero_is_refused(model, tmp_path):
     assert not out.exists()
 
 
+def test_a_payload_cap_that_cannot_be_met_is_reported(gl_checked, csv_stream, tmp_path):
+    script, _ = csv_stream
+    out = tmp_path / "capped.fapc"
+    result = run("encode", script, "--size", "176x144", "-o", out, "--max-rate", "0.001")
+    assert_ok(result)
+    assert "warning: the FAP payload" in result.stderr and "--max-rate 0.001" in result.stderr
+    assert out.exists()
+
+
 def test_encode_options_that_do_not_fit_the_input(model, tmp_path, model_stream):
     script = tmp_path / "p.csv"
     write_parameter_csv(script, model.layout, model.layout.zeros(2))
