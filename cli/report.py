@@ -15,7 +15,7 @@ from fapcodec.model import load_model
 from fapcodec.reporting import reference_quality, report_lines, write_plot
 from fapcodec.video import open_video
 
-from .common import OutputPath, model_option, progress_bar, quiet_option
+from .common import OutputPath, model_option, parse_size, progress_bar, quiet_option
 
 
 @click.command()
@@ -27,6 +27,11 @@ from .common import OutputPath, model_option, progress_bar, quiet_option
     "reference_path",
     type=click.Path(exists=True, path_type=Path),
     help="The video the stream was coded from: adds luma PSNR per frame, full and facial area.",
+)
+@click.option(
+    "--input-size",
+    callback=parse_size,
+    help="WIDTHxHEIGHT of the frames of a raw .yuv reference (its rate is the stream's).",
 )
 @click.option(
     "--json",
@@ -42,13 +47,14 @@ from .common import OutputPath, model_option, progress_bar, quiet_option
 )
 @model_option
 @quiet_option
-def report(stream_path: Path, reference_path, json_path, plot_path, model_path, quiet):
+def report(stream_path: Path, reference_path, input_size, json_path, plot_path, model_path, quiet):
     """Report where the bits of IN.fapc go and, with --reference, its decoded quality.
 
     Prints the summary of `fapcodec info`, the coding efficiency (symbol entropy against
     the Huffman bits spent), the bits of each coded parameter (a run's or an end's codeword
     shared by the parameters it covers), the symbol histogram and the bits of every frame.
-    With --reference VIDEO (same picture size and frame count), every frame is rendered
+    With --reference VIDEO (conformed as encode conforms its input: cropped and scaled
+    to the stream's picture, resampled to its rate; as many frames), every frame is rendered
     and its luma PSNR measured over the full frame and over the facial area (inside the
     head model's silhouette); this needs OpenGL and the stream's head model (--model).
 
@@ -74,7 +80,10 @@ def report(stream_path: Path, reference_path, json_path, plot_path, model_path, 
         # conformed as encode conforms its input: the original clip is a valid reference
         camera = stream.header.camera
         reference = open_video(
-            reference_path, fps=stream.header.fps, size=(camera.width, camera.height)
+            reference_path,
+            fps=stream.header.fps,
+            size=(camera.width, camera.height),
+            input_size=input_size,
         )
     figures = stream_report(stream)
     with contextlib.ExitStack() as files:

@@ -284,6 +284,22 @@ def test_the_decoded_video_as_reference_is_identical(gl_checked, talking_clip, t
     assert quality["psnr_db"] == quality["face_psnr_db"] == [MAX_PSNR_DB] * 6
 
 
+def test_a_raw_yuv_reference_takes_its_frame_size(gl_checked, talking_clip, tmp_path):
+    from fapcodec.video import open_video
+
+    clip, stream = talking_clip
+    raw = tmp_path / "talking.yuv"
+    raw.write_bytes(b"".join(plane.tobytes() for f in open_video(clip).frames_yuv() for plane in f))
+    size = "x".join(map(str, SIZE))
+    error = assert_user_error(run("report", stream, "--reference", raw), "--input-size")
+    assert "--fps" not in error  # the stream gives the rate
+    from_yuv, from_y4m = tmp_path / "yuv.json", tmp_path / "y4m.json"
+    assert_ok(run("report", stream, "--reference", raw, "--input-size", size, "--json", from_yuv))
+    assert_ok(run("report", stream, "--reference", clip, "--json", from_y4m))
+    quality = [json.loads(p.read_text())["quality"]["psnr_db"] for p in (from_yuv, from_y4m)]
+    assert quality[0] == quality[1]
+
+
 def test_encode_verbose_prints_the_analysis_of_every_frame(gl_checked, tmp_path):
     clip = tmp_path / "two.y4m"
     size = "x".join(map(str, SIZE))

@@ -721,4 +721,6 @@ def test_analyze_refuses_a_garbage_file_in_one_line(tmp_path: Path) -> None:
 def test_analyze_refuses_a_yuv_without_its_size_in_one_line(tmp_path: Path) -> None:
     path = write_numbered_yuv(tmp_path / "clip.yuv", 2)
     result = CliRunner().invoke(main, ["analyze", str(path), "--faps", str(tmp_path / "o.csv")])
-    assert_user_error(result, "raw .yuv needs --input-size WxH and --fps F")
+    assert_user_error(
+        result, "raw .yuv stores no frame size or rate; give --input-size WxH and --fps F"
+    )

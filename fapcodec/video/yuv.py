@@ -36,8 +36,13 @@ class YuvVideo(PlanarVideo):
 def read_yuv(path: Path | str, size: tuple[int, int] | None, fps: Fraction | None) -> YuvVideo:
     """Open a raw I420 file of ``size`` (width, height) frames at ``fps``."""
     path = Path(path)
-    if size is None or fps is None:
-        raise InputError(f"{path}: raw .yuv needs --input-size WxH and --fps F")
+    missing = [
+        option for option, value in (("--input-size WxH", size), ("--fps F", fps)) if not value
+    ]
+    if missing:
+        raise InputError(
+            f"{path}: raw .yuv stores no frame size or rate; give {' and '.join(missing)}"
+        )
     width, height = size
     check_frame_size(width, height, path)
     with open_for_reading(path) as file:
