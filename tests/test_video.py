@@ -556,11 +556,16 @@ def test_raw_yuv_reads_with_its_size_and_rate(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(
-    ("input_size", "fps"), [(None, Fraction(25, 2)), ((WIDTH, HEIGHT), None), (None, None)]
+    ("input_size", "fps", "missing"),
+    [
+        (None, Fraction(25, 2), "give --input-size WxH$"),
+        ((WIDTH, HEIGHT), None, "give --fps F$"),
+        (None, None, "give --input-size WxH and --fps F$"),
+    ],
 )
-def test_raw_yuv_without_size_or_rate_is_refused(tmp_path: Path, input_size, fps) -> None:
+def test_raw_yuv_without_size_or_rate_is_refused(tmp_path: Path, input_size, fps, missing) -> None:
     path = write_numbered_yuv(tmp_path / "clip.yuv", 2)
-    with pytest.raises(InputError, match=r"raw \.yuv needs --input-size WxH and --fps F"):
+    with pytest.raises(InputError, match=missing):
         open_video(path, fps=fps, input_size=input_size)
 
 
