@@ -12,7 +12,7 @@ from fapcodec.analysis.pyramid import check_analysable
 from fapcodec.analysis.tracker import AnalysisSettings
 from fapcodec.encoder import analyse, start_analysis
 from fapcodec.fapfile import read_parameter_sequence
-from fapcodec.fileio import atomic_output, check_not_an_input
+from fapcodec.fileio import atomic_output, check_outputs
 from fapcodec.model import load_model
 from fapcodec.params import parameter_csv_text
 from fapcodec.video import CIF, open_video
@@ -111,7 +111,7 @@ def analyze(
       fapcodec synth --script talking -o talking.y4m
       fapcodec analyze talking.y4m --faps estimated.csv
     """
-    check_not_an_input(faps_path, [video, *([init_path] if init_path else [])])
+    check_outputs([faps_path], [video, init_path])
     source = open_video(video, fps=fps, size=size or CIF, input_size=input_size)
     check_analysable(*source.stored_size, video)
     model = load_model(model_path)

@@ -10,7 +10,7 @@ import click
 
 from fapcodec.decoder import read_stream_file, render_decoded
 from fapcodec.errors import InputError
-from fapcodec.fileio import atomic_output, check_not_an_input
+from fapcodec.fileio import atomic_output, check_outputs
 from fapcodec.model import load_model
 from fapcodec.params import parameter_csv_text
 
@@ -49,11 +49,7 @@ def decode(stream_path: Path, output, faps_path, model_path, quiet):
     started = time.perf_counter()
     if output is None and faps_path is None:
         raise InputError("nothing to write: give -o VIDEO and/or --faps CSV")
-    for path in (output, faps_path):
-        if path is not None:
-            check_not_an_input(path, [stream_path])
-    if output is not None and faps_path is not None:
-        check_not_an_input(faps_path, [output])
+    check_outputs([output, faps_path], [stream_path])
     model = load_model(model_path)
     stream = read_stream_file(stream_path, model)
     for damage in stream.damage:

@@ -25,7 +25,7 @@ from fapcodec.encoder import (
     stream_header,
 )
 from fapcodec.errors import InputError
-from fapcodec.fileio import atomic_output, check_not_an_input
+from fapcodec.fileio import atomic_output, check_outputs
 from fapcodec.model import load_model
 from fapcodec.params import parameter_csv_text, read_parameter_csv
 from fapcodec.render.camera import Camera
@@ -151,9 +151,7 @@ def encode(
         raise InputError("--faps writes the analysis' estimates; a CSV INPUT is not analysed")
     if is_csv and input_size is not None:
         raise InputError("--input-size is the frame size of a raw .yuv INPUT, not of a CSV")
-    check_not_an_input(output, [source])
-    if faps_path is not None:
-        check_not_an_input(faps_path, [source, output])
+    check_outputs([output, faps_path], [source])
     model = load_model(model_path)
     settings = EncoderSettings(
         quality_db=quality or DEFAULT_QUALITY_DB,

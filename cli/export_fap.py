@@ -12,7 +12,7 @@ import numpy as np
 from fapcodec.decoder import read_stream_file
 from fapcodec.errors import InputError
 from fapcodec.fapfile import fap_sequence, write_fap_file
-from fapcodec.fileio import check_not_an_input
+from fapcodec.fileio import check_outputs
 from fapcodec.model import load_model
 from fapcodec.params import TRANSLATIONS, read_parameter_csv
 from fapcodec.video import DEFAULT_FPS
@@ -58,7 +58,7 @@ def export_fap(source: Path, output: Path, name, fps: Fraction | None, model_pat
         raise InputError(f"{source}: IN must be a .fapc stream or a parameter .csv")
     if kind == ".fapc" and fps is not None:
         raise InputError("--fps is for a CSV input; a stream carries its own frame rate")
-    check_not_an_input(output, [source])
+    check_outputs([output], [source])
     model = load_model(model_path)
     if kind == ".fapc":
         stream = read_stream_file(source, model)

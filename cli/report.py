@@ -10,7 +10,7 @@ import click
 
 from fapcodec.coding.statistics import stream_report
 from fapcodec.decoder import read_stream_file
-from fapcodec.fileio import atomic_output, check_not_an_input
+from fapcodec.fileio import atomic_output, check_outputs
 from fapcodec.model import load_model
 from fapcodec.reporting import reference_quality, report_lines, write_plot
 from fapcodec.video import open_video
@@ -70,8 +70,7 @@ def report(stream_path: Path, reference_path, input_size, json_path, plot_path, 
     """
     outputs = [p for p in (json_path, plot_path) if p is not None]
     inputs = [stream_path, *([reference_path] if reference_path else [])]
-    for k, output in enumerate(outputs):
-        check_not_an_input(output, inputs + outputs[:k])
+    check_outputs(outputs, inputs)
     reference = model = None
     if reference_path is not None:
         model = load_model(model_path)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from fapcodec.fileio import atomic_output, check_not_an_input
+from fapcodec.fileio import atomic_output, check_outputs
 from fapcodec.model import load_model
 from fapcodec.params import parameter_csv_text
 from fapcodec.render.camera import Camera
@@ -58,9 +58,7 @@ def synth(script, frames, fps: Fraction, size, output: Path, truth, model_path, 
       fapcodec synth --script anger.fap -o anger.mp4        # at the file's frame rate
     """
     script_path = [Path(script)] if script.lower().endswith(SCRIPT_FILE_SUFFIXES) else []
-    check_not_an_input(output, script_path)
-    if truth is not None:
-        check_not_an_input(truth, [*script_path, output])
+    check_outputs([output, truth], script_path)
     model = load_model(model_path)
     fps = fps or script_frame_rate(script, DEFAULT_FPS)
     values = load_script(script, model.layout, frames, float(fps))

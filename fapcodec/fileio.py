@@ -18,12 +18,18 @@ from pathlib import Path
 from fapcodec.errors import InputError
 
 
-def check_not_an_input(output: Path, inputs: Sequence[Path]) -> None:
-    """Refuse to write over a file the user gave as input."""
-    out = Path(output).resolve()
-    for given in inputs:
-        if Path(given).resolve() == out:
+def check_outputs(outputs: Sequence[Path | None], inputs: Sequence[Path | None]) -> None:
+    """Refuse to write over a file the user gave as input, or two outputs to one path
+    (None: an output or input not given)."""
+    given = [Path(p).resolve() for p in inputs if p is not None]
+    written: list[Path] = []
+    for output in filter(None, outputs):
+        out = Path(output).resolve()
+        if out in given:
             raise InputError(f"output {output} is also an input; choose another output path")
+        if out in written:
+            raise InputError(f"output {output} is named twice; give each output its own path")
+        written.append(out)
 
 
 @contextlib.contextmanager

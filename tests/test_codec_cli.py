@@ -210,6 +210,12 @@ def test_outputs_over_the_input_are_refused(model_stream, tmp_path):
     assert model_stream.read_bytes() == before
 
 
+def test_two_outputs_on_one_path_are_refused(model_stream, tmp_path):
+    same = tmp_path / "same.out"
+    error = assert_user_error(run("decode", model_stream, "-o", same, "--faps", same), "twice")
+    assert "input" not in error and not same.exists()
+
+
 def test_a_trailing_slash_never_writes_a_file(model_stream, tmp_path):
     """'x.y4m/' is refused, not written as the file x.y4m (which may be the user's)."""
     mine = tmp_path / "mine.y4m"

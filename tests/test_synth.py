@@ -261,5 +261,5 @@ def test_output_equal_to_script_is_refused(tmp_path, model):
 
 def test_truth_equal_to_output_is_refused(tmp_path):
     out = tmp_path / "o.csv"
-    assert_user_error(run("--script", "table1", "-o", out, "--truth", out), "input")
+    assert_user_error(run("--script", "table1", "-o", out, "--truth", out), "named twice")
     assert not out.exists()
