@@ -1,4 +1,4 @@
-"""fapcodec encode: analyse a video (or take a parameter CSV) and write a .fapc stream."""
+"""fapcodec encode: analyse a video (or take a parameter file) and write a .fapc stream."""
 
 from __future__ import annotations
 
@@ -25,11 +25,13 @@ from fapcodec.encoder import (
     stream_header,
 )
 from fapcodec.errors import InputError
+from fapcodec.fapfile import read_parameter_sequence
 from fapcodec.fileio import atomic_output, check_outputs
 from fapcodec.model import load_model
-from fapcodec.params import parameter_csv_text, read_parameter_csv
+from fapcodec.params import parameter_csv_text
 from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
+from fapcodec.synthesis import SCRIPT_FILE_SUFFIXES, script_frame_rate
 from fapcodec.video import CIF, DEFAULT_FPS, open_video
 
 from .common import (
@@ -44,6 +46,15 @@ from .common import (
     texture_option,
 )
 from .verbose import echo_analysis_statistics, held_frames_note
+
+# what only the analysis of a video uses: refused for a parameter file, not ignored
+VIDEO_ONLY_OPTIONS = {
+    "faps_path": "--faps (the analysis' estimates)",
+    "input_size": "--input-size (the frame size of a raw .yuv)",
+    "texture": "--texture",
+    "init_points": "--init-points",
+    "intra_crf": "--intra-crf",
+}
 
 
 @click.command()
@@ -65,13 +76,13 @@ from .verbose import echo_analysis_statistics, held_frames_note
     "--fps",
     callback=parse_fps,
     help="Frame rate: a video is resampled to it by its timestamps (default: its own); "
-    "the rate of a CSV [12.5], a .yuv (required) or PNGs [12.5], which store none.",
+    "the rate of a CSV [12.5] or .fap file [its own], a .yuv (required) or PNGs [12.5].",
 )
 @click.option(
     "--size",
     callback=parse_size,
     help="WIDTHxHEIGHT: a video is centre-cropped to its aspect and scaled to it for the "
-    "analysis; the picture of a CSV [352x288].",
+    "analysis; the picture of a parameter file [352x288].",
 )
 @click.option(
     "--input-size",
@@ -134,7 +145,8 @@ def encode(
 
     INPUT is a video (.y4m, .mp4, .mov, .mkv, .webm, .avi, raw .264 or .yuv, or a directory
     of PNGs), conformed to --size and --fps and analysed frame by frame, or a
-    parameter CSV, coded as it is (no analysis; --size and --fps give the picture).
+    parameter CSV or MPEG-4 .fap file, coded as it is (no analysis; --size and --fps give
+    the picture).
     A video of a real person is fitted in its first frame, which the stream carries once
     as an AV1 intra picture (the person's texture and the background).
 
@@ -146,11 +158,12 @@ def encode(
       fapcodec encode person.y4m -o person.fapc --init-points 150,110,200,110,155,170,195,170
     """
     started = time.perf_counter()
-    is_csv = source.suffix.lower() == ".csv" and source.is_file()
-    if is_csv and faps_path is not None:
-        raise InputError("--faps writes the analysis' estimates; a CSV INPUT is not analysed")
-    if is_csv and input_size is not None:
-        raise InputError("--input-size is the frame size of a raw .yuv INPUT, not of a CSV")
+    is_parameters = source.suffix.lower() in SCRIPT_FILE_SUFFIXES and source.is_file()
+    if is_parameters:
+        given = click.get_current_context().get_parameter_source
+        for name, option in VIDEO_ONLY_OPTIONS.items():
+            if given(name) != click.core.ParameterSource.DEFAULT:
+                raise InputError(f"{option} is for a video INPUT; a parameter file is not analysed")
     check_outputs([output, faps_path], [source])
     model = load_model(model_path)
     settings = EncoderSettings(
@@ -163,10 +176,10 @@ def encode(
         # claimed before the slow analysis, so a bad output path fails at once
         stream_tmp = outputs.enter_context(atomic_output(output))
         faps_tmp = outputs.enter_context(atomic_output(faps_path)) if faps_path else None
-        if is_csv:
-            values = read_parameter_csv(source, model.layout)
+        if is_parameters:
+            values = read_parameter_sequence(source, model.layout)
             scene = Scene(model, Camera.for_size(*(size or CIF)))
-            fps = fps or DEFAULT_FPS
+            fps = fps or script_frame_rate(str(source), DEFAULT_FPS)
         else:
             video = open_video(source, fps=fps, size=size or CIF, input_size=input_size)
             check_analysable(*video.stored_size, source)

@@ -254,7 +254,24 @@ def test_encode_options_that_do_not_fit_the_input(model, tmp_path, model_stream)
     out = tmp_path / "out.fapc"
     assert_user_error(run("encode", script, "-o", out, "--faps", tmp_path / "r.csv"), "--faps")
     assert_user_error(run("encode", script, "-o", out, "--input-size", "176x144"), "--input-size")
+    assert_user_error(run("encode", script, "-o", out, "--texture", "video"), "--texture")
+    points = "150,110,200,110,155,170,195,170"
+    assert_user_error(run("encode", script, "-o", out, "--init-points", points), "--init-points")
+    assert_user_error(run("encode", script, "-o", out, "--intra-crf", "30"), "--intra-crf")
     assert not out.exists()
+
+
+def test_an_mpeg4_fap_file_is_coded_like_its_csv(gl_checked, model, csv_stream, tmp_path):
+    script, from_csv = csv_stream
+    fap, from_fap = tmp_path / "talking.fap", tmp_path / "talking.fapc"
+    assert_ok(CliRunner().invoke(main, ["export-fap", str(script), "-o", str(fap), "--fps", "25"]))
+    assert_ok(run("encode", fap, "--size", "176x144", "-o", from_fap))  # at the file's 25 Hz
+    streams = [read_stream(p.read_bytes()) for p in (from_csv, from_fap)]
+    assert streams[0].header.fps == streams[1].header.fps == 25
+    # the .fap file has no head translation; each stream quantises with its own steps
+    # (measured differences up to 0.04)
+    csv_values, fap_values = (s.values(model.layout)[:, 3:] for s in streams)
+    np.testing.assert_allclose(fap_values, csv_values, atol=0.06)
 
 
 def test_encode_bad_csv_and_missing_directory(tmp_path):
