@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from fapcodec.errors import InputError
-from fapcodec.fileio import atomic_output
+from fapcodec.fileio import atomic_output, read_text_file
 from fapcodec.params import FAPS, TRANSLATIONS, ParameterLayout, read_parameter_csv
 
 FAP_COUNT = 68
@@ -199,10 +199,7 @@ def parse_fap_text(text: str, source: str) -> FapSequence:
 
 
 def _read_text(path: Path) -> str:
-    try:
-        return path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read .fap file {path}: {exc}") from None
+    return read_text_file(path, ".fap file")
 
 
 def _content_lines(text: str) -> list[tuple[int, list[str]]]:

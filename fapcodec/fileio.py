@@ -32,6 +32,17 @@ def check_outputs(outputs: Sequence[Path | None], inputs: Sequence[Path | None])
         written.append(out)
 
 
+def read_text_file(path: Path, kind: str) -> str:
+    """The text of ``path``, a ``kind`` file; InputError when it cannot be read or is not
+    text (a stream or a video given where a parameter file belongs)."""
+    try:
+        return Path(path).read_text()
+    except UnicodeDecodeError:
+        raise InputError(f"{path} is not a {kind}: it is not text") from None
+    except OSError as exc:
+        raise InputError(f"cannot read {kind} {path}: {exc.strerror}") from None
+
+
 @contextlib.contextmanager
 def atomic_output(path: Path | str, directory: bool = False) -> Iterator[Path]:
     """Yield a temporary path to write to; move it to ``path`` on success.

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from fapcodec.errors import InputError
-from fapcodec.fileio import atomic_output
+from fapcodec.fileio import atomic_output, read_text_file
 
 
 @dataclass(frozen=True)
@@ -200,10 +200,7 @@ def read_parameter_csv(path: Path | str, layout: ParameterLayout) -> np.ndarray:
     numbered 0, 1, 2, ... in order. Every problem is an :class:`InputError` naming the line.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read parameter file {path}: {exc}") from None
+    text = read_text_file(path, "parameter CSV")
     rows = [r for r in csv.reader(io.StringIO(text))]
     if not rows or not any(cell.strip() for cell in rows[0]):
         raise InputError(f"{path}: empty parameter file (expected a header 'frame,tx,ty,...')")

@@ -135,7 +135,9 @@ def load_script(script: str, layout: ParameterLayout, frames: int | None, fps: f
     if script == "talking":
         return talking(layout, TALKING_FRAMES if frames is None else frames, fps)
     path = Path(script)
-    if path.suffix.lower() not in SCRIPT_FILE_SUFFIXES or not path.exists():
+    if path.suffix.lower() in SCRIPT_FILE_SUFFIXES and not path.is_file():
+        raise InputError(f"script file {script} does not exist")
+    if path.suffix.lower() not in SCRIPT_FILE_SUFFIXES:
         raise InputError(
             f"unknown script '{script}': use {' or '.join(BUILTIN_SCRIPTS)}, "
             "a parameter .csv or an MPEG-4 .fap file"

@@ -143,6 +143,14 @@ def test_init_points_are_checked():
             parse_init_points(bad)
 
 
+def test_given_points_that_cannot_be_fitted_are_named(model):
+    """Points far off the picture: the error is about the given points, not a detected face."""
+    points = parse_init_points("500,50,600,50,510,100,590,100")
+    with pytest.raises(InputError, match="the --init-points place the face") as error:
+        fit_first_frame(model, 176, 144, points)
+    assert "face found" not in str(error.value)
+
+
 # --- the photo and the intra picture ---------------------------------------------------------
 
 

@@ -213,6 +213,12 @@ def fit_first_frame(model: HeadModel, width: int, height: int, points: FacePoint
     error = np.sqrt(np.mean(np.sum((predicted["eyes"] - observed) ** 2, axis=1)))
     limits = np.array([s.range for s in TRANSLATIONS])
     if np.any(np.abs(p[:3]) > limits) or abs(p[roll]) > 1.0:
+        if points.source == "given":
+            raise InputError(
+                "the --init-points place the face too far from the camera's centre or too "
+                "close/far to be fitted: they are the eye centres, then the mouth corners, "
+                "image-left first, in pixels of the analysed picture"
+            )
         raise InputError(
             "the face found in the first frame is too far from the camera's centre or too "
             f"close/far to be fitted; {INIT_POINTS_HINT}"
