@@ -121,6 +121,16 @@ init_points_option = click.option(
 )
 
 
+def echo_damage(stream) -> None:
+    """On stderr, one warning per damaged run of frames of a decoded stream."""
+    for damage in stream.damage:
+        click.echo(
+            f"fapcodec: warning: frames {damage.first}-{damage.last} damaged ({damage.reason}); "
+            "held the last good values",
+            err=True,
+        )
+
+
 def first_frame(video) -> np.ndarray:
     """Frame 0 of a video as RGB (its frames iterators restart at frame 0)."""
     return next(iter(video.frames_rgb()))

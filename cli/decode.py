@@ -14,7 +14,7 @@ from fapcodec.fileio import atomic_output, check_outputs
 from fapcodec.model import load_model
 from fapcodec.params import parameter_csv_text
 
-from .common import OutputPath, model_option, progress_bar, quiet_option
+from .common import OutputPath, echo_damage, model_option, progress_bar, quiet_option
 
 
 @click.command()
@@ -52,12 +52,7 @@ def decode(stream_path: Path, output, faps_path, model_path, quiet):
     check_outputs([output, faps_path], [stream_path])
     model = load_model(model_path)
     stream = read_stream_file(stream_path, model)
-    for damage in stream.damage:
-        click.echo(
-            f"fapcodec: warning: frames {damage.first}-{damage.last} damaged ({damage.reason}); "
-            "held the last good values",
-            err=True,
-        )
+    echo_damage(stream)
     header = stream.header
     with contextlib.ExitStack() as outputs:
         faps_tmp = outputs.enter_context(atomic_output(faps_path)) if faps_path else None

@@ -17,7 +17,7 @@ from fapcodec.model import load_model
 from fapcodec.params import TRANSLATIONS, read_parameter_csv
 from fapcodec.video import DEFAULT_FPS
 
-from .common import OutputPath, model_option, parse_fps
+from .common import OutputPath, echo_damage, model_option, parse_fps
 
 
 @click.command("export-fap")
@@ -62,6 +62,7 @@ def export_fap(source: Path, output: Path, name, fps: Fraction | None, model_pat
     model = load_model(model_path)
     if kind == ".fapc":
         stream = read_stream_file(source, model)
+        echo_damage(stream)
         values, fps = stream.values(model.layout), stream.header.fps
     else:
         values, fps = read_parameter_csv(source, model.layout), fps or DEFAULT_FPS

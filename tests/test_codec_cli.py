@@ -144,6 +144,8 @@ def test_damaged_packets_are_concealed_with_a_warning(model, model_stream, tmp_p
     assert "held the last good values" in warnings[0]
     assert read_parameter_csv(out, model.layout).shape[0] == 12
     assert "damage" in info(damaged).stdout
+    exported = CliRunner().invoke(main, ["export-fap", str(damaged), "-o", str(tmp_path / "x.fap")])
+    assert exported.exit_code == 0 and exported.stderr.strip() == warnings[0]
 
 
 def test_commands_have_examples():

@@ -102,11 +102,11 @@ def test_load_script(model, tmp_path):
         load_script("table1", layout, 5, 12.5)
     with pytest.raises(InputError, match="unknown script"):
         load_script("dancing", layout, None, 12.5)
-    with pytest.raises(InputError, match="missing.csv does not exist"):
+    with pytest.raises(InputError, match=r"missing\.csv does not exist"):
         load_script(str(tmp_path / "missing.csv"), layout, None, 12.5)
     stream_by_mistake = tmp_path / "stream.csv"
     stream_by_mistake.write_bytes(b"FAPC\x89\xff\x00")
-    with pytest.raises(InputError, match="stream.csv is not a parameter CSV: it is not text"):
+    with pytest.raises(InputError, match=r"stream\.csv is not a parameter CSV: it is not text"):
         load_script(str(stream_by_mistake), layout, None, 12.5)
 
 
