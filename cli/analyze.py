@@ -20,6 +20,7 @@ from fapcodec.video import CIF, open_video
 from .common import (
     OutputPath,
     first_frame,
+    frames_phrase,
     init_points_option,
     model_option,
     parse_fps,
@@ -135,6 +136,6 @@ def analyze(
     # a real video's frame 0 is the intra picture, fitted, not estimated
     steps = np.mean([sum(r.iterations) for r in reports if r.iterations] or [0])
     click.echo(
-        f"analysed {len(values)} frames ({steps:.1f} steps per frame, texture "
+        f"analysed {frames_phrase(len(values))} ({steps:.1f} steps per frame, texture "
         f"{start.texture}){held_frames_note(reports)} -> {faps_path}"
     )

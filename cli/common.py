@@ -121,14 +121,24 @@ init_points_option = click.option(
 )
 
 
+def frames_phrase(count: int) -> str:
+    """'1 frame', '2 frames'."""
+    return f"{count} frame" if count == 1 else f"{count} frames"
+
+
 def echo_damage(stream) -> None:
     """On stderr, one warning per damaged run of frames of a decoded stream."""
     for damage in stream.damage:
         click.echo(
-            f"fapcodec: warning: frames {damage.first}-{damage.last} damaged ({damage.reason}); "
+            f"fapcodec: warning: {_frame_range(damage.first, damage.last)} damaged "
+            f"({damage.reason}); "
             "held the last good values",
             err=True,
         )
+
+
+def _frame_range(first: int, last: int) -> str:
+    return f"frame {first}" if first == last else f"frames {first}-{last}"
 
 
 def first_frame(video) -> np.ndarray:

@@ -14,7 +14,7 @@ from fapcodec.fileio import atomic_output, check_outputs
 from fapcodec.model import load_model
 from fapcodec.params import parameter_csv_text
 
-from .common import OutputPath, echo_damage, model_option, progress_bar, quiet_option
+from .common import OutputPath, echo_damage, frames_phrase, model_option, progress_bar, quiet_option
 
 
 @click.command()
@@ -63,6 +63,6 @@ def decode(stream_path: Path, output, faps_path, model_path, quiet):
             faps_tmp.write_text(parameter_csv_text(model.layout, stream.values(model.layout)))
     written = " and ".join(str(p) for p in (output, faps_path) if p is not None)
     click.echo(
-        f"decoded {header.frame_count} frames {header.camera.width}x{header.camera.height} "
+        f"decoded {frames_phrase(header.frame_count)} {header.camera.width}x{header.camera.height} "
         f"at {float(header.fps):g} Hz in {time.perf_counter() - started:.1f} s -> {written}"
     )

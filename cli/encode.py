@@ -37,6 +37,7 @@ from fapcodec.video import CIF, DEFAULT_FPS, open_video
 from .common import (
     OutputPath,
     first_frame,
+    frames_phrase,
     init_points_option,
     model_option,
     parse_fps,
@@ -216,7 +217,7 @@ def encode(
             err=True,
         )
     click.echo(
-        f"encoded {len(values)} frames {scene.camera.width}x{scene.camera.height} at "
+        f"encoded {frames_phrase(len(values))} {scene.camera.width}x{scene.camera.height} at "
         f"{float(fps):g} Hz: FAP payload {stats['payload_kbit_per_s']:.3f} kbit/s, total "
         f"{stats['total_kbit_per_s']:.3f} kbit/s ({len(stream.data)} bytes) in "
         f"{time.perf_counter() - started:.1f} s{note} -> {output}"

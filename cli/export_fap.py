@@ -17,7 +17,7 @@ from fapcodec.model import load_model
 from fapcodec.params import TRANSLATIONS, read_parameter_csv
 from fapcodec.video import DEFAULT_FPS
 
-from .common import OutputPath, echo_damage, model_option, parse_fps
+from .common import OutputPath, echo_damage, frames_phrase, model_option, parse_fps
 
 
 @click.command("export-fap")
@@ -72,6 +72,6 @@ def export_fap(source: Path, output: Path, name, fps: Fraction | None, model_pat
     translation = np.abs(values[:, : len(TRANSLATIONS)]).max()
     dropped = f"; head translation (up to {translation:.1f} mm) left out" if translation else ""
     click.echo(
-        f"wrote {len(sequence)} frames at {float(fps):g} Hz, {len(model.layout.faps)} FAPs "
+        f"wrote {frames_phrase(len(sequence))} at {float(fps):g} Hz, {len(model.layout.faps)} FAPs "
         f"-> {output}{dropped}"
     )

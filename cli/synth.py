@@ -16,7 +16,15 @@ from fapcodec.scene import Scene
 from fapcodec.synthesis import SCRIPT_FILE_SUFFIXES, load_script, script_frame_rate
 from fapcodec.video import DEFAULT_FPS
 
-from .common import OutputPath, model_option, parse_fps, parse_size, progress_bar, quiet_option
+from .common import (
+    OutputPath,
+    frames_phrase,
+    model_option,
+    parse_fps,
+    parse_size,
+    progress_bar,
+    quiet_option,
+)
 
 
 @click.command()
@@ -73,4 +81,6 @@ def synth(script, frames, fps: Fraction, size, output: Path, truth, model_path, 
             render_sequence(scene, values, output, fps, progress=bar.update)
         if truth_tmp is not None:
             truth_tmp.write_text(parameter_csv_text(model.layout, values))
-    click.echo(f"wrote {len(values)} frames {size[0]}x{size[1]} at {float(fps):g} Hz to {output}")
+    click.echo(
+        f"wrote {frames_phrase(len(values))} {size[0]}x{size[1]} at {float(fps):g} Hz to {output}"
+    )

@@ -8,6 +8,8 @@ from typing import TYPE_CHECKING
 import click
 import numpy as np
 
+from .common import frames_phrase
+
 if TYPE_CHECKING:  # the tracker imports GL, which commands load only once there is work
     from fapcodec.analysis.tracker import FrameReport
 
@@ -45,4 +47,4 @@ def held_frames_note(reports: Sequence[FrameReport]) -> str:
     if not held:
         return ""
     first = reports[held[0]].gave_up
-    return f"; held {len(held)} frames (first: frame {held[0]}, {first})"
+    return f"; held {frames_phrase(len(held))} (first: frame {held[0]}, {first})"

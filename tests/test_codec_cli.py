@@ -67,6 +67,17 @@ def model_stream(model, tmp_path):
     return path
 
 
+def test_a_still_stream_has_zero_symbol_entropy(model, tmp_path):
+    """One symbol throughout: entropy 0 bits, printed as 0.00, not -0.00."""
+    coded = [CodedParameter(parameter_id("fap3"), 30)]
+    still = tmp_path / "still.fapc"
+    still.write_bytes(write_stream(header(coded, 8, refresh=4, model=model), np.zeros((8, 1))).data)
+    result = info(still, "--json")
+    entropy = json.loads(result.stdout)["symbol_entropy_bits"]
+    assert entropy == 0.0 and str(entropy) == "0.0"
+    assert "-0.00" not in info(still).stdout
+
+
 # --- the whole chain ----------------------------------------------------------------------
 
 

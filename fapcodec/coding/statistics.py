@@ -23,7 +23,8 @@ def stream_statistics(stream: DecodedStream) -> dict:
     delta[0] = False
     counts = stream.symbol_counts
     symbols = sum(counts.values())
-    entropy = -sum(c * math.log2(c / symbols) for c in counts.values()) if symbols else 0.0
+    # a single symbol has entropy 0, not -0 (printed '-0.00')
+    entropy = sum(c * math.log2(symbols / c) for c in counts.values()) if symbols else 0.0
     codewords = sum(c * stream.code_lengths[s] for s, c in counts.items())
     bits = stream.frame_bits
     intact = delta.copy()
