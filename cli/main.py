@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import signal
 import warnings
 
 import click
@@ -35,6 +36,12 @@ def warnings_as_lines():
         yield
 
 
+def _terminated(signum, _frame):
+    """SIGTERM ends the command as an exception would, so that every output being written
+    is removed again (fapcodec.fileio.atomic_output) instead of left as a temporary file."""
+    raise SystemExit(128 + signum)
+
+
 @click.group(cls=FapcodecGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="fapcodec")
 @click.pass_context
@@ -52,6 +59,8 @@ def main(ctx):
       fapcodec report talking.fapc --reference talking.y4m --plot report.png
     """
     ctx.with_resource(warnings_as_lines())
+    with contextlib.suppress(ValueError):  # only the main thread may; a library caller's is
+        signal.signal(signal.SIGTERM, _terminated)
 
 
 main.add_command(synth)

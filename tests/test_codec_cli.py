@@ -312,3 +312,26 @@ def test_a_rate_the_stream_cannot_carry_is_refused_before_the_analysis(tmp_path)
     out = tmp_path / "out.fapc"
     assert_user_error(run("encode", video, "-o", out), "frame rate 300")
     assert not out.exists() and leftovers(tmp_path) == []
+
+
+def test_a_terminated_command_leaves_no_temporary_file(gl_checked, tmp_path):
+    import signal
+    import subprocess
+    import time
+
+    from benchmarks.clip import FAPCODEC
+
+    out = tmp_path / "long.y4m"
+    synth = [str(FAPCODEC), "synth", "--script", "talking", "--frames", "2000", "-o", str(out)]
+    process = subprocess.Popen(synth, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        while not leftovers(tmp_path) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert leftovers(tmp_path), "the output was never started"
+        process.send_signal(signal.SIGTERM)
+        assert process.wait(timeout=60) == 128 + signal.SIGTERM
+    finally:
+        process.kill()
+        process.wait()
+    assert list(tmp_path.iterdir()) == []
