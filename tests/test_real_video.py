@@ -261,6 +261,35 @@ def test_a_frame_hidden_by_an_occluder_is_held_and_tracking_recovers(gl, model):
     assert error[:3].max() < 0.1 and error[3:].max() < 0.025, error
 
 
+def test_a_head_that_partly_leaves_the_picture_is_tracked_out_and_back(gl, model):
+    """The head slides until only 36 % of it is in view, then comes back, the jaw moving:
+    no frame is given up and the estimates stay on the truth."""
+    from fapcodec.analysis.tracker import Tracker, synthetic_luma, track
+    from fapcodec.render.renderer import Renderer
+
+    centred = Camera.for_size(*SMALL)
+    # the principal point moved so that the head starts near the right edge
+    camera = Camera(*SMALL, centred.fx, centred.fy, centred.X0 + 60, centred.Y0)
+    scene = Scene(model, camera)
+    renderer = Renderer(model, camera)
+    wide = Renderer(
+        model, Camera(3 * SMALL[0], SMALL[1], camera.fx, camera.fy, camera.X0, camera.Y0)
+    )
+    slide = [0, 15, 30, 45, 60, 75, 90, 90, 75, 60, 45, 30, 15, 0]
+    truth = [params_with(model.layout, tx=x, fap3=0.03 * (k % 7)) for k, x in enumerate(slide)]
+    rendered = [renderer.render(scene.vertices(p)) for p in truth]
+    in_view = [
+        f.silhouette.sum() / wide.render(scene.vertices(p)).silhouette.sum()
+        for f, p in zip(rendered, truth, strict=True)
+    ]
+    assert min(in_view) < 0.4 and max(in_view) > 0.9
+    values, reports = track(Tracker(scene), [synthetic_luma(f) for f in rendered], truth[0])
+    assert not any(r.gave_up for r in reports)
+    # measured: 0.09 mm (depth), 5.1 % of a FAP's range at worst
+    error = np.abs(values - np.array(truth))
+    assert error[:, :3].max() < 0.2 and error[:, 3:].max() < 0.1
+
+
 # --- the whole chain ---------------------------------------------------------------------------
 
 
