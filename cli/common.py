@@ -15,10 +15,12 @@ from fapcodec.analysis.first_frame import parse_init_points
 from fapcodec.errors import FapcodecError
 
 EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 128 + 2  # SIGINT
 
 
 class FapcodecGroup(click.Group):
-    """Every user error ends as one line on stderr and exit code 2, never a traceback."""
+    """Every user error ends as one line on stderr and exit code 2, never a traceback;
+    Ctrl-C as one line and 130."""
 
     def invoke(self, ctx):
         try:
@@ -29,6 +31,10 @@ class FapcodecGroup(click.Group):
         except OSError as exc:
             click.echo(f"fapcodec: error: {exc.strerror or exc}: {exc.filename or ''}", err=True)
             sys.exit(EXIT_BAD_INPUT)
+        except KeyboardInterrupt:
+            # the outputs being written are gone by now; the shell's code for Ctrl-C
+            click.echo("fapcodec: interrupted", err=True)
+            sys.exit(EXIT_INTERRUPTED)
 
 
 def parse_size(_ctx, _param, value: str | None):

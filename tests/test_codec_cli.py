@@ -314,12 +314,15 @@ def test_a_rate_the_stream_cannot_carry_is_refused_before_the_analysis(tmp_path)
     assert not out.exists() and leftovers(tmp_path) == []
 
 
-def test_a_terminated_command_leaves_no_temporary_file(gl_checked, tmp_path):
+@pytest.mark.parametrize("signal_name", ["SIGTERM", "SIGINT"])
+def test_a_terminated_command_leaves_no_temporary_file(gl_checked, tmp_path, signal_name):
     import signal
     import subprocess
     import time
 
     from benchmarks.clip import FAPCODEC
+
+    signum = getattr(signal, signal_name)
 
     out = tmp_path / "long.y4m"
     synth = [str(FAPCODEC), "synth", "--script", "talking", "--frames", "2000", "-o", str(out)]
@@ -329,8 +332,8 @@ def test_a_terminated_command_leaves_no_temporary_file(gl_checked, tmp_path):
         while not leftovers(tmp_path) and time.monotonic() < deadline:
             time.sleep(0.1)
         assert leftovers(tmp_path), "the output was never started"
-        process.send_signal(signal.SIGTERM)
-        assert process.wait(timeout=60) == 128 + signal.SIGTERM
+        process.send_signal(signum)
+        assert process.wait(timeout=60) == 128 + signum
     finally:
         process.kill()
         process.wait()
