@@ -52,9 +52,9 @@ if TYPE_CHECKING:  # the tracker imports GL, loaded only once there is work
 # Measured on the 100-frame talking head at CIF (docs/FORMAT.md, "Rate and quality"):
 # 0.32 kbit/s of FAP payload and 45.3 dB decoded PSNR against the input. The same for a
 # real face, although the analysis matches it only to 25-34 dB: its error does not hide
-# the quantiser's (the estimates of `make bench-real` coded at 36 against 44 dB, facial
-# PSNR: vtc1nw 25.95 -> 27.17 dB at 0.096 -> 0.218 kbit/s, man 33.84 -> 34.18 at 0.263 ->
-# 0.414; unquantised 27.72 and 34.18; woman and suzie at the cap either way)
+# the quantiser's (`make bench-real` at 36 against 44 dB, facial PSNR: vtc1nw 25.9 -> 27.2
+# dB at 0.098 -> 0.218 kbit/s, man 33.9 -> 34.2 at 0.252 -> 0.414; woman and suzie at the
+# cap either way; vtc1nw's estimates unquantised: 27.7 dB, a development run)
 DEFAULT_QUALITY_DB = 44.0
 DEFAULT_REFRESH_SECONDS = 2.0
 # A real video's FAP payload is capped at this (the paper's 0.57 kbit/s, rounded down)
