@@ -133,8 +133,7 @@ def analyze(
         if verbose:
             echo_analysis_statistics(reports)
         faps_tmp.write_text(parameter_csv_text(model.layout, values))
-    # a real video's frame 0 is the intra picture, fitted, not estimated
-    steps = np.mean([sum(r.iterations) for r in reports if r.iterations] or [0])
+    steps = np.mean([sum(r.iterations) for r in reports if r.estimated] or [0])
     click.echo(
         f"analysed {frames_phrase(len(values))} ({steps:.1f} steps per frame, texture "
         f"{start.texture}){held_frames_note(reports)} -> {faps_path}"

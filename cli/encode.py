@@ -49,13 +49,7 @@ from .common import (
 from .verbose import echo_analysis_statistics, held_frames_note
 
 # what only the analysis of a video uses: refused for a parameter file, not ignored
-VIDEO_ONLY_OPTIONS = {
-    "faps_path": "--faps (the analysis' estimates)",
-    "input_size": "--input-size (the frame size of a raw .yuv)",
-    "texture": "--texture",
-    "init_points": "--init-points",
-    "intra_crf": "--intra-crf",
-}
+VIDEO_ONLY_OPTIONS = ("faps_path", "input_size", "texture", "init_points", "intra_crf")
 
 
 @click.command()
@@ -161,10 +155,13 @@ def encode(
     started = time.perf_counter()
     is_parameters = source.suffix.lower() in SCRIPT_FILE_SUFFIXES and source.is_file()
     if is_parameters:
-        given = click.get_current_context().get_parameter_source
-        for name, option in VIDEO_ONLY_OPTIONS.items():
-            if given(name) != click.core.ParameterSource.DEFAULT:
-                raise InputError(f"{option} is for a video INPUT; a parameter file is not analysed")
+        context = click.get_current_context()
+        for option in context.command.params:
+            given = context.get_parameter_source(option.name)
+            if option.name in VIDEO_ONLY_OPTIONS and given != click.core.ParameterSource.DEFAULT:
+                raise InputError(
+                    f"{option.opts[-1]} is for a video INPUT; a parameter file is not analysed"
+                )
     check_outputs([output, faps_path], [source])
     model = load_model(model_path)
     settings = EncoderSettings(

@@ -17,10 +17,9 @@ if TYPE_CHECKING:  # the tracker imports GL, which commands load only once there
 def echo_analysis_statistics(reports: Sequence[FrameReport]) -> None:
     """On stderr, per frame: the Gauss-Newton steps on each pyramid level (coarsest first)
     and the rms temporal difference left on the finest; then the means over the estimated
-    frames (a real video's frame 0 is the intra picture the head was fitted to, not
-    estimated)."""
+    frames (``FrameReport.estimated``)."""
     for k, report in enumerate(reports):
-        if not report.iterations:
+        if not report.estimated:
             click.echo(f"frame {k}: the intra picture, fitted, not estimated", err=True)
             continue
         click.echo(
@@ -29,7 +28,7 @@ def echo_analysis_statistics(reports: Sequence[FrameReport]) -> None:
             f"{report.offset:+.1f}" + (f", held: {report.gave_up}" if report.gave_up else ""),
             err=True,
         )
-    estimated = [report for report in reports if report.iterations]
+    estimated = [report for report in reports if report.estimated]
     if estimated:
         per_level = np.mean([r.iterations for r in estimated], axis=0)
         residuals = [r.residual for r in estimated]

@@ -185,7 +185,7 @@ def analyse(
         progress(1)
     values, reports = track(tracker, frames, start.initial, progress=progress)
     values = np.vstack([start.initial[None], values.reshape(-1, len(start.initial))])
-    return values, [FrameReport(), *reports]
+    return values, [FrameReport(estimated=False), *reports]
 
 
 def encode_parameters(

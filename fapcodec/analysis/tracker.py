@@ -123,6 +123,8 @@ class FrameReport:
     gain: float = 1.0  # of the illumination compensation (synthetic luma x gain + offset)
     offset: float = 0.0
     gave_up: str = ""  # why the estimate was not trusted ("" when it was)
+    # False for a real video's frame 0, the intra picture the head was fitted to
+    estimated: bool = True
 
 
 def synthetic_luma(frame: RenderedFrame) -> np.ndarray:
