@@ -27,7 +27,7 @@ import av
 import numpy as np
 from av.bitstream import BitStreamFilterContext
 
-from fapcodec.quality import psnr
+from fapcodec.quality import mean_psnr, psnr
 
 # SVT-AV1 prints its whole configuration to stderr at every encoder start unless its log
 # level (read when the library first logs) is at most 1, errors only.
@@ -140,8 +140,8 @@ def measure(
         "intra_bytes": int(coded.packet_bytes[0]),
         "inter_kbit_per_s": float(bits[1:].sum()) * float(fps) / max(frames - 1, 1) / 1000,
         "total_kbit_per_s": float(bits.sum()) * float(fps) / frames / 1000,
-        "psnr_db": float(np.mean(full)),
-        "facial_psnr_db": float(np.mean(facial)),
+        "psnr_db": mean_psnr(full),
+        "facial_psnr_db": mean_psnr(facial),
         "encode_frames_per_second": frames / coded.encode_seconds,
     }
 

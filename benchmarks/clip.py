@@ -26,7 +26,7 @@ from benchmarks.classic import Planes
 from fapcodec.coding.statistics import stream_statistics
 from fapcodec.decoder import read_stream_file
 from fapcodec.errors import FapcodecError
-from fapcodec.quality import psnr
+from fapcodec.quality import mean_psnr, psnr
 from fapcodec.video import CIF, Y4MWriter, open_video
 
 FPS = Fraction(25, 2)
@@ -103,6 +103,6 @@ def fapcodec_on_clip(frames: list[Planes], face: np.ndarray, workdir: Path) -> d
         **results,
         "payload_kbit_per_s": stats["payload_kbit_per_s"],
         "total_kbit_per_s": stats["total_kbit_per_s"],
-        "psnr_mean_db": float(np.mean(full)),
-        "facial_psnr_mean_db": float(np.mean(facial)),
+        "psnr_mean_db": mean_psnr(full),
+        "facial_psnr_mean_db": mean_psnr(facial),
     }

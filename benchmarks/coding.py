@@ -31,7 +31,7 @@ from fapcodec.encoder import (
 )
 from fapcodec.facial_area import facial_area_mask
 from fapcodec.model import load_model
-from fapcodec.quality import psnr
+from fapcodec.quality import mean_psnr, psnr
 from fapcodec.render.camera import Camera
 from fapcodec.render.sensitivity import image_sensitivity
 from fapcodec.scene import Scene
@@ -101,9 +101,9 @@ def coding_results(
                     "coded_parameters": len(stats["coded_parameters"]),
                     "entropy_bits_per_frame": stats["symbol_entropy_bits"] / delta_frames,
                     "huffman_bits_per_frame": stats["huffman_bits"] / delta_frames,
-                    "psnr_mean_db": float(np.mean(curve)),
+                    "psnr_mean_db": mean_psnr(curve),
                     "psnr_min_db": float(np.min(curve)),
-                    "facial_psnr_mean_db": float(np.mean(facial)),
+                    "facial_psnr_mean_db": mean_psnr(facial),
                     "reconstruction_exact": bool(np.array_equal(decoded.micro, stream.micro)),
                 }
             )
@@ -113,9 +113,9 @@ def coding_results(
         "size": f"{width}x{height}",
         "default_quality_db": DEFAULT_QUALITY_DB,
         "rows": rows,
-        "analysis_psnr_mean_db": float(np.mean(unquantised)),
+        "analysis_psnr_mean_db": mean_psnr(unquantised),
         "analysis_psnr_min_db": float(np.min(unquantised)),
-        "analysis_facial_psnr_mean_db": float(np.mean(unquantised_facial)),
+        "analysis_facial_psnr_mean_db": mean_psnr(unquantised_facial),
         **timings,
     }
 

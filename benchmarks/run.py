@@ -37,7 +37,7 @@ from fapcodec.encoder import DEFAULT_QUALITY_DB
 from fapcodec.errors import FapcodecError
 from fapcodec.facial_area import facial_area_mask
 from fapcodec.model import load_model
-from fapcodec.quality import psnr
+from fapcodec.quality import differing, mean_psnr, psnr
 from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.synthesis import TABLE1, TALKING_FRAMES, table1, talking
@@ -80,14 +80,16 @@ def talking_run(tracker: Tracker, frames: list[np.ndarray], truth: np.ndarray):
     elapsed = time.perf_counter() - start
     rendered = render_luma(tracker, estimate)
     curve = [psnr(a, b) for a, b in zip(frames, rendered, strict=True)]
-    finite = np.minimum(curve, 99.0)
+    # frame 0, estimated from its own truth, re-renders identically: the figures leave out
+    # such frames (fapcodec.quality.differing), so "the first 10" are frames 1-10
+    shown = differing(curve)
     error = np.abs(estimate - truth)
     return estimate, {
         "frames": len(frames),
-        "median_psnr_db": float(np.median(finite)),
-        "first10_mean_psnr_db": float(finite[:10].mean()),
-        "last10_mean_psnr_db": float(finite[-10:].mean()),
-        "psnr_per_frame_db": [round(float(v), 2) for v in finite],
+        "median_psnr_db": float(np.median(shown)),
+        "first10_mean_psnr_db": mean_psnr(shown[:10]),
+        "last10_mean_psnr_db": mean_psnr(shown[-10:]),
+        "psnr_per_frame_db": [round(float(v), 2) for v in curve],
         "mean_abs_error": {c: float(error[:, i].mean()) for i, c in enumerate(layout.columns)},
         "mean_fap_error_percent": 100 * float(error[:, 3:].mean()),
         "mean_translation_error_mm": float(error[:, :3].mean()),
@@ -104,9 +106,9 @@ def global_only_run(global_only_tracker: Tracker, frames: list[np.ndarray], trut
     """PSNR per frame after the global-motion analysis alone (the paper's Figure 4)."""
     estimate, _ = track(global_only_tracker, frames, truth[0])
     rendered = render_luma(global_only_tracker, estimate)
-    curve = np.minimum([psnr(a, b) for a, b in zip(frames, rendered, strict=True)], 99.0)
+    curve = [psnr(a, b) for a, b in zip(frames, rendered, strict=True)]
     return {
-        "global_only_median_psnr_db": float(np.median(curve)),
+        "global_only_median_psnr_db": float(np.median(differing(curve))),
         "global_only_psnr_per_frame_db": [round(float(v), 2) for v in curve],
     }
 

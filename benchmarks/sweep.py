@@ -24,7 +24,7 @@ import numpy as np
 from benchmarks.run import FPS, render_luma, table1_run, talking_reference, talking_run
 from fapcodec.analysis.tracker import AnalysisSettings, Tracker
 from fapcodec.model import load_model
-from fapcodec.quality import psnr
+from fapcodec.quality import mean_psnr, psnr
 from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.synthesis import talking
@@ -53,9 +53,9 @@ def from_truth_run(tracker: Tracker, frames: list[np.ndarray], truth: np.ndarray
         tracker.light = np.zeros(2)
         estimates.append(tracker.estimate(frames[k], truth[k - 1])[0])
     rendered = render_luma(tracker, np.array(estimates))
-    curve = np.minimum([psnr(frames[k], r) for k, r in zip(picked, rendered, strict=True)], 99.0)
+    curve = [psnr(frames[k], r) for k, r in zip(picked, rendered, strict=True)]
     error = np.abs(np.array(estimates) - truth[list(picked)])[:, 3:]
-    return float(curve.mean()), float(curve.min()), 100 * float(error.mean())
+    return mean_psnr(curve), float(np.min(curve)), 100 * float(error.mean())
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -28,3 +28,23 @@ def psnr(reference: np.ndarray, test: np.ndarray, mask: np.ndarray | None = None
     if mse <= PEAK**2 / 10 ** (MAX_PSNR_DB / 10):
         return MAX_PSNR_DB
     return float(10.0 * np.log10(PEAK**2 / mse))
+
+
+def differing(values) -> np.ndarray:
+    """The per-frame PSNRs of the frames that differ from their reference. An identical
+    frame's capped figure stands for an infinite one: in a mean it would count as
+    MAX_PSNR_DB (the talking head's frame 0, identical after decoding, raised the mean of
+    its 100 frames by 0.5 dB). NaN (an empty mask) is left out too."""
+    values = np.asarray(values, dtype=np.float64)
+    return values[np.isfinite(values) & (values < MAX_PSNR_DB)]
+
+
+def mean_psnr(values) -> float:
+    """The mean PSNR of the frames that differ (:func:`differing`); MAX_PSNR_DB when every
+    frame is identical, NaN when there is no frame."""
+    shown = differing(values)
+    if len(shown):
+        return float(np.mean(shown))
+    return (
+        MAX_PSNR_DB if np.any(np.asarray(values, dtype=np.float64) >= MAX_PSNR_DB) else float("nan")
+    )

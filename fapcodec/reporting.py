@@ -18,7 +18,7 @@ from fapcodec.coding import DecodedStream
 from fapcodec.errors import InputError
 from fapcodec.model import HeadModel
 from fapcodec.params import PARAMETER_TABLE
-from fapcodec.quality import MAX_PSNR_DB, psnr
+from fapcodec.quality import MAX_PSNR_DB, mean_psnr, psnr
 from fapcodec.video import Video, rgb_to_yuv420
 
 _NAMES = {spec.column: spec.name for spec in PARAMETER_TABLE}
@@ -69,17 +69,27 @@ def reference_quality(
             progress(1)
     if next(references, None) is not None:
         raise InputError(f"reference {reference.path} has more than {len(full)} frames")
-    faced = [v for v in face if not math.isnan(v)]
+    face_mean = mean_psnr(face)
     return {
         "reference": str(reference.path),
         "psnr_db": full,
         "face_psnr_db": [None if math.isnan(v) else v for v in face],
-        "psnr_mean_db": float(np.mean(full)),
-        "face_psnr_mean_db": float(np.mean(faced)) if faced else None,
+        # the means leave out the frames identical to the reference (fapcodec.quality)
+        "psnr_mean_db": mean_psnr(full),
+        "face_psnr_mean_db": None if math.isnan(face_mean) else face_mean,
+        "identical_frames": int(np.sum(np.asarray(full) >= MAX_PSNR_DB)),
     }
 
 
 # ---------------------------------------------------------------------------------- text
+
+
+def _identical_note(identical: int) -> str:
+    """The frames the means leave out, if any."""
+    if not identical:
+        return ""
+    frames = "1 frame" if identical == 1 else f"{identical} frames"
+    return f" (left out of the means: {frames} identical to the reference)"
 
 
 def summary_lines(path: Path | str, stats: dict) -> list[str]:
@@ -177,7 +187,8 @@ def report_lines(path: Path | str, report: dict) -> list[str]:
             (
                 "quality",
                 f"luma PSNR against {quality['reference']}: mean {quality['psnr_mean_db']:.2f} "
-                f"dB, facial area {_db(quality['face_psnr_mean_db'])} dB",
+                f"dB, facial area {_db(quality['face_psnr_mean_db'])} dB"
+                + _identical_note(quality["identical_frames"]),
             )
         )
     text = [*summary_lines(path, report), *_labelled(lines)]

@@ -21,7 +21,7 @@ from fapcodec.coding import CodedParameter, parameter_id, read_stream, write_str
 from fapcodec.coding.packets import CHANGE_OFFSET, END, ESCAPE, RUN_BASE
 from fapcodec.coding.quantiser import step_micro
 from fapcodec.coding.statistics import stream_report
-from fapcodec.quality import MAX_PSNR_DB
+from fapcodec.quality import MAX_PSNR_DB, mean_psnr
 from fapcodec.video import Y4MWriter
 
 SIZE = (176, 144)
@@ -43,6 +43,7 @@ DOCUMENTED_KEYS = {
     "active_faps",
 }
 QUALITY_KEYS = {"reference", "psnr_db", "face_psnr_db", "psnr_mean_db", "face_psnr_mean_db"}
+QUALITY_KEYS |= {"identical_frames"}
 
 
 def leftovers(directory) -> list[str]:
@@ -264,7 +265,12 @@ def test_report_measures_the_decoded_quality(gl_checked, talking_clip, tmp_path)
     quality = json.loads(json_path.read_text())["quality"]
     assert set(quality) == QUALITY_KEYS
     assert len(quality["psnr_db"]) == len(quality["face_psnr_db"]) == 6
-    assert quality["psnr_mean_db"] == pytest.approx(np.mean(quality["psnr_db"]))
+    # frame 0 decodes identically: its capped figure stays out of the means
+    identical = [v for v in quality["psnr_db"] if v >= MAX_PSNR_DB]
+    assert quality["identical_frames"] == len(identical) == 1
+    differing = [v for v in quality["psnr_db"] if v < MAX_PSNR_DB]
+    assert quality["psnr_mean_db"] == pytest.approx(np.mean(differing))
+    assert "left out of the means: 1 frame identical to the reference" in result.stdout
     assert quality["psnr_mean_db"] > 40
     # the background is drawn exactly; the error is all on the face
     face = quality["face_psnr_mean_db"]
@@ -282,6 +288,8 @@ def test_the_decoded_video_as_reference_is_identical(gl_checked, talking_clip, t
     assert_ok(run("report", stream, "--reference", decoded, "--json", json_path))
     quality = json.loads(json_path.read_text())["quality"]
     assert quality["psnr_db"] == quality["face_psnr_db"] == [MAX_PSNR_DB] * 6
+    assert quality["psnr_mean_db"] == quality["face_psnr_mean_db"] == MAX_PSNR_DB
+    assert quality["identical_frames"] == 6
 
 
 def test_a_raw_yuv_reference_takes_its_frame_size(gl_checked, talking_clip, tmp_path):
@@ -317,3 +325,11 @@ def test_encode_verbose_prints_the_analysis_of_every_frame(gl_checked, tmp_path)
     quiet = run("encode", clip, "-o", tmp_path / "again.fapc")
     assert_ok(quiet)
     assert not quiet.stderr
+
+
+def test_mean_psnr_leaves_out_identical_frames():
+    # an identical frame's capped 99 dB stands for an infinite figure, not for 99
+    assert mean_psnr([MAX_PSNR_DB, 40.0, 50.0]) == 45.0
+    assert mean_psnr([float("nan"), 30.0]) == 30.0  # an empty facial area
+    assert mean_psnr([MAX_PSNR_DB, MAX_PSNR_DB]) == MAX_PSNR_DB
+    assert np.isnan(mean_psnr([]))
