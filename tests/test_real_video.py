@@ -135,6 +135,26 @@ def test_detected_face_on_a_render_gives_its_pose(gl, model, cif_render):
     assert np.max(np.abs(np.array(fitted.eyes) - true_eyes)) < 4.0
 
 
+@pytest.mark.parametrize("clip", ["woman_glasses_524", "man_webcam_844", "vtc1nw_320x262"])
+def test_detected_eyes_do_not_depend_on_the_face_being_mirrored(clip):
+    """Frame 0 of a development clip and its mirror image: the mirror's eyes are the
+    original's, mirrored (the largest candidate of each half once took a glasses frame's
+    corner for the mirrored woman's eye, 46 pixels from the other instead of 74)."""
+    from fapcodec.video import open_video
+
+    path = require_clips() / f"{clip}.mp4"
+    rgb = next(iter(open_video(path, fps=Fraction(25, 2), size=(352, 288)).frames_rgb()))
+    found, mirrored = (
+        detect_face_points(rgb),
+        detect_face_points(np.ascontiguousarray(rgb[:, ::-1])),
+    )
+    assert found is not None and mirrored is not None
+    width = rgb.shape[1]
+    # the mirror's image-left eye is the original's image-right one, at x -> width - 1 - x
+    back = [(width - 1 - x, y) for x, y in reversed(mirrored.eyes)]
+    assert np.max(np.abs(np.array(back) - np.array(found.eyes))) < 4.0
+
+
 def test_init_points_are_checked():
     points = parse_init_points("150,110, 200,110, 155,170, 195,170")
     assert points.eyes == ((150.0, 110.0), (200.0, 110.0)) and points.source == "given"

@@ -36,6 +36,11 @@ EYE_SIGMA, MOUTH_SIGMA, USER_SIGMA, BOX_SIGMA = 2.0, 3.0, 1.0, 0.08
 SHAPE_PRIOR = {"face_width": 0.08, "face_height": 0.08, "eye_separation": 4.0}
 SHAPE_PRIOR |= {"eye_height": 4.0, "mouth_height": 4.0}
 GAUSS_NEWTON_STEPS = 12
+# The eyes in a Haar face box (the four development clips at CIF: 0.35-0.41 of its width
+# apart, within 0.06 of its width in height and 0.03 of the centre line), with spreads
+EYE_DISTANCE_PER_BOX, EYE_DISTANCE_SPREAD = 0.38, 0.05
+EYE_HEIGHT_SPREAD, EYE_CENTRE_SPREAD = 0.08, 0.08
+EYE_PAIR_MISFIT = 4.0  # squared spreads, summed (two spreads off)
 FACE_WIDTH_PER_EYE_DISTANCE = 2.3
 INIT_POINTS_HINT = "give the eye centres and mouth corners with --init-points"
 
@@ -124,24 +129,52 @@ def detect_face_points(rgb: np.ndarray) -> FacePoints | None:
 
 def _detect_eyes(gray, box):
     """The eye pair in the band of the face box where eyes are, searched enlarged (the
-    cascades need about 20 pixels per eye): one eye in each half, the largest each."""
+    cascades need about 20 pixels per eye): one eye in each half, the largest each, of
+    the plain eye cascade or else of the one for eyes behind glasses. A pair that does not
+    fit a face (:func:`_eye_pair_misfit`) gives way to the best fitting pair of all their
+    candidates."""
     x, y, w, h = box
     top, bottom = y + h // 5, y + (3 * h) // 5
     band = gray[top:bottom, x : x + w]
     scale = max(1.5, 300.0 / w)
     band = cv2.resize(band, None, fx=scale, fy=scale, interpolation=cv2.INTER_CUBIC)
     _, eye, eye_glasses = _cascades()
+    candidates = []
     for cascade in (eye, eye_glasses):
         found = cascade.detectMultiScale(band, 1.05, 3, minSize=(band.shape[1] // 8,) * 2)
         centres = [
             ((ex + ew / 2) / scale + x, (ey + eh / 2) / scale + top, ew) for ex, ey, ew, eh in found
         ]
+        candidates += centres
         left = [c for c in centres if c[0] < x + 0.5 * w]
         right = [c for c in centres if c[0] >= x + 0.5 * w]
         if left and right:
-            pick = [max(side, key=lambda c: c[2]) for side in (left, right)]
-            return tuple((float(cx), float(cy)) for cx, cy, _ in pick)
-    return None
+            pair = [max(side, key=lambda c: c[2])[:2] for side in (left, right)]
+            if _eye_pair_misfit(pair, box) <= EYE_PAIR_MISFIT:
+                return tuple((float(cx), float(cy)) for cx, cy in pair)
+    left = [c[:2] for c in candidates if c[0] < x + 0.5 * w]
+    right = [c[:2] for c in candidates if c[0] >= x + 0.5 * w]
+    if not (left and right):
+        return None
+    pair = min(((a, b) for a in left for b in right), key=lambda p: _eye_pair_misfit(p, box))
+    return tuple((float(cx), float(cy)) for cx, cy in pair)
+
+
+def _eye_pair_misfit(pair, box) -> float:
+    """How far two eye candidates are from a face's eyes in its Haar box, in squared spreads
+    summed: their
+    distance from EYE_DISTANCE_PER_BOX of the box's width, their height difference (a
+    rolled head), the offset of their midpoint from the box's centre line. The largest
+    candidate of each half (the earlier rule) took a glasses frame's corner for the
+    mirrored woman_glasses clip's eye: 46 instead of 74 pixels apart."""
+    (lx, ly), (rx, ry) = pair
+    x, _, w, _ = box
+    distance = np.hypot(rx - lx, ry - ly) / w
+    return float(
+        ((distance - EYE_DISTANCE_PER_BOX) / EYE_DISTANCE_SPREAD) ** 2
+        + ((ry - ly) / (EYE_HEIGHT_SPREAD * w)) ** 2
+        + (((lx + rx) / 2 - (x + w / 2)) / (EYE_CENTRE_SPREAD * w)) ** 2
+    )
 
 
 def _mouth_centre(gray, eyes) -> tuple[float, float]:
