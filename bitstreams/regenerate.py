@@ -12,6 +12,8 @@ picture's sensitivity by rendering, so this needs GL.
 - ``person``: version 1.1 with an ``INTR`` chunk: 6 frames of the talking head at CIF
   encoded as if it were a real person (``--texture video``: the face found and fitted,
   frame 0 the AV1 intra picture), through the whole analysis.
+- ``talking-lit``: version 1.2: ``talking`` with a light that fades and comes back (the
+  gain down to 0.85, the offset up to 3 levels); its CSV has the light's two columns.
 """
 
 from __future__ import annotations
@@ -20,11 +22,19 @@ import hashlib
 from fractions import Fraction
 from pathlib import Path
 
+import numpy as np
+
 from fapcodec.coding import read_stream
-from fapcodec.encoder import EncoderSettings, analyse, encode_parameters, start_analysis
+from fapcodec.encoder import (
+    EncoderSettings,
+    analyse,
+    encode_parameters,
+    light_of,
+    start_analysis,
+)
 from fapcodec.fileio import atomic_output
 from fapcodec.model import load_model
-from fapcodec.params import parameter_csv_text
+from fapcodec.params import ParameterLayout, parameter_csv_text
 from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.synthesis import table1, talking
@@ -48,11 +58,19 @@ def main() -> None:
         ),
     }
     streams["person"] = person(model)
+    streams["talking-lit"] = encode_parameters(
+        Scene(model, Camera.for_size(176, 144)),
+        talking(layout, 30, float(FPS)),
+        FPS,
+        EncoderSettings(refresh_seconds=1.0),
+        light=fading_light(30),
+    )
     files = {f"{name}.fapc": stream.data for name, stream in streams.items()}
     files["talking-damaged.fapc"] = flip_packet_bit(streams["talking"].data)
     for name in list(files):
         decoded = read_stream(files[name])
-        text = parameter_csv_text(layout, decoded.values(layout))
+        shown = ParameterLayout(layout.faps, light=decoded.codes_light)
+        text = parameter_csv_text(shown, decoded.values(shown))
         files[name.replace(".fapc", ".csv")] = text.encode()
         damage = f", damaged frames {decoded.damage}" if decoded.damage else ""
         print(f"{name}: {len(files[name])} bytes, {decoded.header.frame_count} frames{damage}")
@@ -74,8 +92,14 @@ def person(model):
     renderer = Renderer(model, scene.camera)
     frames = [renderer.render_colour(scene.vertices(v)) for v in talking(model.layout, 6, 12.5)]
     start = start_analysis(model, frames[0], texture="video")
-    values, _ = analyse(start, [rgb_to_luma(f) for f in frames])
-    return encode_parameters(start.scene, values, FPS, intra=start.intra)
+    values, reports = analyse(start, [rgb_to_luma(f) for f in frames])
+    return encode_parameters(start.scene, values, FPS, intra=start.intra, light=light_of(reports))
+
+
+def fading_light(frames: int) -> np.ndarray:
+    """(frames, 2) light_gain and light_offset: down to -0.15 and up to 3 levels midway."""
+    fade = np.sin(np.pi * np.arange(frames) / (frames - 1))
+    return np.stack([-0.15 * fade, 3.0 * fade], axis=1)
 
 
 def flip_packet_bit(data: bytes) -> bytes:

@@ -21,6 +21,7 @@ from fapcodec.encoder import (
     EncoderSettings,
     analyse,
     encode_parameters,
+    light_of,
     start_analysis,
     stream_header,
 )
@@ -169,7 +170,7 @@ def encode(
         refresh_seconds=refresh,
         max_payload_kbit_per_s=max_rate or None,
     )
-    intra, note = None, ""
+    intra, light, note = None, None, ""
     with contextlib.ExitStack() as outputs:
         # claimed before the slow analysis, so a bad output path fails at once
         stream_tmp = outputs.enter_context(atomic_output(output))
@@ -201,7 +202,8 @@ def encode(
             if verbose:
                 echo_analysis_statistics(reports)
             note = held_frames_note(reports)
-        stream = encode_parameters(scene, values, fps, settings, intra=intra)
+            light = light_of(reports)
+        stream = encode_parameters(scene, values, fps, settings, intra=intra, light=light)
         stream_tmp.write_bytes(stream.data)
         if faps_tmp is not None:
             faps_tmp.write_text(parameter_csv_text(model.layout, values))

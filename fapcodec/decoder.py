@@ -18,6 +18,7 @@ from fapcodec.errors import BitstreamError, InputError
 from fapcodec.model import HeadModel
 from fapcodec.render.appearance import Photo, photographed_scene
 from fapcodec.scene import Scene
+from fapcodec.video.colour import lit
 
 # Far beyond any FAP stream (a day at 12.5 Hz is a few MB): a larger file is not one.
 MAX_STREAM_BYTES = 1 << 28
@@ -93,7 +94,9 @@ def render_decoded(
 
     shown = decoded_scene(stream, model)
     values = stream.values(model.layout)
-    render_sequence(shown.scene, values, output, stream.header.fps, progress, shown.renderer())
+    render_sequence(
+        shown.scene, values, output, stream.header.fps, progress, shown.renderer(), stream.light()
+    )
 
 
 @dataclass(frozen=True)
@@ -106,6 +109,6 @@ def decoded_pictures(stream: DecodedStream, model: HeadModel) -> Iterator[Decode
     """Every decoded frame as shown, with the facial area it covers (for quality figures)."""
     shown = decoded_scene(stream, model)
     scene, renderer = shown.scene, shown.renderer()
-    for row in stream.values(model.layout):
+    for row, light in zip(stream.values(model.layout), stream.light(), strict=True):
         frame = renderer.render(scene.vertices(row))
-        yield DecodedPicture(rgb=frame.colour_uint8(), face=frame.silhouette)
+        yield DecodedPicture(rgb=lit(frame.colour_uint8(), *light), face=frame.silhouette)

@@ -40,6 +40,7 @@ from fapcodec.coding.stream import MAX_REFRESH_INTERVAL, check_header
 from fapcodec.errors import InputError
 from fapcodec.model import HeadModel
 from fapcodec.model.shape import Shape
+from fapcodec.params import ParameterLayout
 from fapcodec.quality import psnr
 from fapcodec.render.appearance import Photo, photographed_scene
 from fapcodec.render.camera import Camera
@@ -188,6 +189,12 @@ def analyse(
     return values, [FrameReport(estimated=False), *reports]
 
 
+def light_of(reports: Iterable[FrameReport]) -> np.ndarray:
+    """(frames, 2): the light the analysis found in each frame, as a stream codes it
+    (``light_gain`` = gain - 1, ``light_offset`` in levels; fapcodec.params)."""
+    return np.array([(r.gain - 1.0, r.offset) for r in reports], dtype=float).reshape(-1, 2)
+
+
 def encode_parameters(
     scene: Scene,
     values: np.ndarray,
@@ -195,9 +202,11 @@ def encode_parameters(
     settings: EncoderSettings = EncoderSettings(),
     sensitivity: np.ndarray | None = None,
     intra: IntraPicture | None = None,
+    light: np.ndarray | None = None,
 ) -> EncodedStream:
     """Quantise and code ``values`` ((frames, parameters) in the scene's layout), with the
-    intra picture of a real video if given.
+    intra picture of a real video and the light of every frame (:func:`light_of`) if given;
+    the allocation codes the light only where it pays.
 
     ``sensitivity`` (per parameter, see ``image_sensitivity``) is measured by rendering
     unless given. The result holds the stream and the exact values a decoder will get.
@@ -209,21 +218,46 @@ def encode_parameters(
         from fapcodec.render.sensitivity import image_sensitivity
 
         sensitivity = image_sensitivity(scene, values)
+    layout = scene.layout
+    if light is not None:
+        light = np.asarray(light, dtype=float)
+        if light.shape != (len(values), 2) or not np.all(np.isfinite(light)):
+            raise InputError("the light is not two finite numbers for every frame")
+        layout = ParameterLayout(layout.faps, light=True)
+        values = np.hstack([values, light])
+        sensitivity = np.concatenate([sensitivity, _light_sensitivity(scene, values, intra)])
     # with an intra picture, what is coded is the offset from its mapping (docs/FORMAT.md)
     micro = to_micro(values)
     if intra is not None:
-        micro -= intra.mapping_micro(scene.layout)
+        micro -= intra.mapping_micro(layout)
     offsets = from_micro(micro)
     quality = settings.quality_db
     while True:
         mse = target_mse(quality)
-        coded = allocate(offsets, scene.layout, sensitivity, mse, header.refresh_interval)
-        columns = layout_columns(coded, scene.layout)
+        coded = allocate(offsets, layout, sensitivity, mse, header.refresh_interval)
+        columns = layout_columns(coded, layout)
         stream = write_stream(dataclasses.replace(header, coded=coded), micro[:, columns], intra)
         cap = settings.max_payload_kbit_per_s
         if cap is None or quality <= MIN_QUALITY_DB or payload_kbit_per_s(stream) <= cap:
             return stream
         quality -= QUALITY_STEP_DB
+
+
+def _light_sensitivity(scene: Scene, values: np.ndarray, intra: IntraPicture | None):
+    """The mean squared luma change per unit squared of the light's gain (the picture's
+    mean squared luma: the gain scales it) and offset (1: every pixel moves by it), on the
+    intra picture or else the model's render of frame 0."""
+    camera = scene.camera
+    if intra is not None:
+        rgb = decode_picture(intra.picture, camera.width, camera.height)
+    else:
+        from fapcodec.render.renderer import Renderer
+
+        rgb = Renderer(scene.model, camera).render_colour(
+            scene.vertices(values[0, : len(scene.layout)])
+        )
+    luma = rgb_to_luma(rgb).astype(np.float64)
+    return np.array([float(np.mean(luma**2)), 1.0])
 
 
 def payload_kbit_per_s(stream: EncodedStream) -> float:

@@ -121,6 +121,14 @@ PARAMETER_TABLE: tuple[ParameterSpec, ...] = (
 )
 
 TRANSLATIONS: tuple[ParameterSpec, ...] = tuple(p for p in PARAMETER_TABLE if p.fap is None)
+# The light of a real video's frame (docs/FORMAT.md, version 1.2): the decoder shows
+# ``(1 + light_gain) * picture + light_offset`` (offset in 8-bit levels, added to R, G and B),
+# as the analysis estimates it (fapcodec.analysis.tracker, "Illumination"). Not FAPs: a
+# stream numbers them after the table above (71, 72); the ranges are the analysis' limits.
+LIGHT_PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec(None, "light_gain", "-", "brighter", 0.5, 1),
+    ParameterSpec(None, "light_offset", "level", "brighter", 60.0, 1),
+)
 FAPS: dict[int, ParameterSpec] = {p.fap: p for p in PARAMETER_TABLE if p.fap is not None}
 HEAD_ROTATION_FAPS = (48, 49, 50)
 # Unit vectors of the MPEG-4 directions in the model frame (x = face's left, y up, z forward).
@@ -134,14 +142,17 @@ DIRECTION_VECTORS: dict[str, tuple[float, float, float]] = {
 
 
 class ParameterLayout:
-    """The order of parameters in a vector: head translation, then the implemented FAPs."""
+    """The order of parameters in a vector: head translation, then the implemented FAPs;
+    with ``light``, then the light (LIGHT_PARAMETERS), as a stream codes it."""
 
-    def __init__(self, faps: Sequence[int]):
+    def __init__(self, faps: Sequence[int], light: bool = False):
         unknown = [f for f in faps if f not in FAPS]
         if unknown:
             raise ValueError(f"unknown FAP numbers {unknown}")
         self.faps: tuple[int, ...] = tuple(sorted(faps))
+        self.light = light
         self.specs: tuple[ParameterSpec, ...] = TRANSLATIONS + tuple(FAPS[f] for f in self.faps)
+        self.specs += LIGHT_PARAMETERS if light else ()
         self.columns: tuple[str, ...] = tuple(s.column for s in self.specs)
         self._index = {c: i for i, c in enumerate(self.columns)}
         self.ranges = np.array([s.range for s in self.specs])
@@ -198,7 +209,11 @@ def read_parameter_csv(path: Path | str, layout: ParameterLayout) -> np.ndarray:
 
     Any subset of the layout's columns may be present (missing ones are 0). Frames must be
     numbered 0, 1, 2, ... in order. Every problem is an :class:`InputError` naming the line.
+    The light's columns (``decode --faps`` of a stream that codes the light) are read and
+    checked, and left out of a layout without the light.
     """
+    given = layout
+    layout = ParameterLayout(given.faps, light=True)
     path = Path(path)
     text = read_text_file(path, "parameter CSV")
     rows = [r for r in csv.reader(io.StringIO(text))]
@@ -210,7 +225,7 @@ def read_parameter_csv(path: Path | str, layout: ParameterLayout) -> np.ndarray:
     columns = header[1:]
     for name in columns:
         if name not in layout.columns:
-            raise InputError(f"{path}:1: unknown column '{name}' (the model has {_known(layout)})")
+            raise InputError(f"{path}:1: unknown column '{name}' (the model has {_known(given)})")
     duplicates = sorted({c for c in columns if columns.count(c) > 1})
     if duplicates:
         raise InputError(f"{path}:1: column '{duplicates[0]}' appears twice")
@@ -237,7 +252,7 @@ def read_parameter_csv(path: Path | str, layout: ParameterLayout) -> np.ndarray:
         data.append(values)
     if not data:
         raise InputError(f"{path}: no frames after the header")
-    return np.array(data)
+    return np.array(data)[:, : len(given)]
 
 
 def _number(path: Path, line: int, name: str, cell: str) -> float:

@@ -54,7 +54,7 @@ from fapcodec.coding.statistics import stream_statistics
 from fapcodec.coding.stream import MAX_FRAMES
 from fapcodec.decoder import check_model
 from fapcodec.errors import BitstreamError
-from fapcodec.params import parameter_csv_text
+from fapcodec.params import ParameterLayout, parameter_csv_text
 
 BITSTREAMS = Path(__file__).resolve().parents[1] / "bitstreams"
 REPEATABLE = settings(derandomize=True, database=None)  # the same examples on every run
@@ -267,6 +267,50 @@ def test_values_map_the_coded_parameters_into_the_layout(model):
     assert np.count_nonzero(values[:, 4:]) == 0
     # six decimals, exactly: the CSV text is the integer micro-units
     assert f"{values[0, layout.fap_index(3)]:.6f}" == f"{decoded.micro[0, 0] / 1e6:.6f}"
+
+
+def test_the_light_travels_in_a_version_1_2_stream(model):
+    """The light's parameters (71, 72) decode exactly, apart from the model's values, and
+    make the stream version 1.2; a stream of an older minor version may not code them."""
+    coded = [
+        CodedParameter(parameter_id("fap3"), 20),
+        CodedParameter(parameter_id("light_gain"), 30),
+        CodedParameter(parameter_id("light_offset"), 40),
+    ]
+    assert [c.parameter for c in coded[1:]] == [71, 72]
+    micro = np.array([[100_000, 0, 0], [100_000, -80_000, 2_000_000]])
+    encoded = write_stream(header(coded, 2), micro)
+    decoded = read_stream(encoded.data)
+    assert decoded.minor_version == 2
+    np.testing.assert_array_equal(decoded.micro, encoded.micro)
+    gain_step, offset_step = coded[1].step, coded[2].step
+    np.testing.assert_allclose(
+        decoded.light(),
+        [[1.0, 0.0], [1.0 + round(-80_000 / gain_step) * gain_step / 1e6, 2.0]],
+        atol=offset_step / 2e6,
+    )
+    assert decoded.values(model.layout).shape == (2, len(model.layout))  # the light left out
+    with_light = ParameterLayout(model.layout.faps, light=True)
+    values = decoded.values(with_light)
+    assert values[:, -2:] + [1.0, 0.0] == pytest.approx(decoded.light())
+    older = encoded.data[:9] + b"\x01" + encoded.data[10:]
+    with pytest.raises(
+        BitstreamError, match=r"parameter number 71 \(the light\) in a stream of version 1\.1"
+    ):
+        read_stream(older)
+    without = write_stream(header(coded[:1], 2), micro[:, :1])
+    assert read_stream(without.data).minor_version == 0
+    np.testing.assert_array_equal(read_stream(without.data).light(), [[1.0, 0.0]] * 2)
+
+
+def test_lit_moves_the_luma_by_the_gain_and_offset():
+    from fapcodec.video.colour import lit, rgb_to_luma
+
+    rgb = np.random.default_rng(3).integers(40, 200, (8, 8, 3)).astype(np.uint8)
+    shown = lit(rgb, 0.9, 4.0)
+    expected = 0.9 * rgb_to_luma(rgb) + 4.0
+    assert np.abs(rgb_to_luma(shown) - expected).max() <= 0.6  # the RGB rounding
+    assert lit(rgb, 1.0, 0.0) is rgb
 
 
 def test_a_parameter_the_model_lacks_is_a_bitstream_error(model):
@@ -578,5 +622,5 @@ def test_conformance_stream_decodes_bit_for_bit(model, stream_path):
     assert hashlib.sha256(expected.read_bytes()).hexdigest() == sums[expected.name]
     decoded = read_stream(stream_path.read_bytes())
     check_model(decoded.header, model)
-    text = parameter_csv_text(model.layout, decoded.values(model.layout))
-    assert text == expected.read_text()
+    shown = ParameterLayout(model.layout.faps, light=decoded.codes_light)
+    assert parameter_csv_text(shown, decoded.values(shown)) == expected.read_text()

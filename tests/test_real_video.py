@@ -25,6 +25,7 @@ from fapcodec.coding import read_stream, write_stream
 from fapcodec.coding.intra import IntraPicture, decode_picture, encode_picture
 from fapcodec.errors import BitstreamError, InputError
 from fapcodec.model.shape import SHAPE_NAMES, Shape, adapt_model
+from fapcodec.params import read_parameter_csv
 from fapcodec.quality import psnr
 from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
@@ -258,6 +259,33 @@ def test_a_brightness_ramp_is_not_read_as_motion(gl, model):
     assert np.max(np.abs(compensated[:, 3:])) < 0.01
     fooled, _ = track(Tracker(scene, AnalysisSettings(illumination=False)), frames, start)
     assert np.max(np.abs(fooled[:, 3:])) > 5 * max(np.max(np.abs(compensated[:, 3:])), 0.002)
+
+
+def test_a_brightness_ramp_is_coded_and_decoded(gl, cif_render, model, tmp_path):
+    """A still head whose light fades by 20 % over 6 frames: the stream carries the light
+    (version 1.2) and the decoded video fades with it, where without the light every frame
+    would show frame 0's brightness."""
+    from fapcodec.video import open_video
+    from fapcodec.video.colour import lit
+
+    still = cif_render(model.layout.zeros())
+    gains = 1.0 - 0.04 * np.arange(6)
+    clip, stream, decoded = tmp_path / "fade.y4m", tmp_path / "fade.fapc", tmp_path / "out.y4m"
+    _write_clip(clip, [lit(still, g, 0.0) for g in gains])
+    assert_ok(run("encode", clip, "-o", stream, "-q"))
+    coded = read_stream(stream.read_bytes())
+    assert coded.minor_version == 2
+    np.testing.assert_allclose(coded.light()[:, 0], gains, atol=0.01)
+    csv_path = tmp_path / "out.csv"
+    assert_ok(run("decode", stream, "-o", decoded, "--faps", csv_path, "-q"))
+    # every decoded value, the light's too; read back as parameters, the light is left out
+    assert csv_path.read_text().splitlines()[0].endswith(",light_gain,light_offset")
+    assert read_parameter_csv(csv_path, model.layout).shape == (6, len(model.layout))
+    pairs = zip(open_video(clip).frames_luma(), open_video(decoded).frames_luma(), strict=True)
+    quality = [psnr(reference, shown) for reference, shown in pairs]
+    assert min(quality) > 35.0
+    unlit = rgb_to_luma(lit(still, gains[0], 0.0))
+    assert psnr(rgb_to_luma(lit(still, gains[-1], 0.0)), unlit) < 25.0  # what it would be
 
 
 def test_a_frame_hidden_by_an_occluder_is_held_and_tracking_recovers(gl, model):

@@ -120,7 +120,9 @@ REAL_VIDEO_SETTINGS = AnalysisSettings(
 class FrameReport:
     iterations: list[int] = field(default_factory=list)  # per level, coarsest first
     residual: float = 0.0  # rms temporal difference on the finest level at the estimate
-    gain: float = 1.0  # of the illumination compensation (synthetic luma x gain + offset)
+    # of the illumination compensation (synthetic luma x gain + offset); a held frame keeps
+    # the light it started with
+    gain: float = 1.0
     offset: float = 0.0
     gave_up: str = ""  # why the estimate was not trusted ("" when it was)
     # False for a real video's frame 0, the intra picture the head was fitted to
@@ -434,6 +436,7 @@ def track(
                 )
         if report.gave_up:
             tracker.light = light
+            report.gain, report.offset = 1.0 + float(light[0]), float(light[1])
             held += 1
         else:
             held = 0

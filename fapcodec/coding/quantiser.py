@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fapcodec.params import PARAMETER_TABLE, ParameterLayout, ParameterSpec
+from fapcodec.params import LIGHT_PARAMETERS, PARAMETER_TABLE, ParameterLayout, ParameterSpec
 
 MICRO = 1_000_000  # micro-units per CSV unit
 # Step index e -> step in micro-units: four steps per octave, STEP_BASE[e % 4] << e // 4.
@@ -32,19 +32,25 @@ def step_micro(index: int) -> int:
     return STEP_BASE[index % 4] << (index // 4)
 
 
+# What a stream numbers: the parameter table's rows (tx, ty, tz = 0, 1, 2; FAP n = n + 2),
+# then the light (71, 72; docs/FORMAT.md, version 1.2)
+STREAM_PARAMETERS: tuple[ParameterSpec, ...] = PARAMETER_TABLE + LIGHT_PARAMETERS
+FIRST_LIGHT_PARAMETER = len(PARAMETER_TABLE)
+
+
 def limit_micro(spec: ParameterSpec) -> int:
-    """The largest magnitude of a parameter in micro-units: its range (mm) for translations,
-    1 (the normalised range) for FAPs; the parameter CSV accepts nothing beyond."""
+    """The largest magnitude of a parameter in micro-units: its range (mm, levels) for
+    translations and the light, 1 (the normalised range) for FAPs; the parameter CSV
+    accepts nothing beyond."""
     return round((spec.range if spec.fap is None else 1.0) * MICRO)
 
 
 def parameter_id(column: str) -> int:
-    """The parameter's number in the stream: its row in PARAMETER_TABLE (tx, ty, tz = 0, 1,
-    2; FAP n = n + 2)."""
+    """The parameter's number in the stream: its row in STREAM_PARAMETERS."""
     return _IDS[column]
 
 
-_IDS = {spec.column: k for k, spec in enumerate(PARAMETER_TABLE)}
+_IDS = {spec.column: k for k, spec in enumerate(STREAM_PARAMETERS)}
 
 
 def to_micro(values: np.ndarray) -> np.ndarray:
@@ -61,13 +67,13 @@ def from_micro(micro: np.ndarray) -> np.ndarray:
 class CodedParameter:
     """How one parameter is coded: which, its quantiser step, and its predictor."""
 
-    parameter: int  # row in PARAMETER_TABLE
+    parameter: int  # row in STREAM_PARAMETERS
     step_index: int
     order: int = PREDICT_PREVIOUS
 
     @property
     def spec(self) -> ParameterSpec:
-        return PARAMETER_TABLE[self.parameter]
+        return STREAM_PARAMETERS[self.parameter]
 
     @property
     def step(self) -> int:

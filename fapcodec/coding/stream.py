@@ -34,9 +34,11 @@ from fapcodec.coding.packets import (
     write_refresh_packet,
 )
 from fapcodec.coding.quantiser import (
+    FIRST_LIGHT_PARAMETER,
     PREDICT_LINEAR,
     PREDICT_PREVIOUS,
     STEP_INDEX_LIMIT,
+    STREAM_PARAMETERS,
     ClosedLoop,
     CodedParameter,
     from_micro,
@@ -44,12 +46,14 @@ from fapcodec.coding.quantiser import (
     limit_micro,
 )
 from fapcodec.errors import BitstreamError, InputError
-from fapcodec.params import PARAMETER_TABLE, ParameterLayout
+from fapcodec.params import ParameterLayout
 from fapcodec.render.camera import Camera
 
 SIGNATURE = b"\x89FAP\r\n\x1a\n"
-# minor 1 adds the INTR chunk (real video); a stream without it is written as 1.0
-MAJOR_VERSION, MINOR_VERSION = 1, 1
+# minor 1 adds the INTR chunk (real video), minor 2 the light's parameters (71, 72); a
+# stream is written with the lowest minor version that holds what it carries
+MAJOR_VERSION, MINOR_VERSION = 1, 2
+LIGHT_MINOR_VERSION, INTRA_MINOR_VERSION = 2, 1
 HEAD, INTRA, PACKETS = b"HEAD", b"INTR", b"PKTS"
 CHUNK_OVERHEAD = 12  # u32 length, 4-byte type, u32 CRC-32
 
@@ -105,18 +109,38 @@ class Reconstruction:
     def values(self, layout: ParameterLayout) -> np.ndarray:
         """(frames, parameters) in ``layout``'s columns; parameters not coded are 0. With an
         intra picture the coded values are offsets from its mapping parameters, so frame 0
-        can show the mapping exactly whatever the steps."""
+        can show the mapping exactly whatever the steps. The light's parameters fill the
+        light columns of a layout that has them and are left out of one that has not
+        (:meth:`light` gives them as the decoder applies them)."""
+        wanted = [
+            k
+            for k, c in enumerate(self.header.coded)
+            if layout.light or c.parameter < FIRST_LIGHT_PARAMETER
+        ]
         try:
-            columns = layout_columns(self.header.coded, layout)
+            columns = layout_columns([self.header.coded[k] for k in wanted], layout)
         except KeyError as exc:
             raise BitstreamError(
                 f"the stream codes {exc.args[0]}, which this head model does not have"
             ) from None
         micro = np.zeros((self.header.frame_count, len(layout)), np.int64)
-        micro[:, columns] = self.micro
+        micro[:, columns] = self.micro[:, wanted]
         if self.intra is not None:
             micro += self.intra.mapping_micro(layout)
         return from_micro(micro)
+
+    @property
+    def codes_light(self) -> bool:
+        return any(c.parameter >= FIRST_LIGHT_PARAMETER for c in self.header.coded)
+
+    def light(self) -> np.ndarray:
+        """(frames, 2): the gain (1 + light_gain) and the offset (levels) each frame is
+        shown with; 1 and 0 where the stream codes no light."""
+        micro = np.zeros((self.header.frame_count, 2), np.int64)
+        for k, c in enumerate(self.header.coded):
+            if c.parameter >= FIRST_LIGHT_PARAMETER:
+                micro[:, c.parameter - FIRST_LIGHT_PARAMETER] = self.micro[:, k]
+        return from_micro(micro) + np.array([1.0, 0.0])
 
 
 @dataclass
@@ -168,13 +192,19 @@ def write_stream(
     data = b"".join(
         [
             SIGNATURE,
-            bytes([MAJOR_VERSION, 0 if intra is None else MINOR_VERSION]),
+            bytes([MAJOR_VERSION, _minor_version(header, intra)]),
             chunk(HEAD, head),
             b"" if intra is None else chunk(INTRA, pack_intra(intra)),
             chunk(PACKETS, b"".join(segments)),
         ]
     )
     return EncodedStream(header, levels * loop.steps, intra, data)
+
+
+def _minor_version(header: StreamHeader, intra: IntraPicture | None) -> int:
+    if any(c.parameter >= FIRST_LIGHT_PARAMETER for c in header.coded):  # codes_light
+        return LIGHT_MINOR_VERSION
+    return 0 if intra is None else INTRA_MINOR_VERSION
 
 
 def chunk(chunk_type: bytes, data: bytes) -> bytes:
@@ -307,7 +337,7 @@ def read_stream(data: bytes) -> DecodedStream:
             head = chunk_data
         elif chunk_type == PACKETS:
             packets = chunk_data  # damage inside is found per segment and concealed
-        elif chunk_type == INTRA and minor >= 1:
+        elif chunk_type == INTRA and minor >= INTRA_MINOR_VERSION:
             if intra is not None:
                 raise BitstreamError("the stream has two 'INTR' chunks")
             if not crc_ok:
@@ -321,7 +351,7 @@ def read_stream(data: bytes) -> DecodedStream:
             skipped.append(name)
     if packets is None:
         raise BitstreamError("the stream is truncated: no packet data")
-    header, code, first, table = _parse_head(head, len(packets))
+    header, code, first, table = _parse_head(head, len(packets), minor)
     decoded = _decode_packets(header, code, first, table, packets)
     decoded.intra = intra
     decoded.file_bytes = len(data)
@@ -361,7 +391,7 @@ class _Segment:
     crc: int
 
 
-def _parse_head(head: bytes, packet_bytes: int):
+def _parse_head(head: bytes, packet_bytes: int, minor: int):
     if len(head) < _FIXED.size + 1:
         raise BitstreamError("the header is truncated")
     (width, height, fps_num, fps_den, frames, fx, fy, x0, y0, refresh, check_bits) = (
@@ -401,10 +431,11 @@ def _parse_head(head: bytes, packet_bytes: int):
     _require(name.isprintable(), "the model name holds control characters")
     count = head[offset]
     offset += 1
-    _require(count <= len(PARAMETER_TABLE), f"{count} coded parameters")
+    _require(count <= len(STREAM_PARAMETERS), f"{count} coded parameters")
     _require(offset + 2 * count <= len(head), "the header is truncated")
     coded = tuple(
-        _coded_parameter(head[offset + 2 * k], head[offset + 2 * k + 1]) for k in range(count)
+        _coded_parameter(head[offset + 2 * k], head[offset + 2 * k + 1], minor)
+        for k in range(count)
     )
     _require(len({c.parameter for c in coded}) == count, "a parameter is coded twice")
     header = StreamHeader(
@@ -429,8 +460,12 @@ def _parse_head(head: bytes, packet_bytes: int):
     return header, code, first, table
 
 
-def _coded_parameter(parameter: int, step_code: int) -> CodedParameter:
-    _require(parameter < len(PARAMETER_TABLE), f"unknown parameter number {parameter}")
+def _coded_parameter(parameter: int, step_code: int, minor: int) -> CodedParameter:
+    _require(parameter < len(STREAM_PARAMETERS), f"unknown parameter number {parameter}")
+    _require(
+        parameter < FIRST_LIGHT_PARAMETER or minor >= LIGHT_MINOR_VERSION,
+        f"parameter number {parameter} (the light) in a stream of version 1.{minor}",
+    )
     index = step_code & (STEP_INDEX_LIMIT - 1)
     order = PREDICT_LINEAR if step_code & 0x80 else PREDICT_PREVIOUS
     coded = CodedParameter(parameter, index, order)

@@ -11,6 +11,7 @@ import numpy as np
 from fapcodec.render.renderer import Renderer
 from fapcodec.scene import Scene
 from fapcodec.video import open_video_writer
+from fapcodec.video.colour import lit
 
 
 def render_sequence(
@@ -20,12 +21,15 @@ def render_sequence(
     fps: Fraction,
     progress: Callable[[int], None] | None = None,
     renderer: Renderer | None = None,
+    light: np.ndarray | None = None,
 ) -> None:
     """Render every row of ``values`` and write the frames to ``output`` (atomically),
-    with ``renderer`` if given (one showing a person's photo) or the model's own texture."""
+    with ``renderer`` if given (one showing a person's photo) or the model's own texture,
+    and under ``light`` ((frames, 2) gain and offset, ``DecodedStream.light``) if given."""
     renderer = renderer or Renderer(scene.model, scene.camera)
     with open_video_writer(output, scene.camera.width, scene.camera.height, fps) as writer:
-        for row in values:
-            writer.write(renderer.render_colour(scene.vertices(row)))
+        for k, row in enumerate(values):
+            picture = renderer.render_colour(scene.vertices(row))
+            writer.write(picture if light is None else lit(picture, *light[k]))
             if progress:
                 progress(1)

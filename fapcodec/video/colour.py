@@ -38,6 +38,17 @@ def rgb_to_luma(rgb: np.ndarray) -> np.ndarray:
     return luma.astype(np.float32)
 
 
+def lit(rgb: np.ndarray, gain: float, offset: float) -> np.ndarray:
+    """``rgb`` (uint8) under another light: its luma becomes ``gain * Y + offset`` (the
+    analysis' illumination model, fapcodec.analysis.tracker), R, G and B changing alike,
+    so that colours keep their hue; uint8, rounded and clipped."""
+    if gain == 1.0 and offset == 0.0:
+        return rgb
+    # Y = 16 + (Y weights) . RGB with weights summing to 219/255
+    shift = ((gain - 1.0) * _OFFSET[0] + offset) * 255.0 / 219.0
+    return _to_uint8(rgb.astype(np.float32) * np.float32(gain) + np.float32(shift))
+
+
 def rgb_to_yuv420(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Y, U (Cb), V (Cr) uint8 planes; chroma is the mean of each 2x2 block (JPEG siting)."""
     _check_rgb(rgb)
