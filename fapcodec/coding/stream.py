@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import struct
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 
@@ -131,7 +131,7 @@ class Reconstruction:
 
     @property
     def codes_light(self) -> bool:
-        return any(c.parameter >= FIRST_LIGHT_PARAMETER for c in self.header.coded)
+        return _codes_light(self.header.coded)
 
     def light(self) -> np.ndarray:
         """(frames, 2): the gain (1 + light_gain) and the offset (levels) each frame is
@@ -201,8 +201,12 @@ def write_stream(
     return EncodedStream(header, levels * loop.steps, intra, data)
 
 
+def _codes_light(coded: Sequence[CodedParameter]) -> bool:
+    return any(c.parameter >= FIRST_LIGHT_PARAMETER for c in coded)
+
+
 def _minor_version(header: StreamHeader, intra: IntraPicture | None) -> int:
-    if any(c.parameter >= FIRST_LIGHT_PARAMETER for c in header.coded):  # codes_light
+    if _codes_light(header.coded):
         return LIGHT_MINOR_VERSION
     return 0 if intra is None else INTRA_MINOR_VERSION
 
