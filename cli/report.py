@@ -61,7 +61,8 @@ def report(stream_path: Path, reference_path, input_size, json_path, plot_path, 
     The JSON holds every key of `fapcodec info --json` plus bits_per_frame,
     refresh_packets, parameters, symbol_histogram, coding_efficiency, active_faps (the
     decoded tracks of the FAPs that vary most) and, with --reference, quality (psnr_db,
-    face_psnr_db, psnr_mean_db, face_psnr_mean_db).
+    face_psnr_db, psnr_mean_db, face_psnr_mean_db, identical_frames: the means leave out
+    frames identical to the reference).
 
     \b
     Example:

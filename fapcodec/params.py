@@ -28,7 +28,9 @@ class ParameterSpec:
 
     fap: int | None
     name: str
-    unit: str  # FAPU name (MNS, MW, ENS, ES, IRISD, AU) or "mm" for head translation
+    # FAPU name (MNS, MW, ENS, ES, IRISD, AU), "mm" for head translation, "relative" and
+    # "level" (8-bit luma) for the light
+    unit: str
     direction: str  # the MPEG-4 direction of positive values
     range: float  # largest magnitude, in units of ``unit``; normalised values are value / range
     step: int  # MPEG-4 default quantiser step, in units of ``unit``
@@ -126,7 +128,7 @@ TRANSLATIONS: tuple[ParameterSpec, ...] = tuple(p for p in PARAMETER_TABLE if p.
 # as the analysis estimates it (fapcodec.analysis.tracker, "Illumination"). Not FAPs: a
 # stream numbers them after the table above (71, 72); the ranges are the analysis' limits.
 LIGHT_PARAMETERS: tuple[ParameterSpec, ...] = (
-    ParameterSpec(None, "light_gain", "-", "brighter", 0.5, 1),
+    ParameterSpec(None, "light_gain", "relative", "brighter", 0.5, 1),
     ParameterSpec(None, "light_offset", "level", "brighter", 60.0, 1),
 )
 FAPS: dict[int, ParameterSpec] = {p.fap: p for p in PARAMETER_TABLE if p.fap is not None}

@@ -84,6 +84,13 @@ def reference_quality(
 # ---------------------------------------------------------------------------------- text
 
 
+def _light_text(light: dict | None) -> str:
+    if light is None:
+        return "not coded (every frame shown as rendered)"
+    (g0, g1), (o0, o1) = light["gain"], light["offset"]
+    return f"gain {g0:.3f} to {g1:.3f}, offset {o0:+.1f} to {o1:+.1f} levels"
+
+
 def _identical_note(identical: int) -> str:
     """The frames the means leave out, if any."""
     if not identical:
@@ -139,6 +146,7 @@ def summary_lines(path: Path | str, stats: dict) -> list[str]:
         ),
         ("header", f"{stats['header_bytes']} bytes"),
         *([("intra", _intra_text(stats["intra"]))] if stats.get("intra") else []),
+        ("light", _light_text(stats["light"])),
     ]
     if stats["skipped_chunks"]:
         lines.append(("skipped", ", ".join(stats["skipped_chunks"])))

@@ -624,3 +624,17 @@ def test_conformance_stream_decodes_bit_for_bit(model, stream_path):
     check_model(decoded.header, model)
     shown = ParameterLayout(model.layout.faps, light=decoded.codes_light)
     assert parameter_csv_text(shown, decoded.values(shown)) == expected.read_text()
+
+
+def test_info_tells_the_light_a_stream_shows_its_frames_under():
+    lit = stream_statistics(read_stream((BITSTREAMS / "talking-lit.fapc").read_bytes()))
+    assert lit["version"] == "1.2"
+    gain, offset = lit["light"]["gain"], lit["light"]["offset"]
+    # the conformance stream fades to a gain of 0.85 and an offset of 3 levels, and back
+    assert gain[0] == pytest.approx(0.85, abs=0.01) and gain[1] == 1.0
+    assert offset[0] == 0.0 and offset[1] == pytest.approx(3.0, abs=1.3)  # a 2.5-level step
+    units = {c["parameter"]: c["unit"] for c in lit["coded_parameters"]}
+    assert (units["light_gain"], units["light_offset"], units["tx"]) == ("relative", "level", "mm")
+    assert units["fap3"] == "range"
+    plain = stream_statistics(read_stream((BITSTREAMS / "talking.fapc").read_bytes()))
+    assert plain["light"] is None

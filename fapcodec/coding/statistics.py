@@ -50,7 +50,7 @@ def stream_statistics(stream: DecodedStream) -> dict:
             {
                 "parameter": c.spec.column,
                 "step": c.step / 1e6,
-                "unit": "mm" if c.spec.fap is None else "range",
+                "unit": "range" if c.spec.fap is not None else c.spec.unit,
                 "predictor": "linear" if c.order == PREDICT_LINEAR else "previous",
             }
             for c in header.coded
@@ -84,6 +84,16 @@ def stream_statistics(stream: DecodedStream) -> dict:
             "codec": "AV1",
             "shape": stream.intra.shape_values().as_dict(),
         },
+        # the gain and offset (levels) the frames are shown under, least and most
+        "light": _light_ranges(stream) if stream.codes_light else None,
+    }
+
+
+def _light_ranges(stream: DecodedStream) -> dict:
+    gain, offset = stream.light().T
+    return {
+        "gain": [float(gain.min()), float(gain.max())],
+        "offset": [float(offset.min()), float(offset.max())],
     }
 
 
