@@ -34,7 +34,7 @@ from fapcodec.encoder import (
 )
 from fapcodec.fileio import atomic_output
 from fapcodec.model import load_model
-from fapcodec.params import ParameterLayout, parameter_csv_text
+from fapcodec.params import parameter_csv_text
 from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.synthesis import table1, talking
@@ -69,7 +69,7 @@ def main() -> None:
     files["talking-damaged.fapc"] = flip_packet_bit(streams["talking"].data)
     for name in list(files):
         decoded = read_stream(files[name])
-        shown = ParameterLayout(layout.faps, light=decoded.codes_light)
+        shown = layout.with_light(decoded.codes_light)
         text = parameter_csv_text(shown, decoded.values(shown))
         files[name.replace(".fapc", ".csv")] = text.encode()
         damage = f", damaged frames {decoded.damage}" if decoded.damage else ""

@@ -12,7 +12,7 @@ from fapcodec.decoder import read_stream_file, render_decoded
 from fapcodec.errors import InputError
 from fapcodec.fileio import atomic_output, check_outputs
 from fapcodec.model import load_model
-from fapcodec.params import ParameterLayout, parameter_csv_text
+from fapcodec.params import parameter_csv_text
 
 from .common import OutputPath, echo_damage, frames_phrase, model_option, progress_bar, quiet_option
 
@@ -61,7 +61,7 @@ def decode(stream_path: Path, output, faps_path, model_path, quiet):
                 render_decoded(stream, model, output, progress=bar.update)
         if faps_tmp is not None:
             # with the light's columns when the stream codes it: every decoded value
-            shown = ParameterLayout(model.layout.faps, light=stream.codes_light)
+            shown = model.layout.with_light(stream.codes_light)
             faps_tmp.write_text(parameter_csv_text(shown, stream.values(shown)))
     written = " and ".join(str(p) for p in (output, faps_path) if p is not None)
     click.echo(

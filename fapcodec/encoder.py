@@ -40,7 +40,6 @@ from fapcodec.coding.stream import MAX_REFRESH_INTERVAL, check_header
 from fapcodec.errors import InputError
 from fapcodec.model import HeadModel
 from fapcodec.model.shape import Shape
-from fapcodec.params import ParameterLayout
 from fapcodec.quality import psnr
 from fapcodec.render.appearance import Photo, photographed_scene
 from fapcodec.render.camera import Camera
@@ -223,7 +222,7 @@ def encode_parameters(
         light = np.asarray(light, dtype=float)
         if light.shape != (len(values), 2) or not np.all(np.isfinite(light)):
             raise InputError("the light is not two finite numbers for every frame")
-        layout = ParameterLayout(layout.faps, light=True)
+        layout = layout.with_light()
         values = np.hstack([values, light])
         sensitivity = np.concatenate([sensitivity, _light_sensitivity(scene, values, intra)])
     # with an intra picture, what is coded is the offset from its mapping (docs/FORMAT.md)

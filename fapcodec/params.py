@@ -126,8 +126,8 @@ TRANSLATIONS: tuple[ParameterSpec, ...] = tuple(p for p in PARAMETER_TABLE if p.
 # The light of an analysed video's frame (docs/FORMAT.md, version 1.2): the decoder shows
 # each picture with its luma at ``(1 + light_gain) Y + light_offset`` (8-bit levels;
 # fapcodec.video.colour.lit), as the analysis estimates it (fapcodec.analysis.tracker,
-# "Illumination"). Not FAPs: a
-# stream numbers them after the table above (71, 72); the ranges are the analysis' limits.
+# "Illumination"). Not FAPs: a stream numbers them after the table above (71, 72); the
+# ranges are the analysis' limits.
 LIGHT_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(None, "light_gain", "relative", "brighter", 0.5, 1),
     ParameterSpec(None, "light_offset", "level", "brighter", 60.0, 1),
@@ -159,6 +159,10 @@ class ParameterLayout:
         self.columns: tuple[str, ...] = tuple(s.column for s in self.specs)
         self._index = {c: i for i, c in enumerate(self.columns)}
         self.ranges = np.array([s.range for s in self.specs])
+
+    def with_light(self, light: bool = True) -> ParameterLayout:
+        """The same parameters, with the light's two columns at the end or without them."""
+        return ParameterLayout(self.faps, light=light)
 
     def __len__(self) -> int:
         return len(self.specs)
@@ -215,8 +219,7 @@ def read_parameter_csv(path: Path | str, layout: ParameterLayout) -> np.ndarray:
     The light's columns (``decode --faps`` of a stream that codes the light) are read and
     checked, and left out of a layout without the light.
     """
-    given = layout
-    layout = ParameterLayout(given.faps, light=True)
+    wanted, layout = layout, layout.with_light()
     path = Path(path)
     text = read_text_file(path, "parameter CSV")
     rows = [r for r in csv.reader(io.StringIO(text))]
@@ -228,7 +231,7 @@ def read_parameter_csv(path: Path | str, layout: ParameterLayout) -> np.ndarray:
     columns = header[1:]
     for name in columns:
         if name not in layout.columns:
-            raise InputError(f"{path}:1: unknown column '{name}' (the model has {_known(given)})")
+            raise InputError(f"{path}:1: unknown column '{name}' (the model has {_known(wanted)})")
     duplicates = sorted({c for c in columns if columns.count(c) > 1})
     if duplicates:
         raise InputError(f"{path}:1: column '{duplicates[0]}' appears twice")
@@ -255,7 +258,7 @@ def read_parameter_csv(path: Path | str, layout: ParameterLayout) -> np.ndarray:
         data.append(values)
     if not data:
         raise InputError(f"{path}: no frames after the header")
-    return np.array(data)[:, : len(given)]
+    return np.array(data)[:, : len(wanted)]
 
 
 def _number(path: Path, line: int, name: str, cell: str) -> float:
