@@ -44,10 +44,12 @@ def clip_results(clip: Path, workdir: Path) -> dict:
             return {"failure": f"{step}: exit {run.returncode}, {lines[-1]}"}
         outputs[step] = run.output
     figures = json.loads(report.read_text())
-    held = re.search(r"held (\d+) frames", outputs["encode"])
+    held = re.search(r"held (\d+) frames?", outputs["encode"])
+    found = re.search(r"found the face again in (\d+) frames?", outputs["encode"])
     return {
         "frames": figures["frames"],
         "held_frames": int(held.group(1)) if held else 0,
+        "reacquired_frames": int(found.group(1)) if found else 0,
         "payload_kbit_per_s": figures["payload_kbit_per_s"],
         "total_kbit_per_s": figures["total_kbit_per_s"],
         "facial_psnr_mean_db": figures["quality"]["face_psnr_mean_db"],
@@ -59,8 +61,8 @@ def clip_results(clip: Path, workdir: Path) -> dict:
 def print_table(results: dict[str, dict]) -> None:
     print("Real clips at CIF 12.5 Hz, fapcodec defaults: encode, then report --reference")
     print(
-        f"{'clip':28} {'frames':>6} {'held':>4} {'payload kbit/s':>14} {'total kbit/s':>12} "
-        f"{'facial dB':>9} {'full dB':>7} {'encode s':>8}  target"
+        f"{'clip':28} {'frames':>6} {'held':>4} {'found':>5} {'payload kbit/s':>14} "
+        f"{'total kbit/s':>12} {'facial dB':>9} {'full dB':>7} {'encode s':>8}  target"
     )
     for name, r in results.items():
         if "failure" in r:
@@ -71,7 +73,8 @@ def print_table(results: dict[str, dict]) -> None:
             and r["facial_psnr_mean_db"] >= TARGET_FACIAL_DB
         )
         print(
-            f"{name:28} {r['frames']:6d} {r['held_frames']:4d} {r['payload_kbit_per_s']:14.3f} "
+            f"{name:28} {r['frames']:6d} {r['held_frames']:4d} {r['reacquired_frames']:5d} "
+            f"{r['payload_kbit_per_s']:14.3f} "
             f"{r['total_kbit_per_s']:12.2f} {r['facial_psnr_mean_db']:9.2f} "
             f"{r['psnr_mean_db']:7.2f} {r['encode_seconds']:8.1f}  {'met' if met else '-'}"
         )

@@ -29,7 +29,7 @@ from .common import (
     quiet_option,
     texture_option,
 )
-from .verbose import echo_analysis_statistics, held_frames_note
+from .verbose import echo_analysis_statistics, tracking_note
 
 
 @click.command()
@@ -136,5 +136,5 @@ def analyze(
     steps = np.mean([sum(r.iterations) for r in reports if r.estimated] or [0])
     click.echo(
         f"analysed {frames_phrase(len(values))} ({steps:.1f} steps per frame, texture "
-        f"{start.texture}){held_frames_note(reports)} -> {faps_path}"
+        f"{start.texture}){tracking_note(reports)} -> {faps_path}"
     )

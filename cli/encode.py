@@ -47,7 +47,7 @@ from .common import (
     quiet_option,
     texture_option,
 )
-from .verbose import echo_analysis_statistics, held_frames_note
+from .verbose import echo_analysis_statistics, tracking_note
 
 # what only the analysis of a video uses: refused for a parameter file, not ignored
 VIDEO_ONLY_OPTIONS = ("faps_path", "input_size", "texture", "init_points", "intra_crf")
@@ -201,7 +201,7 @@ def encode(
                 values, reports = analyse(start, video.frames_luma(), progress=bar.update)
             if verbose:
                 echo_analysis_statistics(reports)
-            note = held_frames_note(reports)
+            note = tracking_note(reports)
             light = light_of(reports)
         stream = encode_parameters(scene, values, fps, settings, intra=intra, light=light)
         stream_tmp.write_bytes(stream.data)

@@ -25,7 +25,9 @@ def echo_analysis_statistics(reports: Sequence[FrameReport]) -> None:
         click.echo(
             f"frame {k}: iterations per level {' '.join(map(str, report.iterations))}, "
             f"residual {report.residual:.2f}, light gain {report.gain:.3f} offset "
-            f"{report.offset:+.1f}" + (f", held: {report.gave_up}" if report.gave_up else ""),
+            f"{report.offset:+.1f}"
+            + (", the face found again" if report.reacquired else "")
+            + (f", held: {report.gave_up}" if report.gave_up else ""),
             err=True,
         )
     estimated = [report for report in reports if report.estimated]
@@ -40,10 +42,15 @@ def echo_analysis_statistics(reports: Sequence[FrameReport]) -> None:
         )
 
 
-def held_frames_note(reports: Sequence[FrameReport]) -> str:
-    """'' when every frame's estimate was trusted, else how many were held and why."""
+def tracking_note(reports: Sequence[FrameReport]) -> str:
+    """'' when every frame was tracked from the previous one and trusted; else how many
+    frames were held and why, and in how many the face detector found the face again."""
     held = [k for k, report in enumerate(reports) if report.gave_up]
-    if not held:
-        return ""
-    first = reports[held[0]].gave_up
-    return f"; held {frames_phrase(len(held))} (first: frame {held[0]}, {first})"
+    found = [k for k, report in enumerate(reports) if report.reacquired]
+    note = ""
+    if held:
+        first = reports[held[0]].gave_up
+        note += f"; held {frames_phrase(len(held))} (first: frame {held[0]}, {first})"
+    if found:
+        note += f"; found the face again in {frames_phrase(len(found))} (first: frame {found[0]})"
+    return note

@@ -173,6 +173,7 @@ def analyse(
     In a real video frame 0 is the intra picture itself, mapped onto the model at
     ``start.initial``: it is not estimated (the estimate could only move away from the
     mapping it defines)."""
+    from fapcodec.analysis.reacquire import Reacquirer
     from fapcodec.analysis.tracker import FrameReport, Tracker, track
 
     tracker = Tracker(start.scene, settings or start.settings, start.photo, start.backdrop)
@@ -183,7 +184,8 @@ def analyse(
         raise InputError("the video holds no frames")
     if progress:
         progress(1)
-    values, reports = track(tracker, frames, start.initial, progress=progress)
+    reacquirer = Reacquirer(start.scene, start.initial)
+    values, reports = track(tracker, frames, start.initial, progress, reacquirer)
     values = np.vstack([start.initial[None], values.reshape(-1, len(start.initial))])
     return values, [FrameReport(estimated=False), *reports]
 

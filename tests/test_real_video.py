@@ -309,6 +309,47 @@ def test_a_frame_hidden_by_an_occluder_is_held_and_tracking_recovers(gl, model):
     assert error[:3].max() < 0.1 and error[3:].max() < 0.025, error
 
 
+def test_the_head_placed_on_detected_points_takes_their_pose(model):
+    """Eyes and mouth centre seen at a known translation and roll: the head placed on them
+    has that pose, the rest of the reference, and is lost where it started."""
+    from fapcodec.analysis.reacquire import Reacquirer
+
+    layout = model.layout
+    reference = params_with(layout, fap3=0.1)  # an open jaw the placement keeps
+    reacquirer = Reacquirer(Scene(model, Camera.for_size(352, 288)), reference)
+    truth = params_with(layout, tx=25.0, ty=-10.0, tz=15.0, fap50=0.08, fap3=0.1)
+    features = reacquirer.feature_pixels(truth)
+    points = FacePoints(eyes=tuple(map(tuple, features[:2])), mouth=(features[2:].mean(0),))
+    placed = reacquirer.placed_on(points)
+    np.testing.assert_allclose(placed[:3], truth[:3], atol=0.05)
+    np.testing.assert_allclose(placed[3:], truth[3:], atol=1e-4)
+    assert reacquirer.lost(points, reference) and not reacquirer.lost(points, placed)
+
+
+def test_a_lost_track_is_found_again_by_the_face_detector(gl, model):
+    """The estimate starts a head's width off the face, which the coarse-to-fine steps do
+    not bridge; with the face detector's restart the frame's estimate is the truth."""
+    from fapcodec.analysis.reacquire import Reacquirer
+    from fapcodec.analysis.tracker import Tracker, synthetic_luma, track
+    from fapcodec.render.renderer import Renderer
+
+    layout = model.layout
+    scene = Scene(model, Camera.for_size(352, 288))
+    renderer = Renderer(model, scene.camera)
+    truth = params_with(layout, tx=15.0, ty=5.0, fap3=0.05)
+    frames = [synthetic_luma(renderer.render(scene.vertices(truth)))] * 2
+    lost = params_with(layout, tx=-85.0)
+    values, _ = track(Tracker(scene), frames, lost)
+    assert np.abs(values[-1, 0] - truth[0]) > 20.0  # what the restart is for
+    reacquirer = Reacquirer(scene, layout.zeros())
+    values, reports = track(Tracker(scene), frames, lost, reacquirer=reacquirer)
+    assert reports[0].reacquired and not reports[1].reacquired
+    assert not any(r.gave_up for r in reports)
+    # measured: 0.011 mm, 0.8 % of a FAP's range at worst (without the restart: 95 mm off)
+    error = np.abs(values - truth)
+    assert error[:, :3].max() < 0.2 and error[:, 3:].max() < 0.03, error
+
+
 def test_a_head_that_partly_leaves_the_picture_is_tracked_out_and_back(gl, model):
     """The head slides until only 36 % of it is in view, then comes back, the jaw moving:
     no frame is given up and the estimates stay on the truth."""

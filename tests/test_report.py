@@ -333,3 +333,20 @@ def test_mean_psnr_leaves_out_identical_frames():
     assert mean_psnr([float("nan"), 30.0]) == 30.0  # an empty facial area
     assert mean_psnr([MAX_PSNR_DB, MAX_PSNR_DB]) == MAX_PSNR_DB
     assert np.isnan(mean_psnr([]))
+
+
+def test_the_encode_summary_counts_held_frames_and_faces_found_again():
+    from cli.verbose import tracking_note
+    from fapcodec.analysis.tracker import FrameReport
+
+    assert tracking_note([FrameReport(estimated=False), FrameReport()]) == ""
+    reports = [
+        FrameReport(),
+        FrameReport(gave_up="residual 22.5 against 6.6 usually"),
+        FrameReport(gave_up="residual 21.0 against 6.6 usually"),
+        FrameReport(reacquired=True),
+    ]
+    assert tracking_note(reports) == (
+        "; held 2 frames (first: frame 1, residual 22.5 against 6.6 usually)"
+        "; found the face again in 1 frame (first: frame 3)"
+    )

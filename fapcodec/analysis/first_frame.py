@@ -115,9 +115,13 @@ def detect_face_box(gray: np.ndarray) -> tuple[int, int, int, int] | None:
     return tuple(int(v) for v in max(faces, key=lambda f: f[2] * f[3]))
 
 
-def detect_face_points(rgb: np.ndarray) -> FacePoints | None:
-    """Face box, eye centres and mouth centre in an RGB picture, or None without a face."""
-    gray = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
+def detect_face_points(picture: np.ndarray) -> FacePoints | None:
+    """Face box, eye centres and mouth centre in an RGB picture or a luma picture (HxW, on
+    the 0..255 scale), or None without a face."""
+    if picture.ndim == 3:
+        gray = cv2.cvtColor(np.ascontiguousarray(picture), cv2.COLOR_RGB2GRAY)
+    else:
+        gray = np.clip(np.rint(picture), 0, 255).astype(np.uint8)
     box = detect_face_box(gray)
     if box is None:
         return None

@@ -28,6 +28,7 @@ import numpy as np
 
 from fapcodec.analysis.jacobian import vertex_jacobian
 from fapcodec.analysis.pyramid import auto_levels, level_camera, pyramid
+from fapcodec.analysis.reacquire import Reacquirer
 from fapcodec.analysis.solve import LUMA_NOISE, ObservableSolver, huber_weights, prior_weights
 from fapcodec.analysis.system import GRADIENT_SMOOTHING, Layers, build_system, smoothed
 from fapcodec.params import HEAD_ROTATION_FAPS, TRANSLATIONS
@@ -125,6 +126,8 @@ class FrameReport:
     gain: float = 1.0
     offset: float = 0.0
     gave_up: str = ""  # why the estimate was not trusted ("" when it was)
+    # started again from the head placed on the detected face (fapcodec.analysis.reacquire)
+    reacquired: bool = False
     # False for a real video's frame 0, the intra picture the head was fitted to
     estimated: bool = True
 
@@ -403,8 +406,15 @@ def track(
     frames: Iterable[np.ndarray],
     initial: np.ndarray,
     progress: Callable[[int], None] | None = None,
+    reacquirer: Reacquirer | None = None,
 ) -> tuple[np.ndarray, list[FrameReport]]:
     """Estimate every frame from the previous estimate; the first from ``initial``.
+
+    Re-acquisition (with a ``reacquirer``): where the face detector finds the face away
+    from the estimate, the frame is estimated again from the head placed on the detected
+    face, and of the two estimates the one with the smaller residual is kept (marked
+    ``reacquired`` when it is the second). The second starts from frame 0's light, as it
+    starts from frame 0's pose.
 
     Divergence guard: a frame whose residual is far above the recent ones (a hand over the
     face, a cut, a head leaving the picture) that the estimated motion does not explain
@@ -422,6 +432,16 @@ def track(
     for frame in frames:
         light = tracker.light.copy()
         estimate, report = tracker.estimate(frame, params)
+        restart = reacquirer.restart(frame, estimate) if reacquirer else None
+        if restart is not None:
+            found_light = tracker.light
+            tracker.light = np.zeros(2)
+            second, second_report = tracker.estimate(frame, restart)
+            if not second_report.gave_up and second_report.residual < report.residual:
+                estimate, report = second, dataclasses.replace(second_report, reacquired=True)
+                recent, held = [], 0  # the residuals of a lost track say nothing any more
+            else:
+                tracker.light = found_light
         usual = float(np.median(recent)) if recent else np.inf
         if held >= MAX_HELD:
             recent, held = [], 0
