@@ -136,6 +136,20 @@ def test_detected_face_on_a_render_gives_its_pose(gl, model, cif_render):
     assert np.max(np.abs(np.array(fitted.eyes) - true_eyes)) < 4.0
 
 
+def test_closed_eyes_in_frame_0_are_placed_from_the_face_box(gl, model, cif_render):
+    """The eye cascades find no open eye on the generic head with its lids closed; the eyes
+    then go where a face box has them, and the fit puts the head's eyes there."""
+    truth = params_with(model.layout, tx=-8.0, ty=6.0, fap19=1.0, fap20=1.0)
+    points = detect_face_points(cif_render(truth))
+    assert points is not None and points.source == "face box"
+    true_eyes = np.array(_projected_points(model, Camera.for_size(352, 288), truth).eyes)
+    # measured: 4.8 px from the pupils; the fit's eyes 2.6 px (the box's edges pull too)
+    assert np.max(np.abs(np.array(points.eyes) - true_eyes)) < 6.0
+    fit = fit_first_frame(model, 352, 288, points)
+    fitted = _projected_points(adapt_model(model, fit.shape), fit.camera, fit.params)
+    assert np.max(np.abs(np.array(fitted.eyes) - true_eyes)) < 4.0
+
+
 @pytest.mark.parametrize("clip", ["woman_glasses_524", "man_webcam_844", "vtc1nw_320x262"])
 def test_detected_eyes_do_not_depend_on_the_face_being_mirrored(clip):
     """Frame 0 of a development clip and its mirror image: the mirror's eyes are the

@@ -1,10 +1,11 @@
 """Fitting the generic head to the person in the first frame (real video).
 
 The paper starts from a laser scan placed by hand; we start from the picture. OpenCV's
-bundled Haar cascades find the face box and the eyes; the mouth line is the darkest row
-of the lower face where the anthropometric proportions put it. Given those points (or
-eye centres and mouth corners from the user, ``--init-points``), a small Gauss-Newton fit
-finds the head translation, its roll and the shape parameters of
+bundled Haar cascades find the face box and the eyes (where they find no eye pair, closed
+eyes or a small face, the eyes go where they are in a face box on average); the mouth line
+is the darkest row of the lower face where the anthropometric proportions put it. Given
+those points (or eye centres and mouth corners from the user, ``--init-points``), a small
+Gauss-Newton fit finds the head translation, its roll and the shape parameters of
 ``fapcodec.model.shape`` (face width and height, eye separation, eye, nose and mouth
 heights) that project the model's feature points (FDP 3.5/3.6 pupils, 8.3/8.4 lip corners)
 onto them. The face box enters through where the detector puts it on the generic head
@@ -41,6 +42,12 @@ GAUSS_NEWTON_STEPS = 12
 EYE_DISTANCE_PER_BOX, EYE_DISTANCE_SPREAD = 0.38, 0.05
 EYE_HEIGHT_SPREAD, EYE_CENTRE_SPREAD = 0.08, 0.08
 EYE_PAIR_MISFIT = 4.0  # squared spreads, summed (two spreads off)
+# Where the eye cascades find no pair, the eyes go where they are in a face box on average:
+# their midpoint across and down the box and their distance, as parts of the box's width
+# and height (the four development clips, every fifth frame: midpoint 0.46-0.52 across,
+# 0.38-0.41 down, 0.35-0.39 apart), and are trusted to this part of the box's width
+EYES_IN_BOX = (0.49, 0.40, 0.365)
+BOX_EYE_SIGMA = 0.03
 FACE_WIDTH_PER_EYE_DISTANCE = 2.3
 INIT_POINTS_HINT = "give the eye centres and mouth corners with --init-points"
 
@@ -52,7 +59,7 @@ class FacePoints:
     eyes: tuple[tuple[float, float], tuple[float, float]]
     mouth: tuple[tuple[float, float], ...]  # the two lip corners, or the mouth centre alone
     box: tuple[float, float, float, float] | None = None  # x, y, width, height (Haar)
-    source: str = "detected"
+    source: str = "detected"  # or "given" (--init-points), "face box" (eyes from the box)
 
 
 @dataclass(frozen=True)
@@ -125,10 +132,18 @@ def detect_face_points(picture: np.ndarray) -> FacePoints | None:
     box = detect_face_box(gray)
     if box is None:
         return None
-    eyes = _detect_eyes(gray, box)
-    if eyes is None:
-        return None
-    return FacePoints(eyes=eyes, mouth=(_mouth_centre(gray, eyes),), box=box)
+    eyes, source = _detect_eyes(gray, box), "detected"
+    if eyes is None:  # closed or hidden eyes, or too few pixels for the eye cascades
+        eyes, source = _eyes_in_box(box), "face box"
+    return FacePoints(eyes=eyes, mouth=(_mouth_centre(gray, eyes),), box=box, source=source)
+
+
+def _eyes_in_box(box) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Where a face's eyes are in its Haar box, on average (EYES_IN_BOX)."""
+    x, y, w, h = box
+    across, down, apart = EYES_IN_BOX
+    cx, cy = x + across * w, y + down * h
+    return (cx - apart * w / 2, cy), (cx + apart * w / 2, cy)
 
 
 def _detect_eyes(gray, box):
@@ -223,7 +238,7 @@ def fit_first_frame(model: HeadModel, width: int, height: int, points: FacePoint
     def residuals(x):
         p, shape = unknowns_to(x)
         predicted = _project_features(model, camera, shape, p, box_reference)
-        r = [(predicted["eyes"] - np.array(points.eyes)).ravel() / _sigma(points, EYE_SIGMA)]
+        r = [(predicted["eyes"] - np.array(points.eyes)).ravel() / _eye_sigma(points)]
         if len(points.mouth) == 2:
             r.append((predicted["corners"] - np.array(points.mouth)).ravel() / USER_SIGMA)
         else:
@@ -263,8 +278,12 @@ def fit_first_frame(model: HeadModel, width: int, height: int, points: FacePoint
     return FirstFrameFit(shape, p, camera, points, float(error))
 
 
-def _sigma(points: FacePoints, sigma: float) -> float:
-    return USER_SIGMA if points.source == "given" else sigma
+def _eye_sigma(points: FacePoints) -> float:
+    if points.source == "given":
+        return USER_SIGMA
+    if points.source == "face box":
+        return BOX_EYE_SIGMA * points.box[2]
+    return EYE_SIGMA
 
 
 def _neutral_eye_depth(model: HeadModel) -> float:

@@ -51,7 +51,8 @@ class Reacquirer:
         """The parameters to estimate frame ``luma`` again from, or None when no face is
         found or the found face is where ``estimate`` puts it."""
         points = detect_face_points(luma)
-        if points is None or not self.lost(points, estimate):
+        # eyes placed by the box alone (a blink) are too rough to overrule a track
+        if points is None or points.source != "detected" or not self.lost(points, estimate):
             return None
         return self.placed_on(points)
 
