@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import warnings
 
 import click
 
 from fapcodec.fapfile import FapFileWarning
+from fapcodec.fileio import remove_unfinished_outputs
 
 from .analyze import analyze
 from .common import FapcodecGroup
@@ -36,10 +38,32 @@ def warnings_as_lines():
         yield
 
 
-def _terminated(signum, _frame):
-    """SIGTERM ends the command as an exception would, so that every output being written
-    is removed again (fapcodec.fileio.atomic_output) instead of left as a temporary file."""
-    raise SystemExit(128 + signum)
+def _stopped(signum, _frame):
+    """SIGTERM and Ctrl-C end the command at once: every output being written is removed
+    (fapcodec.fileio.atomic_output) and the exit code is the shell's, 128 + the signal.
+
+    Not by raising an exception: one that arrives while a finaliser runs (a GL or video
+    object freed by the garbage collector) is printed and ignored by Python, and the
+    command ran on to its end (a test run once saw `synth` exit 0 after SIGINT)."""
+    remove_unfinished_outputs()
+    if signum == signal.SIGINT:
+        click.echo("fapcodec: interrupted", err=True)
+    os._exit(128 + signum)
+
+
+@contextlib.contextmanager
+def _stopping_at_once():
+    """:func:`_stopped` handles SIGTERM and SIGINT while a command runs; the handlers
+    before are back afterwards (a test runner's Ctrl-C stays its own)."""
+    previous = {}
+    with contextlib.suppress(ValueError):  # only the main thread may set them
+        for signum in (signal.SIGTERM, signal.SIGINT):
+            previous[signum] = signal.signal(signum, _stopped)
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 @click.group(cls=FapcodecGroup, context_settings={"help_option_names": ["-h", "--help"]})
@@ -59,8 +83,7 @@ def main(ctx):
       fapcodec report talking.fapc --reference talking.y4m --plot report.png
     """
     ctx.with_resource(warnings_as_lines())
-    with contextlib.suppress(ValueError):  # only the main thread may; a library caller's is
-        signal.signal(signal.SIGTERM, _terminated)
+    ctx.with_resource(_stopping_at_once())
 
 
 main.add_command(synth)

@@ -24,6 +24,7 @@ from fapcodec.analysis.first_frame import (
     fit_first_frame,
 )
 from fapcodec.analysis.pyramid import levels_for_face
+from fapcodec.analysis.reacquire import Reacquirer
 from fapcodec.coding import (
     EncodedStream,
     StreamHeader,
@@ -173,7 +174,6 @@ def analyse(
     In a real video frame 0 is the intra picture itself, mapped onto the model at
     ``start.initial``: it is not estimated (the estimate could only move away from the
     mapping it defines)."""
-    from fapcodec.analysis.reacquire import Reacquirer
     from fapcodec.analysis.tracker import FrameReport, Tracker, track
 
     tracker = Tracker(start.scene, settings or start.settings, start.photo, start.backdrop)

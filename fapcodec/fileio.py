@@ -87,6 +87,7 @@ def atomic_output(path: Path | str, directory: bool = False) -> Iterator[Path]:
             tmp = Path(name)
     except OSError as exc:
         raise InputError(f"cannot write {path}: {exc.strerror}") from None
+    _being_written.add(tmp)
     try:
         yield tmp
         # mkstemp/mkdtemp create owner-only files; outputs get the usual umask-based mode
@@ -96,11 +97,28 @@ def atomic_output(path: Path | str, directory: bool = False) -> Iterator[Path]:
         else:
             os.replace(tmp, path)
     except BaseException:
-        if tmp.is_dir():
-            shutil.rmtree(tmp, ignore_errors=True)
-        else:
-            tmp.unlink(missing_ok=True)
+        _remove(tmp)
         raise
+    finally:
+        _being_written.discard(tmp)
+
+
+# the temporary outputs of the atomic_output blocks now open
+_being_written: set[Path] = set()
+
+
+def remove_unfinished_outputs() -> None:
+    """Remove every temporary output being written, for a process that stops at once (a
+    signal handler: ``cli.main``)."""
+    for tmp in list(_being_written):
+        _remove(tmp)
+
+
+def _remove(tmp: Path) -> None:
+    if tmp.is_dir():
+        shutil.rmtree(tmp, ignore_errors=True)
+    else:
+        tmp.unlink(missing_ok=True)
 
 
 def _umask() -> int:

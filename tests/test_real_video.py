@@ -18,6 +18,7 @@ from fapcodec.analysis.first_frame import (
     LIP_CORNERS,
     FacePoints,
     detect_face_points,
+    feature_pixels,
     fit_first_frame,
     parse_init_points,
 )
@@ -332,7 +333,7 @@ def test_the_head_placed_on_detected_points_takes_their_pose(model):
     reference = params_with(layout, fap3=0.1)  # an open jaw the placement keeps
     reacquirer = Reacquirer(Scene(model, Camera.for_size(352, 288)), reference)
     truth = params_with(layout, tx=25.0, ty=-10.0, tz=15.0, fap50=0.08, fap3=0.1)
-    features = reacquirer.feature_pixels(truth)
+    features = feature_pixels(reacquirer.scene, truth)
     points = FacePoints(eyes=tuple(map(tuple, features[:2])), mouth=(features[2:].mean(0),))
     placed = reacquirer.placed_on(points)
     np.testing.assert_allclose(placed[:3], truth[:3], atol=0.05)
@@ -362,6 +363,48 @@ def test_a_lost_track_is_found_again_by_the_face_detector(gl, model):
     # measured: 0.011 mm, 0.8 % of a FAP's range at worst (without the restart: 95 mm off)
     error = np.abs(values - truth)
     assert error[:, :3].max() < 0.2 and error[:, 3:].max() < 0.03, error
+
+
+def test_a_restart_that_fits_no_better_leaves_the_track_as_it_was(gl, model):
+    """A detector that always disagrees, with a pose far off: every frame is estimated
+    twice, and the first estimates, their light and their reports stay."""
+    from fapcodec.analysis.tracker import Tracker, synthetic_luma, track
+    from fapcodec.render.renderer import Renderer
+
+    layout = model.layout
+    scene = Scene(model, Camera.for_size(*SMALL))
+    renderer = Renderer(model, scene.camera)
+    truth = [params_with(layout, fap49=0.01 * k, fap3=0.02 * k) for k in range(3)]
+    frames = [synthetic_luma(renderer.render(scene.vertices(p))) for p in truth]
+
+    class FarOff:
+        restarts = 0
+
+        def restart(self, luma, estimate):
+            self.restarts += 1
+            return params_with(layout, tx=60.0, ty=-40.0)
+
+    plain_tracker, tracker = Tracker(scene), Tracker(scene)
+    plain, _ = track(plain_tracker, frames, truth[0])
+    far_off = FarOff()
+    values, reports = track(tracker, frames, truth[0], reacquirer=far_off)
+    assert far_off.restarts == 3 and not any(r.reacquired or r.gave_up for r in reports)
+    assert np.array_equal(values, plain)
+    assert np.array_equal(tracker.light, plain_tracker.light)
+
+
+def test_eyes_placed_by_the_face_box_do_not_restart_a_track(gl, model, cif_render):
+    """With the lids closed the eye cascades find nothing, and a box is too rough to
+    overrule the estimate; the same face with open eyes restarts it."""
+    from fapcodec.analysis.reacquire import Reacquirer
+
+    layout = model.layout
+    reacquirer = Reacquirer(Scene(model, Camera.for_size(352, 288)), layout.zeros())
+    far_off = params_with(layout, tx=-40.0)
+    open_eyes = rgb_to_luma(cif_render(layout.zeros()))
+    closed = rgb_to_luma(cif_render(params_with(layout, fap19=1.0, fap20=1.0)))
+    assert reacquirer.restart(open_eyes, far_off) is not None
+    assert reacquirer.restart(closed, far_off) is None
 
 
 def test_a_head_that_partly_leaves_the_picture_is_tracked_out_and_back(gl, model):

@@ -37,6 +37,8 @@ EYE_SIGMA, MOUTH_SIGMA, USER_SIGMA, BOX_SIGMA = 2.0, 3.0, 1.0, 0.08
 SHAPE_PRIOR = {"face_width": 0.08, "face_height": 0.08, "eye_separation": 4.0}
 SHAPE_PRIOR |= {"eye_height": 4.0, "mouth_height": 4.0}
 GAUSS_NEWTON_STEPS = 12
+# finite-difference steps of the fitted pose: tx, ty, tz (mm), roll (range units)
+POSE_DIFFERENCES = (0.1, 0.1, 1.0, 1e-4)
 # The eyes in a Haar face box (the four development clips at CIF: 0.35-0.41 of its width
 # apart, within 0.06 of its width in height and 0.03 of the centre line), with spreads
 EYE_DISTANCE_PER_BOX, EYE_DISTANCE_SPREAD = 0.38, 0.05
@@ -123,12 +125,13 @@ def detect_face_box(gray: np.ndarray) -> tuple[int, int, int, int] | None:
 
 
 def detect_face_points(picture: np.ndarray) -> FacePoints | None:
-    """Face box, eye centres and mouth centre in an RGB picture or a luma picture (HxW, on
-    the 0..255 scale), or None without a face."""
+    """Face box, eye centres and mouth centre in an RGB picture or a luma picture (HxW on
+    the 16..235 scale, as ``Video.frames_luma``), or None without a face. Where the eye
+    cascades find no pair, the eyes are placed by the box alone (``source`` "face box")."""
     if picture.ndim == 3:
         gray = cv2.cvtColor(np.ascontiguousarray(picture), cv2.COLOR_RGB2GRAY)
-    else:
-        gray = np.clip(np.rint(picture), 0, 255).astype(np.uint8)
+    else:  # to the full range RGB2GRAY gives, so the cascades see what frame 0's fit saw
+        gray = np.clip(np.rint((picture - 16.0) * (255.0 / 219.0)), 0, 255).astype(np.uint8)
     box = detect_face_box(gray)
     if box is None:
         return None
@@ -251,15 +254,8 @@ def fit_first_frame(model: HeadModel, width: int, height: int, points: FacePoint
         return np.concatenate(r)
 
     x = np.concatenate([params[:3], [params[roll]], np.zeros(len(fitted))])
-    steps = np.concatenate([[0.1, 0.1, 1.0, 1e-4], np.full(len(fitted), 1e-3)])
-    for _ in range(GAUSS_NEWTON_STEPS):
-        r = residuals(x)
-        J = np.stack([(residuals(x + e) - r) / e[k] for k, e in enumerate(np.diag(steps))], 1)
-        update = np.linalg.lstsq(J, -r, rcond=None)[0]
-        x = x + update
-        if np.max(np.abs(update) / steps) < 1e-2:
-            break
-    p, shape = unknowns_to(x)
+    differences = np.concatenate([POSE_DIFFERENCES, np.full(len(fitted), 1e-3)])
+    p, shape = unknowns_to(gauss_newton(residuals, x, differences))
     predicted = _project_features(model, camera, shape, p, None)
     observed = np.array(points.eyes)
     error = np.sqrt(np.mean(np.sum((predicted["eyes"] - observed) ** 2, axis=1)))
@@ -279,6 +275,8 @@ def fit_first_frame(model: HeadModel, width: int, height: int, points: FacePoint
 
 
 def _eye_sigma(points: FacePoints) -> float:
+    # eyes placed by the box repeat the box's edges, which the fit also takes: they only
+    # add where a face's eyes usually sit in its box, hence the loose spread
     if points.source == "given":
         return USER_SIGMA
     if points.source == "face box":
@@ -303,17 +301,39 @@ def fitted_camera(model: HeadModel, width: int, height: int, points: FacePoints)
     return Camera(width, height, focal, focal, (width - 1) / 2.0, (height - 1) / 2.0)
 
 
+def gauss_newton(residuals, x: np.ndarray, differences) -> np.ndarray:
+    """Up to GAUSS_NEWTON_STEPS Gauss-Newton steps on ``residuals(x)``, derivatives by
+    forward differences of ``differences``; stops once no unknown moves by a hundredth of
+    its difference."""
+    differences = np.asarray(differences, dtype=float)
+    for _ in range(GAUSS_NEWTON_STEPS):
+        r = residuals(x)
+        jacobian = np.stack(
+            [(residuals(x + e) - r) / e[k] for k, e in enumerate(np.diag(differences))],
+            axis=1,
+        )
+        update = np.linalg.lstsq(jacobian, -r, rcond=None)[0]
+        x = x + update
+        if np.max(np.abs(update) / differences) < 1e-2:
+            break
+    return x
+
+
+def feature_pixels(scene: Scene, params: np.ndarray) -> np.ndarray:
+    """(4, 2) pixels of the eyes (FDP 3.5/3.6) and then the lip corners (8.3/8.4), each
+    pair image-left first."""
+    rows = [scene.model.feature_points[name] for name in (*EYES, *LIP_CORNERS)]
+    # a feature point is the limit of its control point (rendered vertex i <-> control i)
+    pixels = scene.camera.project(scene.model.basis.N[rows] @ scene.control_points(params))
+    eyes, corners = pixels[:2], pixels[2:]
+    return np.vstack([eyes[np.argsort(eyes[:, 0])], corners[np.argsort(corners[:, 0])]])
+
+
 def _project_features(model, camera, shape, params, box_reference) -> dict[str, np.ndarray]:
     """Image positions of the eyes, lip corners, mouth centre and face-box edges."""
     scene = Scene(adapt_model(model, shape), camera)
-    control = scene.control_points(params)
-    features = {name: scene.model.feature_points[name] for name in (*EYES, *LIP_CORNERS)}
-    # a feature point is the limit of its control point (rendered vertex i <-> control i)
-    rows = [features[n] for n in (*EYES, *LIP_CORNERS)]
-    limit = scene.model.basis.N[rows] @ control
-    pixels = camera.project(limit)
-    eyes = pixels[:2][np.argsort(pixels[:2, 0])]
-    corners = pixels[2:][np.argsort(pixels[2:, 0])]
+    pixels = feature_pixels(scene, params)
+    eyes, corners = pixels[:2], pixels[2:]
     result = {"eyes": eyes, "corners": corners, "mouth": corners.mean(axis=0)}
     if box_reference is not None:
         # the box edges as points on the face plane, carried by the pose and the scales

@@ -57,6 +57,11 @@ DIVERGENCE_FACTOR, DIVERGENCE_FLOOR, DIVERGENCE_HISTORY = 3.0, 6.0, 25
 # less than the previous estimate does; an occluder or a cut is not explained by motion
 EXPLAINED_BY_MOTION = 0.8
 MAX_HELD = 3  # frames in a row
+# re-acquisition: the estimate from the head placed on the detected face replaces the
+# tracked one only where its residual is below this part of it (suzie_qcif: 0.72 where the
+# track was lost; 0.99 for a false pair of eyes 83 pixels apart instead of 58)
+REACQUIRED_RESIDUAL = 0.9
+FRAME_0_LIGHT = (0.0, 0.0)  # gain - 1 and offset: the light of the picture the head shows
 # the head model's outer surface; the other objects (eyeballs, teeth, mouth cavity) show
 # through its openings (see fapcodec.analysis.system.Layers). The mouth's edges get the
 # two-layer rows; the eyes' stay left out (a development run on the Table 1 pair: with them, the
@@ -213,7 +218,7 @@ class Tracker:
             np.arange(n + 2) < len(TRANSLATIONS), TRANSLATION_TOLERANCE, FAP_TOLERANCE
         )
         self.tolerance[n:] = (1e-4, 0.01)
-        self.light = np.zeros(2)  # carried from frame to frame
+        self.light = np.array(FRAME_0_LIGHT)  # carried from frame to frame
         # what the outer surface hides, and the parameters it was drawn at (see _system)
         self._layers_drawn_at: tuple[Layers, np.ndarray] | None = None
         # the last render: level, parameters, geometry, synthetic luma (see _system)
@@ -412,9 +417,9 @@ def track(
 
     Re-acquisition (with a ``reacquirer``): where the face detector finds the face away
     from the estimate, the frame is estimated again from the head placed on the detected
-    face, and of the two estimates the one with the smaller residual is kept (marked
-    ``reacquired`` when it is the second). The second starts from frame 0's light, as it
-    starts from frame 0's pose.
+    face. The second estimate is kept (marked ``reacquired``) where its residual is clearly
+    the smaller (REACQUIRED_RESIDUAL) or the first gave up; the divergence guard then
+    judges it like any other, and the residual history starts anew from it.
 
     Divergence guard: a frame whose residual is far above the recent ones (a hand over the
     face, a cut, a head leaving the picture) that the estimated motion does not explain
@@ -434,14 +439,17 @@ def track(
         estimate, report = tracker.estimate(frame, params)
         restart = reacquirer.restart(frame, estimate) if reacquirer else None
         if restart is not None:
-            found_light = tracker.light
-            tracker.light = np.zeros(2)
+            first_light = tracker.light
+            # a lost track's light has absorbed the misplaced face (suzie, frames 20-37: at
+            # its limits, gain 0.5 and offset +60), so the restart takes frame 0's
+            tracker.light = np.array(FRAME_0_LIGHT)
             second, second_report = tracker.estimate(frame, restart)
-            if not second_report.gave_up and second_report.residual < report.residual:
+            if not second_report.gave_up and (
+                report.gave_up or second_report.residual < REACQUIRED_RESIDUAL * report.residual
+            ):
                 estimate, report = second, dataclasses.replace(second_report, reacquired=True)
-                recent, held = [], 0  # the residuals of a lost track say nothing any more
             else:
-                tracker.light = found_light
+                tracker.light = first_light
         usual = float(np.median(recent)) if recent else np.inf
         if held >= MAX_HELD:
             recent, held = [], 0
@@ -457,10 +465,13 @@ def track(
         if report.gave_up:
             tracker.light = light
             report.gain, report.offset = 1.0 + float(light[0]), float(light[1])
+            report.reacquired = False  # not kept either
             held += 1
         else:
             held = 0
             params = estimate
+            # the residuals of a lost track say nothing about the found one
+            recent = [] if report.reacquired else recent
             recent = [*recent, report.residual][-DIVERGENCE_HISTORY:]
         values.append(params)
         reports.append(report)
