@@ -22,7 +22,7 @@ import dataclasses
 import numpy as np
 
 from benchmarks.run import FPS, render_luma, table1_run, talking_reference, talking_run
-from fapcodec.analysis.tracker import AnalysisSettings, Tracker
+from fapcodec.analysis.tracker import FRAME_0_LIGHT, AnalysisSettings, Tracker
 from fapcodec.model import load_model
 from fapcodec.quality import mean_psnr, psnr
 from fapcodec.render.camera import Camera
@@ -50,7 +50,7 @@ def from_truth_run(tracker: Tracker, frames: list[np.ndarray], truth: np.ndarray
     picked = range(1, len(frames), every)
     estimates = []
     for k in picked:
-        tracker.light = np.zeros(2)
+        tracker.light = np.array(FRAME_0_LIGHT)
         estimates.append(tracker.estimate(frames[k], truth[k - 1])[0])
     rendered = render_luma(tracker, np.array(estimates))
     curve = [psnr(frames[k], r) for k, r in zip(picked, rendered, strict=True)]

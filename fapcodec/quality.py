@@ -39,12 +39,15 @@ def differing(values) -> np.ndarray:
     return values[np.isfinite(values) & (values < MAX_PSNR_DB)]
 
 
+def identical_count(values) -> int:
+    """How many of the per-frame PSNRs are of frames identical to their reference."""
+    return int(np.sum(np.asarray(values, dtype=np.float64) >= MAX_PSNR_DB))
+
+
 def mean_psnr(values) -> float:
     """The mean PSNR of the frames that differ (:func:`differing`); MAX_PSNR_DB when every
     frame is identical, NaN when there is no frame."""
     shown = differing(values)
     if len(shown):
         return float(np.mean(shown))
-    return (
-        MAX_PSNR_DB if np.any(np.asarray(values, dtype=np.float64) >= MAX_PSNR_DB) else float("nan")
-    )
+    return MAX_PSNR_DB if identical_count(values) else float("nan")

@@ -18,7 +18,7 @@ from fapcodec.coding import DecodedStream
 from fapcodec.errors import InputError
 from fapcodec.model import HeadModel
 from fapcodec.params import PARAMETER_TABLE
-from fapcodec.quality import MAX_PSNR_DB, mean_psnr, psnr
+from fapcodec.quality import differing, identical_count, mean_psnr, psnr
 from fapcodec.video import Video, rgb_to_yuv420
 
 _NAMES = {spec.column: spec.name for spec in PARAMETER_TABLE}
@@ -77,7 +77,7 @@ def reference_quality(
         # the means leave out the frames identical to the reference (fapcodec.quality)
         "psnr_mean_db": mean_psnr(full),
         "face_psnr_mean_db": None if math.isnan(face_mean) else face_mean,
-        "identical_frames": int(np.sum(np.asarray(full) >= MAX_PSNR_DB)),
+        "identical_frames": identical_count(full),
     }
 
 
@@ -274,8 +274,7 @@ def write_plot(path: Path | str, report: dict, title: str) -> None:
             if mean is not None:
                 plot.axhline(mean, color=colour, linestyle="--", linewidth=0.8)
         # identical pictures (the capped figure) would squash the curves of all the others
-        shown = np.concatenate([full, face])
-        shown = shown[np.isfinite(shown) & (shown < MAX_PSNR_DB)]
+        shown = differing(np.concatenate([full, face]))
         if len(shown):
             plot.set_ylim(shown.min() - 2, shown.max() + 2)
         plot.set_ylabel("luma PSNR (dB)")

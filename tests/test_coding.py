@@ -54,7 +54,7 @@ from fapcodec.coding.statistics import stream_statistics
 from fapcodec.coding.stream import MAX_FRAMES
 from fapcodec.decoder import check_model
 from fapcodec.errors import BitstreamError
-from fapcodec.params import ParameterLayout, parameter_csv_text
+from fapcodec.params import parameter_csv_text
 
 BITSTREAMS = Path(__file__).resolve().parents[1] / "bitstreams"
 REPEATABLE = settings(derandomize=True, database=None)  # the same examples on every run
@@ -290,7 +290,7 @@ def test_the_light_travels_in_a_version_1_2_stream(model):
         atol=offset_step / 2e6,
     )
     assert decoded.values(model.layout).shape == (2, len(model.layout))  # the light left out
-    with_light = ParameterLayout(model.layout.faps, light=True)
+    with_light = model.layout.with_light()
     values = decoded.values(with_light)
     assert values[:, -2:] + [1.0, 0.0] == pytest.approx(decoded.light())
     older = encoded.data[:9] + b"\x01" + encoded.data[10:]
@@ -622,7 +622,7 @@ def test_conformance_stream_decodes_bit_for_bit(model, stream_path):
     assert hashlib.sha256(expected.read_bytes()).hexdigest() == sums[expected.name]
     decoded = read_stream(stream_path.read_bytes())
     check_model(decoded.header, model)
-    shown = ParameterLayout(model.layout.faps, light=decoded.codes_light)
+    shown = model.layout.with_light(decoded.codes_light)
     assert parameter_csv_text(shown, decoded.values(shown)) == expected.read_text()
 
 

@@ -186,9 +186,8 @@ def _eye_pair_misfit(pair, box) -> float:
     """How far two eye candidates are from a face's eyes in its Haar box, in squared spreads
     summed: their distance from EYE_DISTANCE_PER_BOX of the box's width, their height
     difference (a rolled head), the offset of their midpoint from the box's centre line.
-    The largest
-    candidate of each half (the earlier rule) took a glasses frame's corner for the
-    mirrored woman_glasses clip's eye: 46 instead of 74 pixels apart."""
+    The largest candidate of each half (the earlier rule) took a glasses frame's corner
+    for the mirrored woman_glasses clip's eye: 46 instead of 74 pixels apart."""
     (lx, ly), (rx, ry) = pair
     x, _, w, _ = box
     distance = np.hypot(rx - lx, ry - ly) / w
