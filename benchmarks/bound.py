@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fapcodec.camera import Camera
 from fapcodec.model import load_model
 from fapcodec.model.assets import HeadModel
-from fapcodec.render.camera import Camera
 from fapcodec.render.renderer import Renderer
 from fapcodec.scene import Scene
 from fapcodec.synthesis import TABLE1, table1

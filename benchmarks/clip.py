@@ -24,8 +24,8 @@ import numpy as np
 
 from benchmarks.classic import Planes
 from fapcodec.coding.statistics import stream_statistics
-from fapcodec.decoder import read_stream_file
 from fapcodec.errors import FapcodecError
+from fapcodec.pipeline.decoder import read_stream_file
 from fapcodec.quality import mean_psnr, psnr
 from fapcodec.video import CIF, Y4MWriter, open_video
 

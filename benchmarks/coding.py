@@ -19,21 +19,21 @@ from pathlib import Path
 
 import numpy as np
 
+from fapcodec.camera import Camera
 from fapcodec.coding import read_stream
 from fapcodec.coding.statistics import stream_statistics
-from fapcodec.decoder import render_decoded
-from fapcodec.encoder import (
+from fapcodec.facial_area import facial_area_mask
+from fapcodec.model import load_model
+from fapcodec.pipeline.decoder import render_decoded
+from fapcodec.pipeline.encoder import (
     DEFAULT_QUALITY_DB,
     AnalysisStart,
     EncoderSettings,
     analyse,
     encode_parameters,
 )
-from fapcodec.facial_area import facial_area_mask
-from fapcodec.model import load_model
+from fapcodec.pipeline.sensitivity import image_sensitivity
 from fapcodec.quality import mean_psnr, psnr
-from fapcodec.render.camera import Camera
-from fapcodec.render.sensitivity import image_sensitivity
 from fapcodec.scene import Scene
 from fapcodec.synthesis import TALKING_FRAMES, talking
 from fapcodec.video import open_video
@@ -53,7 +53,7 @@ def coding_results(
     mask ``face`` (``fapcodec.facial_area``, the area every codec is measured on). Every
     stream is decoded to a y4m and read back, exactly as ``fapcodec decode`` writes it;
     the default one is also decoded to mp4 for its speed."""
-    from fapcodec.render.sequence import render_sequence
+    from fapcodec.pipeline.sequence import render_sequence
 
     height, width = reference_luma[0].shape
     frames = len(talking_values)
@@ -128,7 +128,7 @@ def default_row(results: dict) -> dict:
 def talking_input() -> tuple[np.ndarray, list[np.ndarray]]:
     """The analysis' estimates of the built-in talking head at CIF, and its frames as
     ``fapcodec encode`` sees them (through a y4m)."""
-    from fapcodec.render.sequence import render_sequence
+    from fapcodec.pipeline.sequence import render_sequence
 
     model = load_model()
     scene = Scene(model, Camera.for_size(*CIF))

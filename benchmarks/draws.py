@@ -10,8 +10,8 @@ from __future__ import annotations
 import time
 
 from fapcodec.analysis.pyramid import auto_levels, level_camera
+from fapcodec.camera import Camera
 from fapcodec.model import load_model
-from fapcodec.render.camera import Camera
 from fapcodec.render.renderer import Renderer
 from fapcodec.scene import Scene
 

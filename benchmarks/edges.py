@@ -28,9 +28,9 @@ from fapcodec.analysis.system import (
     usable_pixels,
 )
 from fapcodec.analysis.tracker import Tracker, synthetic_luma
+from fapcodec.camera import Camera
 from fapcodec.model import load_model
 from fapcodec.model.assets import HeadModel
-from fapcodec.render.camera import Camera
 from fapcodec.render.renderer import Renderer
 from fapcodec.scene import Scene
 from fapcodec.synthesis import TABLE1, table1

@@ -33,12 +33,12 @@ import numpy as np
 from benchmarks.bound import bound_figures, bounds
 from benchmarks.classic import Planes
 from fapcodec.analysis.tracker import AnalysisSettings, Tracker, synthetic_luma, track
-from fapcodec.encoder import DEFAULT_QUALITY_DB
+from fapcodec.camera import Camera
 from fapcodec.errors import FapcodecError
 from fapcodec.facial_area import facial_area_mask
 from fapcodec.model import load_model
+from fapcodec.pipeline.encoder import DEFAULT_QUALITY_DB
 from fapcodec.quality import differing, mean_psnr, psnr
-from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.synthesis import TABLE1, TALKING_FRAMES, table1, talking
 from fapcodec.video import open_video
@@ -116,7 +116,7 @@ def global_only_run(global_only_tracker: Tracker, frames: list[np.ndarray], trut
 def talking_reference(scene: Scene, truth: np.ndarray) -> list[Planes]:
     """The talking head as a y4m holds it (what ``fapcodec encode`` reads, and what every
     codec of the comparison codes): 4:2:0 planes of each rendered frame."""
-    from fapcodec.render.sequence import render_sequence
+    from fapcodec.pipeline.sequence import render_sequence
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "talking.y4m"

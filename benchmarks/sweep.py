@@ -23,9 +23,9 @@ import numpy as np
 
 from benchmarks.run import FPS, render_luma, table1_run, talking_reference, talking_run
 from fapcodec.analysis.tracker import FRAME_0_LIGHT, AnalysisSettings, Tracker
+from fapcodec.camera import Camera
 from fapcodec.model import load_model
 from fapcodec.quality import mean_psnr, psnr
-from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.synthesis import talking
 

@@ -24,18 +24,18 @@ from pathlib import Path
 
 import numpy as np
 
+from fapcodec.camera import Camera
 from fapcodec.coding import read_stream
-from fapcodec.encoder import (
+from fapcodec.fileio import atomic_output
+from fapcodec.model import load_model
+from fapcodec.params import parameter_csv_text
+from fapcodec.pipeline.encoder import (
     EncoderSettings,
     analyse,
     encode_parameters,
     light_of,
     start_analysis,
 )
-from fapcodec.fileio import atomic_output
-from fapcodec.model import load_model
-from fapcodec.params import parameter_csv_text
-from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.synthesis import table1, talking
 from fapcodec.video.colour import rgb_to_luma

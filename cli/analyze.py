@@ -10,11 +10,11 @@ import numpy as np
 
 from fapcodec.analysis.pyramid import check_analysable
 from fapcodec.analysis.tracker import AnalysisSettings
-from fapcodec.encoder import analyse, start_analysis
 from fapcodec.fapfile import read_parameter_sequence
 from fapcodec.fileio import atomic_output, check_outputs
 from fapcodec.model import load_model
 from fapcodec.params import parameter_csv_text
+from fapcodec.pipeline.encoder import analyse, start_analysis
 from fapcodec.video import CIF, open_video
 
 from .common import (

@@ -8,11 +8,11 @@ from pathlib import Path
 
 import click
 
-from fapcodec.decoder import read_stream_file, render_decoded
 from fapcodec.errors import InputError
 from fapcodec.fileio import atomic_output, check_outputs
 from fapcodec.model import load_model
 from fapcodec.params import parameter_csv_text
+from fapcodec.pipeline.decoder import read_stream_file, render_decoded
 
 from .common import OutputPath, echo_damage, frames_phrase, model_option, progress_bar, quiet_option
 

@@ -10,10 +10,15 @@ from pathlib import Path
 import click
 
 from fapcodec.analysis.pyramid import check_analysable
+from fapcodec.camera import Camera
 from fapcodec.coding import read_stream
-from fapcodec.coding.intra import DEFAULT_INTRA_CRF, MAX_INTRA_CRF
 from fapcodec.coding.statistics import stream_statistics
-from fapcodec.encoder import (
+from fapcodec.errors import InputError
+from fapcodec.fapfile import read_parameter_sequence
+from fapcodec.fileio import atomic_output, check_outputs
+from fapcodec.model import load_model
+from fapcodec.params import parameter_csv_text
+from fapcodec.pipeline.encoder import (
     DEFAULT_QUALITY_DB,
     DEFAULT_REFRESH_SECONDS,
     MIN_QUALITY_DB,
@@ -25,15 +30,10 @@ from fapcodec.encoder import (
     start_analysis,
     stream_header,
 )
-from fapcodec.errors import InputError
-from fapcodec.fapfile import read_parameter_sequence
-from fapcodec.fileio import atomic_output, check_outputs
-from fapcodec.model import load_model
-from fapcodec.params import parameter_csv_text
-from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.synthesis import SCRIPT_FILE_SUFFIXES, script_frame_rate
 from fapcodec.video import CIF, DEFAULT_FPS, open_video
+from fapcodec.video.still import DEFAULT_INTRA_CRF, MAX_INTRA_CRF
 
 from .common import (
     OutputPath,

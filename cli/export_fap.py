@@ -9,12 +9,12 @@ from pathlib import Path
 import click
 import numpy as np
 
-from fapcodec.decoder import read_stream_file
 from fapcodec.errors import InputError
 from fapcodec.fapfile import fap_sequence, write_fap_file
 from fapcodec.fileio import check_outputs
 from fapcodec.model import load_model
 from fapcodec.params import TRANSLATIONS, read_parameter_csv
+from fapcodec.pipeline.decoder import read_stream_file
 from fapcodec.video import DEFAULT_FPS
 
 from .common import OutputPath, echo_damage, frames_phrase, model_option, parse_fps

@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from fapcodec.coding.statistics import stream_statistics
-from fapcodec.decoder import read_stream_file
+from fapcodec.pipeline.decoder import read_stream_file
 from fapcodec.reporting import summary_lines
 
 

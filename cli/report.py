@@ -9,9 +9,9 @@ from pathlib import Path
 import click
 
 from fapcodec.coding.statistics import stream_report
-from fapcodec.decoder import read_stream_file
 from fapcodec.fileio import atomic_output, check_outputs
 from fapcodec.model import load_model
+from fapcodec.pipeline.decoder import read_stream_file
 from fapcodec.reporting import reference_quality, report_lines, write_plot
 from fapcodec.video import open_video
 

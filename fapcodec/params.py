@@ -132,6 +132,33 @@ LIGHT_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(None, "light_gain", "relative", "brighter", 0.5, 1),
     ParameterSpec(None, "light_offset", "level", "brighter", 60.0, 1),
 )
+# The shape adaptation of the generic head to a person (fapcodec.model.shape), carried once
+# by a real-video stream: (name, unit, limit); the limits keep a shape a face, whatever a
+# detector returned.
+SHAPE_PARAMETERS: tuple[tuple[str, str, float], ...] = (
+    ("face_width", "relative", 0.35),  # x scale of the whole head, minus 1
+    ("face_height", "relative", 0.35),  # y scale about eye level, minus 1
+    ("eye_separation", "mm", 12.0),  # each eye region moves outwards by half of this
+    ("eye_height", "mm", 15.0),  # both eye regions (eyes, lids, brows) move up
+    ("nose_height", "mm", 15.0),  # the nose moves up
+    ("mouth_height", "mm", 15.0),  # lips, teeth and mouth cavity move up
+)
+SHAPE_NAMES = tuple(name for name, _, _ in SHAPE_PARAMETERS)
+SHAPE_LIMITS = np.array([limit for _, _, limit in SHAPE_PARAMETERS])
+
+
+def shape_problem(values) -> str | None:
+    """Why ``values`` are not a shape (one finite value per shape parameter, each within
+    its limit), or None if they are."""
+    values = np.asarray(values, dtype=float)
+    if values.shape != (len(SHAPE_PARAMETERS),) or not np.all(np.isfinite(values)):
+        return f"shape has not {len(SHAPE_PARAMETERS)} finite values"
+    outside = np.abs(values) > SHAPE_LIMITS + 1e-12
+    if np.any(outside):
+        return f"shape parameter {SHAPE_NAMES[int(np.argmax(outside))]} is outside its limit"
+    return None
+
+
 FAPS: dict[int, ParameterSpec] = {p.fap: p for p in PARAMETER_TABLE if p.fap is not None}
 HEAD_ROTATION_FAPS = (48, 49, 50)
 # Unit vectors of the MPEG-4 directions in the model frame (x = face's left, y up, z forward).

@@ -2,7 +2,7 @@
 decoded quality against a reference video, and the one-page plot.
 
 The figures themselves come from ``fapcodec.coding.statistics`` (no GL). Only
-:func:`reference_quality` renders (through ``fapcodec.decoder.decoded_pictures``), and only
+:func:`reference_quality` renders (through ``fapcodec.pipeline.decoder.decoded_pictures``), and only
 :func:`write_plot` imports matplotlib, each when called.
 """
 
@@ -52,7 +52,7 @@ def reference_quality(
     """Luma PSNR of every decoded frame against ``reference``, over the full frame and over
     the facial area (the decoded head model's silhouette), and their means over the frames
     (a frame without facial area has none and is left out of that mean). JSON-ready."""
-    from fapcodec.decoder import decoded_pictures  # renders: GL only once there is work
+    from fapcodec.pipeline.decoder import decoded_pictures  # renders: GL only once there is work
 
     check_reference(stream, reference)
     full, face = [], []

@@ -10,8 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fapcodec.camera import Camera, Placement
 from fapcodec.model import Deformer, HeadModel
-from fapcodec.render.camera import Camera, Placement
 
 
 @dataclass

@@ -7,9 +7,9 @@ import os
 import numpy as np
 import pytest
 
+from fapcodec.camera import Camera
 from fapcodec.errors import RenderError
 from fapcodec.model import load_model
-from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 
 CIF = (352, 288)

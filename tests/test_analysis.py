@@ -18,9 +18,9 @@ from fapcodec.analysis.pyramid import auto_levels, level_camera, pyramid
 from fapcodec.analysis.solve import damped_solve
 from fapcodec.analysis.system import EDGE_MARGIN, build_system, smoothed, usable_pixels
 from fapcodec.analysis.tracker import AnalysisSettings, Tracker, synthetic_luma, track
+from fapcodec.camera import Camera
 from fapcodec.params import HEAD_ROTATION_FAPS, TRANSLATIONS
 from fapcodec.quality import psnr
-from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.synthesis import table1, talking
 

@@ -10,8 +10,8 @@ from cli_assertions import assert_ok, assert_user_error
 from click.testing import CliRunner
 from fapcodec_cli.main import main
 
+from fapcodec.camera import Camera
 from fapcodec.params import read_parameter_csv, write_parameter_csv
-from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.synthesis import talking
 from fapcodec.video import Y4MWriter
@@ -34,7 +34,7 @@ def truth(model):
 @pytest.fixture(scope="module")
 def clip(gl, model, truth, tmp_path_factory):
     """Three frames of the talking script rendered at 176x144 into a y4m."""
-    from fapcodec.render.sequence import render_sequence
+    from fapcodec.pipeline.sequence import render_sequence
 
     path = tmp_path_factory.mktemp("analyze") / "in.y4m"
     render_sequence(Scene(model, Camera.for_size(*SIZE)), truth, path, Fraction(25, 2))

@@ -14,9 +14,9 @@ from click.testing import CliRunner
 from fapcodec_cli.main import main
 from stream_helpers import header, join, packets_offset, small_stream, split
 
+from fapcodec.camera import Camera
 from fapcodec.coding import CodedParameter, parameter_id, read_stream, write_stream
 from fapcodec.params import read_parameter_csv, write_parameter_csv
-from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.synthesis import talking
 from fapcodec.video import Y4MWriter, open_video
@@ -37,7 +37,7 @@ def leftovers(directory) -> list[str]:
 @pytest.fixture(scope="module")
 def clip(gl, model, tmp_path_factory):
     """Four frames of the talking head at 176x144."""
-    from fapcodec.render.sequence import render_sequence
+    from fapcodec.pipeline.sequence import render_sequence
 
     path = tmp_path_factory.mktemp("codec") / "clip.y4m"
     values = talking(model.layout, FRAMES, 12.5)

@@ -52,9 +52,9 @@ from fapcodec.coding.packets import (
 )
 from fapcodec.coding.statistics import stream_statistics
 from fapcodec.coding.stream import MAX_FRAMES
-from fapcodec.decoder import check_model
 from fapcodec.errors import BitstreamError
 from fapcodec.params import parameter_csv_text
+from fapcodec.pipeline.decoder import check_model
 
 BITSTREAMS = Path(__file__).resolve().parents[1] / "bitstreams"
 REPEATABLE = settings(derandomize=True, database=None)  # the same examples on every run
@@ -591,7 +591,7 @@ def test_parsing_a_stream_never_imports_gl(stream_bytes, tmp_path):
     script = (
         "import sys\n"
         "import fapcodec.coding, fapcodec.coding.allocation, fapcodec.coding.statistics\n"
-        "from fapcodec.decoder import read_stream_file\n"
+        "from fapcodec.pipeline.decoder import read_stream_file\n"
         f"read_stream_file({str(path)!r})\n"
         "assert 'moderngl' not in sys.modules, 'moderngl imported'\n"
         "assert 'fapcodec.render.renderer' not in sys.modules\n"

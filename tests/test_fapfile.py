@@ -355,8 +355,8 @@ def test_synth_warns_once_for_visemes(gl, tmp_path):
 
 def test_analyze_starts_from_the_first_frame_of_a_fap_file(gl, model, tmp_path):
     """With --global-only every FAP but the head rotation keeps its start: the .fap's brow."""
-    from fapcodec.render.camera import Camera
-    from fapcodec.render.sequence import render_sequence
+    from fapcodec.camera import Camera
+    from fapcodec.pipeline.sequence import render_sequence
     from fapcodec.scene import Scene
 
     video = tmp_path / "clip.y4m"

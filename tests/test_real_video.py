@@ -22,16 +22,17 @@ from fapcodec.analysis.first_frame import (
     fit_first_frame,
     parse_init_points,
 )
+from fapcodec.camera import Camera
 from fapcodec.coding import read_stream, write_stream
-from fapcodec.coding.intra import IntraPicture, decode_picture, encode_picture
+from fapcodec.coding.intra import IntraPicture
 from fapcodec.errors import BitstreamError, InputError
 from fapcodec.model.shape import SHAPE_NAMES, Shape, adapt_model
 from fapcodec.params import read_parameter_csv
 from fapcodec.quality import psnr
-from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.video import Y4MWriter
 from fapcodec.video.colour import rgb_to_luma
+from fapcodec.video.still import decode_picture, encode_picture
 
 SMALL = (176, 144)
 
@@ -206,12 +207,12 @@ def test_intra_picture_round_trips(gl, model, cif_render):
 def test_the_intra_chunk_travels_in_the_stream(model):
     shape = shape_with(face_width=0.05, eye_height=-2.5)
     mapping = params_with(model.layout, tx=3.25, fap50=-0.125)
-    intra = IntraPicture.create(shape, mapping, model.layout, b"\x12\x00\x0a\x0b picture")
+    intra = IntraPicture.create(shape.values, mapping, model.layout, b"\x12\x00\x0a\x0b picture")
     micro = np.zeros((3, 0), np.int64)
     stream = write_stream(header((), 3, model=model), micro, intra)
     decoded = read_stream(stream.data)
     assert decoded.minor_version == 1 and decoded.intra == intra
-    assert decoded.intra.shape_values() == shape
+    assert Shape(decoded.intra.shape_values()) == shape
     assert np.array_equal(decoded.intra.mapping_values(model.layout), mapping)
     assert read_stream(write_stream(header((), 3, model=model), micro).data).intra is None
     # a damaged intra chunk cannot be concealed
@@ -512,7 +513,7 @@ def test_the_person_conformance_stream_carries_the_person():
 
 
 def test_a_payload_cap_lowers_the_quality_until_the_stream_fits(gl, model):
-    from fapcodec.encoder import EncoderSettings, encode_parameters, payload_kbit_per_s
+    from fapcodec.pipeline.encoder import EncoderSettings, encode_parameters, payload_kbit_per_s
     from fapcodec.synthesis import talking
 
     scene = Scene(model, Camera.for_size(*SMALL))

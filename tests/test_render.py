@@ -8,8 +8,8 @@ import cv2
 import numpy as np
 import pytest
 
+from fapcodec.camera import Camera, Placement
 from fapcodec.errors import RenderError
-from fapcodec.render.camera import Camera, Placement
 from fapcodec.render.context import gl_context
 from fapcodec.synthesis import table1
 from fapcodec.video import rgb_to_luma

@@ -20,11 +20,11 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from fapcodec.camera import Camera, Placement
 from fapcodec.errors import InputError
 from fapcodec.model import HeadModel
 from fapcodec.model.shape import SHAPE_NAMES, Shape, ShapeWarp, adapt_model
 from fapcodec.params import TRANSLATIONS
-from fapcodec.render.camera import Camera, Placement
 from fapcodec.scene import Scene
 
 EYES, LIP_CORNERS = ("3.5", "3.6"), ("8.3", "8.4")  # the face's left first

@@ -10,8 +10,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from fapcodec.camera import Camera
 from fapcodec.errors import InputError
-from fapcodec.render.camera import Camera
 
 COARSEST_WIDTH = 80  # halve while the next level stays at least this wide: CIF gives 88
 MIN_WIDTH, MIN_HEIGHT = 64, 48  # smaller pictures leave the face a few pixels wide

@@ -32,7 +32,7 @@ import cv2
 import numpy as np
 import scipy.sparse as sp
 
-from fapcodec.render.camera import Camera
+from fapcodec.camera import Camera
 from fapcodec.render.renderer import RenderedFrame
 
 # pixels: pre-smoothing of both images before differentiating (the default; the tracker's

@@ -1,7 +1,8 @@
 """The coding layer: quantiser, canonical Huffman code, bitstream writer and reader, checks.
 
-Pure numpy and bitarray: parsing a stream never needs GL (``fapcodec.render.camera`` is
-plain numpy). docs/FORMAT.md is the normative description of what is written here.
+Pure numpy and bitarray: nothing here imports the head model, the renderer or a video
+codec, so parsing a stream never needs GL. docs/FORMAT.md is the normative description of
+what is written here.
 """
 
 from fapcodec.coding.quantiser import (

@@ -4,7 +4,7 @@ A parameter's quantisation error matters as much as the picture changes with it,
 that varies by four orders of magnitude (a head rotation moves the whole silhouette; a lip
 push along the optical axis barely moves a pixel). So steps come from measured image
 sensitivities (``sensitivity[i]``: mean squared luma change per frame and per unit of the
-parameter squared, see ``fapcodec.render.sensitivity``) by a Lagrangian allocation over
+parameter squared, see ``fapcodec.pipeline.sensitivity``) by a Lagrangian allocation over
 the sequence itself: for every parameter and every candidate step, the rate is the
 empirical entropy of its residual symbols plus the Exp-Golomb bits of its absolute
 levels, the distortion is ``sensitivity * squared error`` summed over frames, and one

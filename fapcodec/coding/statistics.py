@@ -11,6 +11,7 @@ import numpy as np
 from fapcodec.coding.packets import symbol_meaning
 from fapcodec.coding.quantiser import PREDICT_LINEAR, from_micro
 from fapcodec.coding.stream import DecodedStream
+from fapcodec.params import SHAPE_NAMES
 
 
 def stream_statistics(stream: DecodedStream) -> dict:
@@ -82,7 +83,7 @@ def stream_statistics(stream: DecodedStream) -> dict:
         else {
             "picture_bytes": len(stream.intra.picture),
             "codec": "AV1",
-            "shape": stream.intra.shape_values().as_dict(),
+            "shape": dict(zip(SHAPE_NAMES, stream.intra.shape_values(), strict=True)),
         },
         # the gain and offset (levels) the frames are shown under, least and most
         "light": _light_ranges(stream) if stream.codes_light else None,

@@ -18,6 +18,7 @@ from fractions import Fraction
 
 import numpy as np
 
+from fapcodec.camera import Camera
 from fapcodec.coding.bits import BitReader, BitWriter
 from fapcodec.coding.huffman import LENGTH_FIELD_BITS, HuffmanCode
 from fapcodec.coding.integrity import MAX_CHECK_BITS, chunk_crc, packet_check, segment_crc
@@ -47,7 +48,6 @@ from fapcodec.coding.quantiser import (
 )
 from fapcodec.errors import BitstreamError, InputError
 from fapcodec.params import ParameterLayout
-from fapcodec.render.camera import Camera
 
 SIGNATURE = b"\x89FAP\r\n\x1a\n"
 # minor 1 adds the INTR chunk (real video), minor 2 the light's parameters (71, 72); a

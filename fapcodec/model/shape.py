@@ -21,18 +21,7 @@ import numpy as np
 
 from fapcodec.errors import InputError
 from fapcodec.model.assets import HeadModel, Rotation
-
-# (name, unit, limit): the limits keep a shape a face, whatever a detector returned
-SHAPE_PARAMETERS = (
-    ("face_width", "relative", 0.35),  # x scale of the whole head, minus 1
-    ("face_height", "relative", 0.35),  # y scale about eye level, minus 1
-    ("eye_separation", "mm", 12.0),  # each eye region moves outwards by half of this
-    ("eye_height", "mm", 15.0),  # both eye regions (eyes, lids, brows) move up
-    ("nose_height", "mm", 15.0),  # the nose moves up
-    ("mouth_height", "mm", 15.0),  # lips, teeth and mouth cavity move up
-)
-SHAPE_NAMES = tuple(name for name, _, _ in SHAPE_PARAMETERS)
-SHAPE_LIMITS = np.array([limit for _, _, limit in SHAPE_PARAMETERS])
+from fapcodec.params import SHAPE_LIMITS, SHAPE_NAMES, SHAPE_PARAMETERS, shape_problem
 
 # Regional shifts move a core rigidly (so eyelids stay on their eyeball and lips on their
 # teeth) and fall off as a Gaussian beyond it: (core radius, fall-off sigma), mm
@@ -48,13 +37,9 @@ class Shape:
     values: tuple[float, ...] = (0.0,) * len(SHAPE_PARAMETERS)
 
     def __post_init__(self):
-        values = np.asarray(self.values, dtype=float)
-        if values.shape != (len(SHAPE_PARAMETERS),) or not np.all(np.isfinite(values)):
-            raise InputError(f"a shape has {len(SHAPE_PARAMETERS)} finite values")
-        outside = np.abs(values) > SHAPE_LIMITS + 1e-12
-        if np.any(outside):
-            name = SHAPE_NAMES[int(np.argmax(outside))]
-            raise InputError(f"shape parameter {name} is outside its limit")
+        problem = shape_problem(self.values)
+        if problem:
+            raise InputError(f"the {problem}")
 
     @classmethod
     def clipped(cls, values) -> Shape:

@@ -21,9 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fapcodec.camera import Camera
 from fapcodec.model import HeadModel
 from fapcodec.model.shape import Shape, adapt_model
-from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 
 

@@ -30,9 +30,9 @@ from importlib import resources
 
 import numpy as np
 
+from fapcodec.camera import Camera
 from fapcodec.model.assets import HeadModel
 from fapcodec.render.appearance import Photo
-from fapcodec.render.camera import Camera
 from fapcodec.render.context import gl_context
 
 NEAR, FAR = 100.0, 5000.0  # mm; the head sits about 1 m from the camera

@@ -13,12 +13,13 @@ from pathlib import Path
 import numpy as np
 
 from fapcodec.coding import DecodedStream, StreamHeader, read_stream
-from fapcodec.coding.intra import decode_picture
 from fapcodec.errors import BitstreamError, InputError
 from fapcodec.model import HeadModel
+from fapcodec.model.shape import Shape
 from fapcodec.render.appearance import Photo, photographed_scene
 from fapcodec.scene import Scene
 from fapcodec.video.colour import lit
+from fapcodec.video.still import decode_picture
 
 # Far beyond any FAP stream (a day at 12.5 Hz is a few MB): a larger file is not one.
 MAX_STREAM_BYTES = 1 << 28
@@ -79,7 +80,7 @@ def decoded_scene(stream: DecodedStream, model: HeadModel) -> DecodedScene:
         return DecodedScene(Scene(model, camera))
     picture = decode_picture(intra.picture, camera.width, camera.height)
     mapping = intra.mapping_values(model.layout)
-    scene, photo = photographed_scene(model, camera, intra.shape_values(), mapping, picture)
+    scene, photo = photographed_scene(model, camera, Shape(intra.shape_values()), mapping, picture)
     return DecodedScene(scene, photo, picture)
 
 
@@ -90,7 +91,7 @@ def render_decoded(
     progress: Callable[[int], None] | None = None,
 ) -> None:
     """Render every decoded frame at the stream's picture size and camera to ``output``."""
-    from fapcodec.render.sequence import render_sequence
+    from fapcodec.pipeline.sequence import render_sequence
 
     shown = decoded_scene(stream, model)
     values = stream.values(model.layout)

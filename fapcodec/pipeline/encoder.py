@@ -1,7 +1,7 @@
 """The encoder: video -> analysis -> quantiser steps -> bitstream (orchestration only).
 
 The analysis (``fapcodec.analysis``) estimates the parameters of every frame; the steps
-come from the picture's sensitivity to each parameter (``fapcodec.render.sensitivity``)
+come from the picture's sensitivity to each parameter (``fapcodec.pipeline.sensitivity``)
 through the rate allocation of ``fapcodec.coding.allocation``; ``fapcodec.coding`` writes
 the stream. Both the analysis and the sensitivity render, so encoding needs GL.
 """
@@ -25,6 +25,7 @@ from fapcodec.analysis.first_frame import (
 )
 from fapcodec.analysis.pyramid import levels_for_face
 from fapcodec.analysis.reacquire import Reacquirer
+from fapcodec.camera import Camera
 from fapcodec.coding import (
     EncodedStream,
     StreamHeader,
@@ -35,7 +36,7 @@ from fapcodec.coding import (
 )
 from fapcodec.coding.allocation import allocate, target_mse
 from fapcodec.coding.integrity import DEFAULT_CHECK_BITS
-from fapcodec.coding.intra import DEFAULT_INTRA_CRF, IntraPicture, decode_picture, encode_picture
+from fapcodec.coding.intra import IntraPicture
 from fapcodec.coding.quantiser import layout_columns
 from fapcodec.coding.stream import MAX_REFRESH_INTERVAL, check_header
 from fapcodec.errors import InputError
@@ -43,9 +44,9 @@ from fapcodec.model import HeadModel
 from fapcodec.model.shape import Shape
 from fapcodec.quality import psnr
 from fapcodec.render.appearance import Photo, photographed_scene
-from fapcodec.render.camera import Camera
 from fapcodec.scene import Scene
 from fapcodec.video.colour import rgb_to_luma
+from fapcodec.video.still import DEFAULT_INTRA_CRF, decode_picture, encode_picture
 
 if TYPE_CHECKING:  # the tracker imports GL, loaded only once there is work
     from fapcodec.analysis.tracker import AnalysisSettings, FrameReport
@@ -145,11 +146,11 @@ def start_analysis(
         fit = fit_first_frame(model, width, height, points)
         camera, shape, start = fit.camera, fit.shape, fit.params
     picture = encode_picture(first_rgb, intra_crf)
-    intra = IntraPicture.create(shape, start, model.layout, picture)
+    intra = IntraPicture.create(shape.values, start, model.layout, picture)
     # the analysis sees what the decoder will: the decoded picture, the mapping in micro-units
     decoded = decode_picture(picture, width, height)
     mapping = intra.mapping_values(model.layout)
-    scene, photo = photographed_scene(model, camera, intra.shape_values(), mapping, decoded)
+    scene, photo = photographed_scene(model, camera, Shape(intra.shape_values()), mapping, decoded)
     return AnalysisStart(scene, mapping, photo, decoded, intra, fit)
 
 
@@ -216,7 +217,7 @@ def encode_parameters(
     _check_codable(scene, values)
     header = stream_header(scene, fps, len(values), settings)  # refuse before the work
     if sensitivity is None:
-        from fapcodec.render.sensitivity import image_sensitivity
+        from fapcodec.pipeline.sensitivity import image_sensitivity
 
         sensitivity = image_sensitivity(scene, values)
     layout = scene.layout
