@@ -29,16 +29,11 @@ from fapcodec.coding import read_stream
 from fapcodec.fileio import atomic_output
 from fapcodec.model import load_model
 from fapcodec.params import parameter_csv_text
-from fapcodec.pipeline.encoder import (
-    EncoderSettings,
-    analyse,
-    encode_parameters,
-    light_of,
-    start_analysis,
-)
+from fapcodec.pipeline.encoder import EncodeOptions, encode_parameter_sequence, encode_video
+from fapcodec.render.renderer import Renderer
 from fapcodec.scene import Scene
 from fapcodec.synthesis import table1, talking
-from fapcodec.video.colour import rgb_to_luma
+from fapcodec.video import ArrayVideo
 
 HERE = Path(__file__).resolve().parent
 FPS = Fraction(25, 2)
@@ -48,23 +43,17 @@ DAMAGED_BIT = 3  # of the middle byte of the packet data
 def main() -> None:
     model = load_model()
     layout = model.layout
-    streams = {
-        "table1": encode_parameters(Scene(model, Camera.for_size(352, 288)), table1(layout), FPS),
-        "talking": encode_parameters(
-            Scene(model, Camera.for_size(176, 144)),
-            talking(layout, 30, float(FPS)),
-            FPS,
-            EncoderSettings(refresh_seconds=1.0),
+    every_second = EncodeOptions(refresh_seconds=1.0)
+    talking_30 = talking(layout, 30, float(FPS))
+    encoded = {
+        "table1": encode_parameter_sequence(model, table1(layout), FPS, (352, 288)),
+        "talking": encode_parameter_sequence(model, talking_30, FPS, (176, 144), every_second),
+        "person": person(model),
+        "talking-lit": encode_parameter_sequence(
+            model, talking_30, FPS, (176, 144), every_second, light=fading_light(30)
         ),
     }
-    streams["person"] = person(model)
-    streams["talking-lit"] = encode_parameters(
-        Scene(model, Camera.for_size(176, 144)),
-        talking(layout, 30, float(FPS)),
-        FPS,
-        EncoderSettings(refresh_seconds=1.0),
-        light=fading_light(30),
-    )
+    streams = {name: result.stream for name, result in encoded.items()}
     files = {f"{name}.fapc": stream.data for name, stream in streams.items()}
     files["talking-damaged.fapc"] = flip_packet_bit(streams["talking"].data)
     for name in list(files):
@@ -85,15 +74,13 @@ def main() -> None:
 
 
 def person(model):
-    """The talking head coded through the real-video path (fit, intra picture, photo)."""
-    from fapcodec.render.renderer import Renderer
-
+    """The talking head coded through the real-video path (fit, intra picture, photo),
+    uncapped: the stream exercises the format, not the rate policy."""
     scene = Scene(model, Camera.for_size(352, 288))
     renderer = Renderer(model, scene.camera)
     frames = [renderer.render_colour(scene.vertices(v)) for v in talking(model.layout, 6, 12.5)]
-    start = start_analysis(model, frames[0], texture="video")
-    values, reports = analyse(start, [rgb_to_luma(f) for f in frames])
-    return encode_parameters(start.scene, values, FPS, intra=start.intra, light=light_of(reports))
+    video = ArrayVideo.of(frames, FPS, "talking head")
+    return encode_video(model, video, EncodeOptions(texture="video", max_payload_kbit_per_s=0))
 
 
 def fading_light(frames: int) -> np.ndarray:

@@ -19,7 +19,6 @@ from fapcodec.video import CIF, open_video
 
 from .common import (
     OutputPath,
-    first_frame,
     frames_phrase,
     init_points_option,
     model_option,
@@ -119,7 +118,7 @@ def analyze(
     initial = None
     if init_path is not None:
         initial = read_parameter_sequence(init_path, model.layout)[0]
-    start = start_analysis(model, first_frame(source), texture, initial, init_points)
+    start = start_analysis(model, source.first_frame_rgb(), texture, initial, init_points)
     settings = dataclasses.replace(
         start.settings,
         levels=levels or start.settings.levels,

@@ -9,7 +9,6 @@ from fractions import Fraction
 from pathlib import Path
 
 import click
-import numpy as np
 
 from fapcodec.analysis.first_frame import parse_init_points
 from fapcodec.errors import FapcodecError
@@ -26,7 +25,8 @@ class FapcodecGroup(click.Group):
         try:
             return super().invoke(ctx)
         except FapcodecError as exc:
-            click.echo(f"fapcodec: error: {exc}", err=True)
+            command = self.commands.get(ctx.invoked_subcommand or "")
+            click.echo(f"fapcodec: error: {exc.describe(flag_namer(command))}", err=True)
             sys.exit(EXIT_BAD_INPUT)
         except OSError as exc:
             click.echo(f"fapcodec: error: {exc.strerror or exc}: {exc.filename or ''}", err=True)
@@ -35,6 +35,16 @@ class FapcodecGroup(click.Group):
             # the outputs being written are gone by now; the shell's code for Ctrl-C
             click.echo("fapcodec: interrupted", err=True)
             sys.exit(EXIT_INTERRUPTED)
+
+
+def flag_namer(command: click.Command | None):
+    """The flag of ``command`` that gives a library option (``init_points``: --init-points)."""
+    flags = {}
+    for param in command.params if command else ():
+        for opt in param.opts:
+            if opt.startswith("--"):
+                flags[opt[2:].replace("-", "_")] = flags[param.name] = opt
+    return lambda option: flags.get(option, "--" + option.replace("_", "-"))
 
 
 def parse_size(_ctx, _param, value: str | None):
@@ -145,8 +155,3 @@ def echo_damage(stream) -> None:
 
 def _frame_range(first: int, last: int) -> str:
     return f"frame {first}" if first == last else f"frames {first}-{last}"
-
-
-def first_frame(video) -> np.ndarray:
-    """Frame 0 of a video as RGB (its frames iterators restart at frame 0)."""
-    return next(iter(video.frames_rgb()))

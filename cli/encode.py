@@ -3,14 +3,11 @@
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import time
 from pathlib import Path
 
 import click
 
-from fapcodec.analysis.pyramid import check_analysable
-from fapcodec.camera import Camera
 from fapcodec.coding import read_stream
 from fapcodec.coding.statistics import stream_statistics
 from fapcodec.errors import InputError
@@ -23,21 +20,16 @@ from fapcodec.pipeline.encoder import (
     DEFAULT_REFRESH_SECONDS,
     MIN_QUALITY_DB,
     REAL_VIDEO_MAX_PAYLOAD,
-    EncoderSettings,
-    analyse,
-    encode_parameters,
-    light_of,
-    start_analysis,
-    stream_header,
+    EncodeOptions,
+    encode_parameter_sequence,
+    encode_video,
 )
-from fapcodec.scene import Scene
 from fapcodec.synthesis import SCRIPT_FILE_SUFFIXES, script_frame_rate
 from fapcodec.video import CIF, DEFAULT_FPS, open_video
 from fapcodec.video.still import DEFAULT_INTRA_CRF, MAX_INTRA_CRF
 
 from .common import (
     OutputPath,
-    first_frame,
     frames_phrase,
     init_points_option,
     model_option,
@@ -156,68 +148,56 @@ def encode(
     started = time.perf_counter()
     is_parameters = source.suffix.lower() in SCRIPT_FILE_SUFFIXES and source.is_file()
     if is_parameters:
-        context = click.get_current_context()
-        for option in context.command.params:
-            given = context.get_parameter_source(option.name)
-            if option.name in VIDEO_ONLY_OPTIONS and given != click.core.ParameterSource.DEFAULT:
-                raise InputError(
-                    f"{option.opts[-1]} is for a video INPUT; a parameter file is not analysed"
-                )
+        refuse_video_only_options(click.get_current_context())
     check_outputs([output, faps_path], [source])
     model = load_model(model_path)
-    settings = EncoderSettings(
-        quality_db=quality or DEFAULT_QUALITY_DB,
+    options = EncodeOptions(
+        quality_db=quality,
+        max_payload_kbit_per_s=max_rate,
         refresh_seconds=refresh,
-        max_payload_kbit_per_s=max_rate or None,
+        texture=texture,
+        init_points=init_points,
+        intra_crf=intra_crf,
     )
-    intra, light, note = None, None, ""
     with contextlib.ExitStack() as outputs:
         # claimed before the slow analysis, so a bad output path fails at once
         stream_tmp = outputs.enter_context(atomic_output(output))
         faps_tmp = outputs.enter_context(atomic_output(faps_path)) if faps_path else None
         if is_parameters:
             values = read_parameter_sequence(source, model.layout)
-            scene = Scene(model, Camera.for_size(*(size or CIF)))
             fps = fps or script_frame_rate(str(source), DEFAULT_FPS)
+            result = encode_parameter_sequence(model, values, fps, size or CIF, options)
         else:
             video = open_video(source, fps=fps, size=size or CIF, input_size=input_size)
-            check_analysable(*video.stored_size, source)
-            fps = video.fps
-            stream_header(
-                Scene(model, Camera.for_size(video.width, video.height)),
-                fps,
-                video.frame_count,
-                settings,
-            )  # refuse before analysing
-            start = start_analysis(
-                model, first_frame(video), texture, init_points=init_points, intra_crf=intra_crf
-            )
-            scene, intra = start.scene, start.intra
-            if max_rate is None and start.photo is not None:
-                settings = dataclasses.replace(
-                    settings, max_payload_kbit_per_s=REAL_VIDEO_MAX_PAYLOAD
-                )
             with progress_bar(video.frame_count, "analysing", quiet) as bar:
-                values, reports = analyse(start, video.frames_luma(), progress=bar.update)
+                result = encode_video(model, video, options, progress=bar.update)
             if verbose:
-                echo_analysis_statistics(reports)
-            note = tracking_note(reports)
-            light = light_of(reports)
-        stream = encode_parameters(scene, values, fps, settings, intra=intra, light=light)
-        stream_tmp.write_bytes(stream.data)
+                echo_analysis_statistics(result.reports)
+        stream_tmp.write_bytes(result.stream.data)
         if faps_tmp is not None:
-            faps_tmp.write_text(parameter_csv_text(model.layout, values))
-    stats = stream_statistics(read_stream(stream.data))
-    cap = settings.max_payload_kbit_per_s
-    if cap is not None and stats["payload_kbit_per_s"] > cap:
+            faps_tmp.write_text(parameter_csv_text(model.layout, result.values))
+    stats = stream_statistics(read_stream(result.stream.data))
+    if result.over_cap:
         click.echo(
             f"fapcodec: warning: the FAP payload {stats['payload_kbit_per_s']:.3f} kbit/s is "
-            f"above --max-rate {cap:g} even at the lowest quality ({MIN_QUALITY_DB:g} dB)",
+            f"above --max-rate {result.settings.max_payload_kbit_per_s:g} even at the lowest "
+            f"quality ({MIN_QUALITY_DB:g} dB)",
             err=True,
         )
+    camera = result.scene.camera
     click.echo(
-        f"encoded {frames_phrase(len(values))} {scene.camera.width}x{scene.camera.height} at "
-        f"{float(fps):g} Hz: FAP payload {stats['payload_kbit_per_s']:.3f} kbit/s, total "
-        f"{stats['total_kbit_per_s']:.3f} kbit/s ({len(stream.data)} bytes) in "
-        f"{time.perf_counter() - started:.1f} s{note} -> {output}"
+        f"encoded {frames_phrase(len(result.values))} {camera.width}x{camera.height} at "
+        f"{float(result.fps):g} Hz: FAP payload {stats['payload_kbit_per_s']:.3f} kbit/s, total "
+        f"{stats['total_kbit_per_s']:.3f} kbit/s ({len(result.stream.data)} bytes) in "
+        f"{time.perf_counter() - started:.1f} s{tracking_note(result.reports)} -> {output}"
     )
+
+
+def refuse_video_only_options(context: click.Context) -> None:
+    """A parameter file is not analysed: an option only the analysis uses is an error."""
+    for option in context.command.params:
+        given = context.get_parameter_source(option.name)
+        if option.name in VIDEO_ONLY_OPTIONS and given != click.core.ParameterSource.DEFAULT:
+            raise InputError(
+                f"{option.opts[-1]} is for a video INPUT; a parameter file is not analysed"
+            )

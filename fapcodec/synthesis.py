@@ -127,10 +127,10 @@ SCRIPT_FILE_SUFFIXES = (".csv", ".fap")
 
 
 def load_script(script: str, layout: ParameterLayout, frames: int | None, fps: float):
-    """Resolve ``--script``: a built-in name, a parameter CSV or an MPEG-4 .fap file."""
+    """The values of ``script``: a built-in name, a parameter CSV or an MPEG-4 .fap file."""
     if script == "table1":
         if frames not in (None, 2):
-            raise InputError("the table1 script has exactly 2 frames (leave out --frames)")
+            raise InputError("the table1 script has exactly 2 frames", options=("frames",))
         return table1(layout)
     if script == "talking":
         return talking(layout, TALKING_FRAMES if frames is None else frames, fps)
@@ -145,7 +145,10 @@ def load_script(script: str, layout: ParameterLayout, frames: int | None, fps: f
     values = read_parameter_sequence(path, layout)
     if frames is not None:
         if frames > len(values):
-            raise InputError(f"{path} has {len(values)} frames, fewer than --frames {frames}")
+            raise InputError(
+                f"{path} has {len(values)} frames, fewer than the {frames} asked for",
+                options=("frames",),
+            )
         values = values[:frames]
     return values
 

@@ -176,16 +176,17 @@ def test_init_points_are_checked():
     points = parse_init_points("150,110, 200,110, 155,170, 195,170")
     assert points.eyes == ((150.0, 110.0), (200.0, 110.0)) and points.source == "given"
     for bad in ("1,2,3", "a,b,c,d,e,f,g,h", "200,110,150,110,155,170,195,170"):
-        with pytest.raises(InputError, match="--init-points"):
+        with pytest.raises(InputError, match="the face points") as error:
             parse_init_points(bad)
+        assert error.value.options == ("init_points",)
 
 
 def test_given_points_that_cannot_be_fitted_are_named(model):
     """Points far off the picture: the error is about the given points, not a detected face."""
     points = parse_init_points("500,50,600,50,510,100,590,100")
-    with pytest.raises(InputError, match="the --init-points place the face") as error:
+    with pytest.raises(InputError, match="the face points place the face") as error:
         fit_first_frame(model, 176, 144, points)
-    assert "face found" not in str(error.value)
+    assert "face found" not in str(error.value) and error.value.options == ("init_points",)
 
 
 # --- the photo and the intra picture ---------------------------------------------------------

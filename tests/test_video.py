@@ -535,9 +535,10 @@ def test_raw_stream_without_a_rate_needs_fps(tmp_path: Path) -> None:
             container.mux(stream.encode(frame))
         container.mux(stream.encode(None))
     with pytest.raises(
-        InputError, match=r"clip\.mjpeg: the stream states no frame rate: give --fps"
-    ):
+        InputError, match=r"clip\.mjpeg: the stream states no frame rate: give one"
+    ) as error:
         open_video(path)
+    assert error.value.options == ("fps",)
     video = open_video(path, fps=Fraction(10))
     assert (video.fps, video.frame_count) == (10, 3)
 
@@ -558,14 +559,15 @@ def test_raw_yuv_reads_with_its_size_and_rate(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("input_size", "fps", "missing"),
     [
-        (None, Fraction(25, 2), "give --input-size WxH$"),
-        ((WIDTH, HEIGHT), None, "give --fps F$"),
-        (None, None, "give --input-size WxH and --fps F$"),
+        (None, Fraction(25, 2), ("frame size", "input_size")),
+        ((WIDTH, HEIGHT), None, ("rate", "fps")),
+        (None, None, ("frame size and rate", "input_size, fps")),
     ],
 )
 def test_raw_yuv_without_size_or_rate_is_refused(tmp_path: Path, input_size, fps, missing) -> None:
     path = write_numbered_yuv(tmp_path / "clip.yuv", 2)
-    with pytest.raises(InputError, match=missing):
+    what, options = missing
+    with pytest.raises(InputError, match=f"give its {what} \\({options}\\)$"):
         open_video(path, fps=fps, input_size=input_size)
 
 
@@ -582,8 +584,9 @@ def test_raw_yuv_of_a_partial_frame_or_nothing_is_refused(tmp_path: Path) -> Non
 
 def test_input_size_is_only_for_raw_yuv(tmp_path: Path) -> None:
     path = write_numbered_y4m(tmp_path / "clip.y4m", 1, FPS)
-    with pytest.raises(InputError, match=r"--input-size is for raw \.yuv"):
+    with pytest.raises(InputError, match=r"only for raw \.yuv") as error:
         open_video(path, input_size=(WIDTH, HEIGHT))
+    assert error.value.options == ("input_size",)
 
 
 def test_png_directory_is_conformed_too(tmp_path: Path) -> None:
@@ -727,5 +730,6 @@ def test_analyze_refuses_a_yuv_without_its_size_in_one_line(tmp_path: Path) -> N
     path = write_numbered_yuv(tmp_path / "clip.yuv", 2)
     result = CliRunner().invoke(main, ["analyze", str(path), "--faps", str(tmp_path / "o.csv")])
     assert_user_error(
-        result, "raw .yuv stores no frame size or rate; give --input-size WxH and --fps F"
+        result,
+        "raw .yuv stores no frame size or rate; give its frame size and rate (--input-size, --fps)",
     )

@@ -51,7 +51,8 @@ EYE_PAIR_MISFIT = 4.0  # squared spreads, summed (two spreads off)
 EYES_IN_BOX = (0.49, 0.40, 0.365)
 BOX_EYE_SIGMA = 0.03
 FACE_WIDTH_PER_EYE_DISTANCE = 2.3
-INIT_POINTS_HINT = "give the eye centres and mouth corners with --init-points"
+# where no face is found, the user can give it (the option ``init_points``)
+INIT_POINTS_HINT = "give the eye centres and mouth corners"
 
 
 @dataclass(frozen=True)
@@ -89,12 +90,16 @@ def parse_init_points(text: str) -> FacePoints:
         numbers = []
     if len(numbers) != 8 or not np.all(np.isfinite(numbers)):
         raise InputError(
-            f"--init-points '{text}' is not 8 numbers: left eye x,y, right eye x,y, "
-            "left mouth corner x,y, right mouth corner x,y (image left first, pixels)"
+            f"the face points '{text}' are not 8 numbers: left eye x,y, right eye x,y, "
+            "left mouth corner x,y, right mouth corner x,y (image left first, pixels)",
+            options=("init_points",),
         )
     p = [(numbers[k], numbers[k + 1]) for k in range(0, 8, 2)]
     if not (p[0][0] < p[1][0] and p[2][0] < p[3][0]):
-        raise InputError("--init-points: give the image-left eye and mouth corner first")
+        raise InputError(
+            "the face points give the image-left eye and mouth corner first",
+            options=("init_points",),
+        )
     return FacePoints(eyes=(p[0], p[1]), mouth=(p[2], p[3]), source="given")
 
 
@@ -262,13 +267,15 @@ def fit_first_frame(model: HeadModel, width: int, height: int, points: FacePoint
     if np.any(np.abs(p[:3]) > limits) or abs(p[roll]) > 1.0:
         if points.source == "given":
             raise InputError(
-                "the --init-points place the face too far from the camera's centre or too "
+                "the face points place the face too far from the camera's centre or too "
                 "close/far to be fitted: they are the eye centres, then the mouth corners, "
-                "image-left first, in pixels of the analysed picture"
+                "image-left first, in pixels of the analysed picture",
+                options=("init_points",),
             )
         raise InputError(
             "the face found in the first frame is too far from the camera's centre or too "
-            f"close/far to be fitted; {INIT_POINTS_HINT}"
+            f"close/far to be fitted; {INIT_POINTS_HINT}",
+            options=("init_points",),
         )
     return FirstFrameFit(shape, p, camera, points, float(error))
 

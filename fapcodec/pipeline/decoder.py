@@ -40,7 +40,7 @@ def read_stream_file(path: Path | str, model: HeadModel | None = None) -> Decode
         if model is not None:
             check_model(stream.header, model)
     except BitstreamError as exc:
-        raise BitstreamError(f"{path}: {exc}") from None
+        raise BitstreamError(f"{path}: {exc.message}", exc.options) from None
     return stream
 
 
@@ -50,7 +50,8 @@ def check_model(header: StreamHeader, model: HeadModel) -> None:
         raise BitstreamError(
             f"coded with head model '{header.model_name}' (fingerprint "
             f"{header.model_fingerprint[:12]}), not '{model.name}' "
-            f"({model.fingerprint[:12]}); give its directory with --model"
+            f"({model.fingerprint[:12]}); give its directory",
+            options=("model",),
         )
 
 

@@ -1,9 +1,11 @@
-"""The encoder: video -> analysis -> quantiser steps -> bitstream (orchestration only).
+"""The encoder: video -> analysis -> quantiser steps -> bitstream.
 
-The analysis (``fapcodec.analysis``) estimates the parameters of every frame; the steps
-come from the picture's sensitivity to each parameter (``fapcodec.pipeline.sensitivity``)
-through the rate allocation of ``fapcodec.coding.allocation``; ``fapcodec.coding`` writes
-the stream. Both the analysis and the sensitivity render, so encoding needs GL.
+:func:`encode_video` and :func:`encode_parameter_sequence` are the whole pipeline, policy
+included (the real-video payload cap). The analysis (``fapcodec.analysis``) estimates the
+parameters of every frame; the steps come from the picture's sensitivity to each parameter
+(``fapcodec.pipeline.sensitivity``) through the rate allocation of
+``fapcodec.coding.allocation``; ``fapcodec.coding`` writes the stream. Both the analysis and
+the sensitivity render, so encoding needs GL.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from fapcodec.analysis.first_frame import (
     detect_face_points,
     fit_first_frame,
 )
-from fapcodec.analysis.pyramid import levels_for_face
+from fapcodec.analysis.pyramid import check_analysable, levels_for_face
 from fapcodec.analysis.reacquire import Reacquirer
 from fapcodec.camera import Camera
 from fapcodec.coding import (
@@ -45,6 +47,7 @@ from fapcodec.model.shape import Shape
 from fapcodec.quality import psnr
 from fapcodec.render.appearance import Photo, photographed_scene
 from fapcodec.scene import Scene
+from fapcodec.video import Video
 from fapcodec.video.colour import rgb_to_luma
 from fapcodec.video.still import DEFAULT_INTRA_CRF, decode_picture, encode_picture
 
@@ -142,7 +145,9 @@ def start_analysis(
     if initial is None:
         points = init_points or detect_face_points(first_rgb)
         if points is None:
-            raise InputError(f"no face found in the first frame; {INIT_POINTS_HINT}")
+            raise InputError(
+                f"no face found in the first frame; {INIT_POINTS_HINT}", options=("init_points",)
+            )
         fit = fit_first_frame(model, width, height, points)
         camera, shape, start = fit.camera, fit.shape, fit.params
     picture = encode_picture(first_rgb, intra_crf)
@@ -298,3 +303,95 @@ def _check_codable(scene: Scene, values: np.ndarray) -> None:
         raise InputError("the parameter values are not frames of the model's parameters")
     if not np.all(np.isfinite(values)):
         raise InputError("the parameter values are not all finite numbers")
+
+
+@dataclass(frozen=True)
+class EncodeOptions:
+    """What the user of an encode chooses; None leaves the choice to the encoder's policy.
+
+    ``max_payload_kbit_per_s``: None caps a real video's FAP payload at
+    REAL_VIDEO_MAX_PAYLOAD and leaves video of the model uncapped; 0 caps nothing."""
+
+    quality_db: float | None = None
+    max_payload_kbit_per_s: float | None = None
+    refresh_seconds: float = DEFAULT_REFRESH_SECONDS
+    texture: str = "auto"
+    init_points: FacePoints | None = None
+    intra_crf: int = DEFAULT_INTRA_CRF
+
+    def encoder_settings(self, real_video: bool) -> EncoderSettings:
+        cap = self.max_payload_kbit_per_s
+        if cap is None and real_video:
+            cap = REAL_VIDEO_MAX_PAYLOAD
+        return EncoderSettings(
+            quality_db=DEFAULT_QUALITY_DB if self.quality_db is None else self.quality_db,
+            refresh_seconds=self.refresh_seconds,
+            max_payload_kbit_per_s=cap or None,
+        )
+
+
+@dataclass
+class EncodedVideo:
+    """An encode's result: the stream, the unquantised values it codes, how the analysis of
+    each frame went (empty for a parameter sequence) and the settings the policy chose."""
+
+    stream: EncodedStream
+    values: np.ndarray  # (frames, parameters) in the scene's layout
+    reports: list[FrameReport]
+    scene: Scene
+    fps: Fraction
+    settings: EncoderSettings
+
+    @property
+    def payload_kbit_per_s(self) -> float:
+        return payload_kbit_per_s(self.stream)
+
+    @property
+    def over_cap(self) -> bool:
+        """Whether the payload stayed above the cap even at the lowest quality."""
+        cap = self.settings.max_payload_kbit_per_s
+        return cap is not None and self.payload_kbit_per_s > cap
+
+
+def encode_video(
+    model: HeadModel,
+    video: Video,
+    options: EncodeOptions = EncodeOptions(),
+    progress: Callable[[int], None] | None = None,
+) -> EncodedVideo:
+    """Analyse every frame of ``video`` and code the estimates (``progress(frames)`` as the
+    analysis goes). A real person is fitted in frame 0, which the stream carries as its
+    intra picture; the payload cap of a real video applies unless ``options`` sets one."""
+    check_analysable(*video.stored_size, video.path)
+    scene = Scene(model, Camera.for_size(video.width, video.height))
+    stream_header(scene, video.fps, video.frame_count, options.encoder_settings(False))
+    start = start_analysis(
+        model,
+        video.first_frame_rgb(),
+        options.texture,
+        init_points=options.init_points,
+        intra_crf=options.intra_crf,
+    )
+    settings = options.encoder_settings(real_video=start.photo is not None)
+    values, reports = analyse(start, video.frames_luma(), progress=progress)
+    stream = encode_parameters(
+        start.scene, values, video.fps, settings, intra=start.intra, light=light_of(reports)
+    )
+    return EncodedVideo(stream, values, reports, start.scene, video.fps, settings)
+
+
+def encode_parameter_sequence(
+    model: HeadModel,
+    values: np.ndarray,
+    fps: Fraction,
+    size: tuple[int, int],
+    options: EncodeOptions = EncodeOptions(),
+    light: np.ndarray | None = None,
+) -> EncodedVideo:
+    """Code a parameter sequence ((frames, parameters) in the model's layout) as it is, for
+    a ``size`` picture of the model at ``fps``, with the light of each frame if given
+    (:func:`light_of`): no analysis."""
+    scene = Scene(model, Camera.for_size(*size))
+    settings = options.encoder_settings(real_video=False)
+    stream = encode_parameters(scene, values, fps, settings, light=light)
+    return EncodedVideo(stream, np.asarray(values, float), [], scene, Fraction(fps), settings)

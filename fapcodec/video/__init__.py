@@ -11,6 +11,7 @@ from fractions import Fraction
 from pathlib import Path
 
 from fapcodec.errors import InputError
+from fapcodec.video.arrays import ArrayVideo
 from fapcodec.video.base import DEFAULT_FPS, Timeline, Video, VideoWriter, check_fps
 from fapcodec.video.colour import rgb_to_luma, rgb_to_yuv420, yuv420_to_rgb
 from fapcodec.video.conform import CIF, ConformedVideo, CropWindow, centre_crop, conform, resample
@@ -22,6 +23,7 @@ from fapcodec.video.yuv import YuvVideo, read_yuv
 __all__ = [
     "CIF",
     "DEFAULT_FPS",
+    "ArrayVideo",
     "AvVideo",
     "ConformedVideo",
     "CropWindow",
@@ -79,7 +81,10 @@ def open_video(
     path = Path(path)
     raw = path.suffix.lower() == ".yuv" and not path.is_dir()
     if input_size is not None and not raw:
-        raise InputError(f"{path}: --input-size is for raw .yuv input, which stores no size")
+        raise InputError(
+            f"{path}: an input frame size is only for raw .yuv input, which stores none",
+            options=("input_size",),
+        )
     if fps is not None:
         fps = check_fps(fps, path)
     if path.is_dir():

@@ -110,6 +110,10 @@ class Video(ABC):
     def frames_rgb(self) -> Iterator[np.ndarray]:
         """HxWx3 uint8 RGB frames."""
 
+    def first_frame_rgb(self) -> np.ndarray:
+        """Frame 0 as HxWx3 uint8 RGB."""
+        return next(iter(self.frames_rgb()))
+
     def frames_yuv(self) -> Iterator[Planes]:
         """(Y, U, V) uint8 4:2:0 planes."""
         return (rgb_to_yuv420(rgb) for rgb in self.frames_rgb())

@@ -147,7 +147,9 @@ def read_video(path: Path | str, fps: Fraction | None = None) -> AvVideo:
             # states a rate); only the rate the bitstream itself carries counts.
             rate = stream.codec_context.framerate or fps
             if not rate:
-                raise InputError(f"{path}: the stream states no frame rate: give --fps F")
+                raise InputError(
+                    f"{path}: the stream states no frame rate: give one", options=("fps",)
+                )
             timeline = Timeline.uniform(len(stamps), Fraction(rate))
         else:
             rate = stream.average_rate or stream.guessed_rate or fps

@@ -37,11 +37,15 @@ def read_yuv(path: Path | str, size: tuple[int, int] | None, fps: Fraction | Non
     """Open a raw I420 file of ``size`` (width, height) frames at ``fps``."""
     path = Path(path)
     missing = [
-        option for option, value in (("--input-size WxH", size), ("--fps F", fps)) if not value
+        (what, option)
+        for what, option, value in (("frame size", "input_size", size), ("rate", "fps", fps))
+        if not value
     ]
     if missing:
         raise InputError(
-            f"{path}: raw .yuv stores no frame size or rate; give {' and '.join(missing)}"
+            f"{path}: raw .yuv stores no frame size or rate; give its "
+            + " and ".join(what for what, _ in missing),
+            options=tuple(option for _, option in missing),
         )
     width, height = size
     check_frame_size(width, height, path)
