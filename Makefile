@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
-.PHONY: help setup demo test bench bench-real lint format bitstreams model
+.PHONY: help setup demo test bench bench-real docs-figures lint format bitstreams model
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
 
@@ -33,6 +33,10 @@ test: $(STAMP) ## run the test suite
 
 bench: $(STAMP) ## benchmark tables, fapcodec next to x264/x265/AV1; CLIP=video [CLIP_FRAMES=100] adds a clip
 	$(BIN)/python -m benchmarks.run $(if $(CLIP),--clip '$(CLIP)') $(if $(CLIP_FRAMES),--clip-frames $(CLIP_FRAMES))
+	$(BIN)/python -m benchmarks.docs_figures
+
+docs-figures: $(STAMP) ## rewrite the figure tables of README.md and docs/*.md from benchmarks/results/*.json
+	$(BIN)/python -m benchmarks.docs_figures
 
 bench-real: $(STAMP) ## every clip of ../shared/clips (or CLIPS=dir) through encode and report --reference
 	$(BIN)/python -m benchmarks.real_video $(if $(CLIPS),--clips '$(CLIPS)')

@@ -1,0 +1,429 @@
+"""``make docs-figures``: the figures of README.md and docs/*.md, from ``benchmarks/results``.
+
+A document holds a generated table between two marker comments::
+
+    <!-- figures:NAME -->
+    ...generated markdown, replaced on every run...
+    <!-- /figures:NAME -->
+
+:data:`RENDERERS` maps each NAME to a function that takes the results (``Results``: the
+JSON files of ``benchmarks/results`` by file name) and returns the markdown between the
+markers. A region whose JSON file is missing keeps what it holds and is reported; a
+region whose NAME has no renderer is reported and makes the command fail. To add a table,
+write a renderer and add it to :data:`RENDERERS`. ``make bench`` ends with this command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fapcodec.synthesis import TABLE1
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "benchmarks" / "results"
+PAPER_PAYLOAD_KBIT_PER_S = 0.57
+
+REGION = re.compile(
+    r"(?P<open><!-- figures:(?P<name>[A-Za-z0-9_-]+) -->\n)"
+    r"(?P<body>.*?)"
+    r"(?P<close><!-- /figures:(?P=name) -->)",
+    re.DOTALL,
+)
+MARKER = re.compile(r"<!-- (/?)figures:([A-Za-z0-9_-]+) -->")
+
+
+class MissingResultsError(Exception):
+    """A renderer asked for a results file that does not exist."""
+
+    def __init__(self, name: str) -> None:
+        super().__init__(name)
+        self.name = name
+
+
+class Results:
+    """The JSON files of a results directory, read on demand by file name."""
+
+    def __init__(self, directory: Path) -> None:
+        self.directory = Path(directory)
+        self._cache: dict[str, dict] = {}
+
+    def __getitem__(self, name: str) -> dict:
+        if name not in self._cache:
+            path = self.directory / name
+            if not path.is_file():
+                raise MissingResultsError(name)
+            self._cache[name] = json.loads(path.read_text())
+        return self._cache[name]
+
+    def matching(self, pattern: str) -> dict[str, dict]:
+        """Every file matching the glob ``pattern``, by file name, sorted by name."""
+        return {p.name: self[p.name] for p in sorted(self.directory.glob(pattern))}
+
+
+Renderer = Callable[[Results], str]
+
+
+def table(header: Iterable[str], rows: Iterable[Iterable[str]]) -> str:
+    header = list(header)
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def default_row(coding: dict) -> dict:
+    return next(r for r in coding["rows"] if r["quality_db"] == coding["default_quality_db"])
+
+
+def table1_errors(t1: dict) -> dict[int, float]:
+    """Error of each changed Table 1 parameter, in % of range."""
+    return {f: 100 * abs(t1["estimates"][f"fap{f}"] - v) for f, v in TABLE1.items()}
+
+
+def largest_fap_errors(talking: dict, count: int = 3) -> str:
+    faps = {c: e for c, e in talking["mean_abs_error"].items() if c.startswith("fap")}
+    worst = sorted(faps, key=faps.get, reverse=True)[:count]
+    return ", ".join(f"{c[3:]} {100 * faps[c]:.1f} %" for c in worst)
+
+
+def render_summary(results: Results) -> str:
+    """README: fapcodec on the talking head next to the paper's figures."""
+    analysis, coding, speed = (
+        results["analysis.json"],
+        results["coding.json"],
+        results["speed.json"],
+    )
+    t1, tk = analysis["table1"], analysis["talking"]
+    row, low = default_row(coding), coding["rows"][0]
+    errors = table1_errors(t1)
+    corners = [errors[12], errors[13]]
+    others = [e for f, e in errors.items() if f not in (12, 13)]
+    return table(
+        ["", "fapcodec", "paper"],
+        [
+            [
+                "FAP payload",
+                f"{row['payload_kbit_per_s']:.3f} kbit/s at {row['psnr_mean_db']:.1f} dB decoded "
+                f"PSNR, {row['facial_psnr_mean_db']:.1f} dB facial (`--quality "
+                f"{low['quality_db']:g}`: {low['payload_kbit_per_s']:.3f} kbit/s at "
+                f"{low['psnr_mean_db']:.1f} dB)",
+                f"{PAPER_PAYLOAD_KBIT_PER_S} kbit/s",
+            ],
+            [
+                "re-rendered analysis estimates, median PSNR",
+                f"{tk['median_psnr_db']:.1f} dB (first / last 10 frames "
+                f"{tk['first10_mean_psnr_db']:.1f} / {tk['last10_mean_psnr_db']:.1f} dB)",
+                "about 70 dB",
+            ],
+            [
+                "Table 1 pair, mean error of the 10 changed parameters",
+                f"{t1['changed_mean_error_percent']:.3f} % of range (the lip corners 12, 13: "
+                f"{corners[0]:.2f} and {corners[1]:.2f} %; the other eight "
+                f"{sum(others) / len(others):.2f} %); largest unchanged "
+                f"{t1['unchanged_max_error_percent']:.1f} %",
+                "0.06 %; 0.1 %",
+            ],
+            [
+                "analysis speed at CIF",
+                f"{speed['analysis_frames_per_second']:.2f} frames/s",
+                "-",
+            ],
+            [
+                "decoding to y4m / mp4 at CIF",
+                f"{speed['decode_y4m_frames_per_second']:.0f} / "
+                f"{speed['decode_mp4_frames_per_second']:.0f} frames/s",
+                "-",
+            ],
+        ],
+    )
+
+
+def _needed(cell: dict) -> str:
+    """One codec's rate for fapcodec's facial PSNR, with its ratio to fapcodec's rate."""
+    if cell["ratio"] is None:
+        return cell["text"]
+    ratio = f"{cell['ratio']:.0f}" if cell["ratio"] >= 10 else f"{cell['ratio']:.1f}"
+    if cell["upper_bound"]:
+        return f"at most {cell['kbit_per_s']:.2f} (<= {ratio}x)"
+    return f"{cell['kbit_per_s']:.2f} ({ratio}x)"
+
+
+def render_comparison(results: Results) -> str:
+    """README: the rate each classic codec needs for fapcodec's facial PSNR, one row per
+    ``comparison_*.json`` (the talking head; ``make bench CLIP=path`` adds a clip)."""
+    comparisons = results.matching("comparison_*.json")
+    if "comparison_talking.json" not in comparisons:
+        raise MissingResultsError("comparison_talking.json")
+    ordered = [comparisons.pop("comparison_talking.json"), *comparisons.values()]
+    labels = list(ordered[0]["classic"])
+    rows = []
+    for result in ordered:
+        match = result["to_match_fapcodec"]
+        if match is None:
+            failure = result["fapcodec_failure"] or "no default stream"
+            rows.append([result["clip"], f"failed ({failure})", *["" for _ in labels]])
+            continue
+        point = next(p for p in result["fapcodec"] if p["default"])
+        cells = [
+            f"{_needed(match['codecs'][label]['inter'])} inter, "
+            f"{_needed(match['codecs'][label]['total'])} total"
+            for label in labels
+        ]
+        rows.append(
+            [
+                f"{result['clip']}, {match['facial_psnr_db']:.1f} dB facial",
+                f"{point['inter_kbit_per_s']:.3f} kbit/s payload, "
+                f"{point['total_kbit_per_s']:.3f} total",
+                *cells,
+            ]
+        )
+    settings = [ordered[0]["classic"][label]["settings"] for label in labels]
+    header = [
+        "clip (CIF 12.5 Hz)",
+        "fapcodec",
+        *(f"{label} (kbit/s, x fapcodec)" for label in labels),
+    ]
+    return (
+        table(header, rows)
+        + "\nSettings: "
+        + "; ".join(f"{label}: `{s}`" for label, s in zip(labels, settings, strict=True))
+        + ".\n"
+    )
+
+
+def render_analysis(results: Results) -> str:
+    """docs/ANALYSIS.md: the paper's two synthetic experiments at CIF."""
+    analysis = results["analysis.json"]
+    t1, tk = analysis["table1"], analysis["talking"]
+    est = t1["estimates"]
+    errors = table1_errors(t1)
+    others = [e for f, e in errors.items() if f not in (12, 13)]
+    bound = t1["cramer_rao"]
+
+    def values(*faps: int) -> str:
+        return ", ".join(f"{est[f'fap{f}']:.4f}" for f in faps)
+
+    def truths(*faps: int) -> str:
+        return ", ".join(f"{TABLE1[f]:g}" for f in faps)
+
+    stages = ", ".join(
+        f"{name} {seconds:.2f} s" for name, seconds in tk["seconds_per_frame_by_stage"].items()
+    )
+    translation = ", ".join(f"{v:.4f}" for v in t1["translation_error_mm"])
+    rows = [
+        [
+            "Table 1 pair: mean error of the 10 changed parameters",
+            f"{t1['changed_mean_error_percent']:.3f} % of range (the 8 besides the lip "
+            f"corners: {sum(others) / len(others):.3f} %, largest {max(others):.3f} %)",
+            "0.06 %",
+        ],
+        [
+            f"Table 1 pair: head pitch, yaw, roll 48-50 ({truths(48, 49, 50)})",
+            values(48, 49, 50),
+            "",
+        ],
+        [
+            f"Table 1 pair: jaw 3 ({truths(3)}); eyelids 19, 20 ({truths(19, 20)})",
+            f"{values(3)}; {values(19, 20)}",
+            "",
+        ],
+        [f"Table 1 pair: brows 35, 36 ({truths(35, 36)})", values(35, 36), ""],
+        [f"Table 1 pair: lip corners 12, 13 ({truths(12, 13)})", values(12, 13), ""],
+        [
+            "Table 1 pair: largest error of an unchanged FAP; translation error (mm)",
+            f"{t1['unchanged_max_error_percent']:.2f} % of range; {translation}",
+            "0.1 %",
+        ],
+        [
+            "Table 1 pair: Cramer-Rao bound (`benchmarks.bound`), std",
+            f"{bound['changed_mean_std_percent']:.3f} % of range on average over the changed "
+            f"ones; the largest of an unchanged one {bound['unchanged_max_std_percent']:.2f} %",
+            "",
+        ],
+        [
+            f"talking head, {tk['frames']} frames: median PSNR of the re-rendered estimates",
+            f"{tk['median_psnr_db']:.1f} dB (over the frames that differ from the input)",
+            "about 70 dB",
+        ],
+        [
+            "talking head: first 10 / last 10 frames",
+            f"{tk['first10_mean_psnr_db']:.1f} / {tk['last10_mean_psnr_db']:.1f} dB (frames "
+            "1-10: frame 0 re-renders identically and is left out)",
+            "within 3 dB",
+        ],
+        [
+            "talking head, global motion only (Figure 4)",
+            f"{tk['global_only_median_psnr_db']:.1f} dB median",
+            "",
+        ],
+        [
+            "talking head: mean FAP error; mean translation error",
+            f"{tk['mean_fap_error_percent']:.2f} % of range (largest: {largest_fap_errors(tk)}); "
+            f"{tk['mean_translation_error_mm']:.4f} mm",
+            "",
+        ],
+        [
+            "speed at CIF",
+            f"{tk['frames_per_second']:.2f} frames/s, {tk['steps_per_frame']:.0f} steps a frame "
+            f"(per frame: {stages})",
+            "12.5 frames/s",
+        ],
+    ]
+    return table(["measure", "result", "paper / target"], rows)
+
+
+def render_coding(results: Results) -> str:
+    """docs/FORMAT.md: rate and decoded quality at each ``--quality`` setting."""
+    coding = results["coding.json"]
+    rows = []
+    for row in coding["rows"]:
+        default = row["quality_db"] == coding["default_quality_db"]
+        quality = f"**{row['quality_db']:g}** (default)" if default else f"{row['quality_db']:g}"
+        payload = f"{row['payload_kbit_per_s']:.3f} kbit/s"
+        psnr = f"{row['psnr_mean_db']:.1f}"
+        rows.append(
+            [
+                quality,
+                f"**{payload}**" if default else payload,
+                f"{row['total_kbit_per_s']:.3f} kbit/s",
+                str(row["coded_parameters"]),
+                f"{row['entropy_bits_per_frame']:.1f} / {row['huffman_bits_per_frame']:.1f} "
+                "bits/frame",
+                f"{f'**{psnr}**' if default else psnr} / {row['psnr_min_db']:.1f} dB",
+                f"{row['facial_psnr_mean_db']:.1f} dB",
+                "yes" if row["reconstruction_exact"] else "**no**",
+            ]
+        )
+    header = [
+        "--quality",
+        "FAP payload",
+        "total",
+        "coded parameters",
+        "symbols: entropy / Huffman",
+        "decoded PSNR mean / worst",
+        "facial",
+        "exact",
+    ]
+    return (
+        table(header, rows)
+        + f"\n{coding['frames']} frames {coding['size']} at {coding['fps']:g} Hz. Unquantised, "
+        f"the analysis' estimates render at {coding['analysis_psnr_mean_db']:.1f} dB mean PSNR "
+        f"(worst {coding['analysis_psnr_min_db']:.1f} dB, facial "
+        f"{coding['analysis_facial_psnr_mean_db']:.1f} dB). Decoding the default stream at "
+        f"{coding['size']}: {coding['decode_y4m_frames_per_second']:.0f} frames/s to y4m, "
+        f"{coding['decode_mp4_frames_per_second']:.0f} to mp4.\n"
+    )
+
+
+def render_speed(results: Results) -> str:
+    """README: speed at CIF and the time of the bench itself, on the machine of the run."""
+    speed = results["speed.json"]
+    rows = [
+        ["fapcodec analysis (all FAPs)", f"{speed['analysis_frames_per_second']:.2f} frames/s"],
+        [
+            "fapcodec encode (analysis, steps, coding)",
+            f"{speed['encode_frames_per_second']:.2f} frames/s",
+        ],
+        ["fapcodec decode to y4m", f"{speed['decode_y4m_frames_per_second']:.1f} frames/s"],
+        ["fapcodec decode to mp4", f"{speed['decode_mp4_frames_per_second']:.1f} frames/s"],
+    ]
+    rows += [
+        [f"{label} encode, mean over its sweep", f"{fps:.1f} frames/s"]
+        for label, fps in speed["classic_encode_frames_per_second"].items()
+    ]
+    rows.append(["peak memory of the bench process", f"{speed['peak_rss_mib']:.0f} MiB"])
+    parts = speed.get("bench_seconds_by_part", {})
+    if parts:
+        rows.append(["`make bench` itself", f"{sum(parts.values()) / 60:.1f} minutes"])
+    return table(["talking head, CIF", "speed"], rows)
+
+
+RENDERERS: dict[str, Renderer] = {
+    "summary": render_summary,
+    "comparison": render_comparison,
+    "speed": render_speed,
+    "analysis": render_analysis,
+    "coding": render_coding,
+}
+
+
+@dataclass
+class Report:
+    """What a rewrite did: regions replaced, left for a missing file, or not known."""
+
+    updated: list[str] = field(default_factory=list)
+    missing: list[tuple[str, str]] = field(default_factory=list)  # (region, file)
+    unknown: list[str] = field(default_factory=list)
+    unmatched: list[str] = field(default_factory=list)  # markers without their pair
+
+    @property
+    def failed(self) -> bool:
+        return bool(self.unknown or self.unmatched)
+
+
+def rewrite(
+    text: str, results: Results, renderers: dict[str, Renderer] | None = None
+) -> tuple[str, Report]:
+    """``text`` with every known region's content rendered afresh, and the report."""
+    renderers = RENDERERS if renderers is None else renderers
+    report = Report()
+
+    def replace(match: re.Match) -> str:
+        name = match["name"]
+        if name not in renderers:
+            report.unknown.append(name)
+            return match[0]
+        try:
+            body = renderers[name](results)
+        except MissingResultsError as missing:
+            report.missing.append((name, missing.name))
+            return match[0]
+        report.updated.append(name)
+        return match["open"] + body.rstrip("\n") + "\n" + match["close"]
+
+    new = REGION.sub(replace, text)
+    paired = {m.start() for m in REGION.finditer(text)} | {
+        m.start("close") for m in REGION.finditer(text)
+    }
+    report.unmatched = [m[0] for m in MARKER.finditer(text) if m.start() not in paired]
+    return new, report
+
+
+def documents(root: Path) -> list[Path]:
+    return [root / "README.md", *sorted((root / "docs").glob("*.md"))]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.docs_figures", description=__doc__)
+    parser.add_argument("--results", type=Path, default=RESULTS, help="[benchmarks/results]")
+    parser.add_argument("--root", type=Path, default=ROOT, help="where README.md and docs/ are")
+    args = parser.parse_args(argv)
+    results = Results(args.results)
+    failed = False
+    for path in documents(args.root):
+        if not path.is_file():
+            continue
+        text = path.read_text()
+        new, report = rewrite(text, results)
+        if new != text:
+            path.write_text(new)
+        where = path.relative_to(args.root)
+        for name in report.updated:
+            print(f"{where}: figures:{name} rendered")
+        for name, file in report.missing:
+            print(f"{where}: figures:{name} left as it is: {args.results / file} is missing")
+        for name in report.unknown:
+            print(f"{where}: figures:{name} has no renderer (benchmarks/docs_figures.RENDERERS)")
+        for marker in report.unmatched:
+            print(f"{where}: {marker} has no matching marker")
+        failed |= report.failed
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

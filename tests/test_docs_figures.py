@@ -1,0 +1,120 @@
+"""``make docs-figures``: marked regions of the docs rewritten from benchmarks/results."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from benchmarks import docs_figures
+from benchmarks.docs_figures import RENDERERS, Results, main, rewrite
+
+DOC = """# A doc
+
+Before.
+
+<!-- figures:numbers -->
+| old | table |
+|---|---|
+| 1 | 2 |
+<!-- /figures:numbers -->
+
+Between.
+
+<!-- figures:absent -->
+kept as it is
+<!-- /figures:absent -->
+
+<!-- figures:nobody -->
+also kept
+<!-- /figures:nobody -->
+
+After.
+"""
+
+
+def numbers(results: Results) -> str:
+    value = results["numbers.json"]["value"]
+    return f"| value |\n|---|\n| {value:.2f} |\n"
+
+
+def absent(results: Results) -> str:
+    return str(results["absent.json"]["value"])
+
+
+RENDER = {"numbers": numbers, "absent": absent}
+
+
+@pytest.fixture
+def results(tmp_path):
+    directory = tmp_path / "results"
+    directory.mkdir()
+    (directory / "numbers.json").write_text(json.dumps({"value": 3.14159}))
+    return Results(directory)
+
+
+def test_a_region_is_replaced_between_its_markers_and_the_rest_stays(results):
+    new, report = rewrite(DOC, results, RENDER)
+    assert report.updated == ["numbers"]
+    assert "| old | table |" not in new
+    expected = "<!-- figures:numbers -->\n| value |\n|---|\n| 3.14 |\n<!-- /figures:numbers -->"
+    assert expected in new
+    assert new.startswith("# A doc\n\nBefore.\n\n")
+    assert "\nBetween.\n" in new and new.endswith("After.\n")
+    # a second run changes nothing
+    again, _ = rewrite(new, results, RENDER)
+    assert again == new
+
+
+def test_a_region_whose_json_is_missing_is_left_as_it_is_and_reported(results):
+    new, report = rewrite(DOC, results, RENDER)
+    assert report.missing == [("absent", "absent.json")]
+    assert "<!-- figures:absent -->\nkept as it is\n<!-- /figures:absent -->" in new
+    # a missing file alone is no failure: the bench may not have run yet
+    only_absent = DOC[DOC.index("<!-- figures:absent") : DOC.index("<!-- figures:nobody")]
+    assert not rewrite(only_absent, results, RENDER)[1].failed
+
+
+def test_an_unknown_region_is_reported_and_fails(results):
+    new, report = rewrite(DOC, results, RENDER)
+    assert report.unknown == ["nobody"]
+    assert "<!-- figures:nobody -->\nalso kept\n<!-- /figures:nobody -->" in new
+    assert report.failed
+
+
+def test_a_marker_without_its_pair_is_reported(results):
+    _, report = rewrite("<!-- figures:numbers -->\n| x |\n", results, RENDER)
+    assert report.updated == [] and report.unmatched == ["<!-- figures:numbers -->"]
+    assert report.failed
+
+
+def test_main_rewrites_the_files_and_returns_failure_for_an_unknown_region(
+    tmp_path, results, monkeypatch, capsys
+):
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "README.md").write_text(DOC)
+    (tmp_path / "docs" / "X.md").write_text("<!-- figures:numbers -->\n<!-- /figures:numbers -->\n")
+    monkeypatch.setattr(docs_figures, "RENDERERS", RENDER)
+    status = main(["--root", str(tmp_path), "--results", str(results.directory)])
+    out = capsys.readouterr().out
+    assert status == 1
+    assert "README.md: figures:nobody has no renderer" in out
+    assert "README.md: figures:absent left as it is" in out and "absent.json is missing" in out
+    assert "| 3.14 |" in (tmp_path / "docs" / "X.md").read_text()
+    assert "kept as it is" in (tmp_path / "README.md").read_text()
+
+
+def test_every_region_of_the_docs_has_a_renderer():
+    for path in docs_figures.documents(docs_figures.ROOT):
+        _, report = rewrite(path.read_text(), Results(docs_figures.RESULTS), RENDERERS)
+        assert not report.failed, (path, report)
+
+
+def test_the_renderers_read_the_committed_results():
+    results = Results(docs_figures.RESULTS)
+    for name, render in RENDERERS.items():
+        try:
+            body = render(results)
+        except docs_figures.MissingResultsError:
+            continue
+        assert body.startswith("|") and "nan" not in body, name
