@@ -1,6 +1,7 @@
 """``make docs-figures``: the figures of README.md and docs/*.md, from ``benchmarks/results``.
 
-A document holds a generated table between two marker comments::
+A document holds a generated table between two marker comments, each on a line of its
+own::
 
     <!-- figures:NAME -->
     ...generated markdown, replaced on every run...
@@ -29,13 +30,14 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
 PAPER_PAYLOAD_KBIT_PER_S = 0.57
 
+# markers stand on lines of their own (a marker quoted in a sentence is no marker)
 REGION = re.compile(
-    r"(?P<open><!-- figures:(?P<name>[A-Za-z0-9_-]+) -->\n)"
+    r"^(?P<open><!-- figures:(?P<name>[A-Za-z0-9_-]+) -->\n)"
     r"(?P<body>.*?)"
-    r"(?P<close><!-- /figures:(?P=name) -->)",
-    re.DOTALL,
+    r"^(?P<close><!-- /figures:(?P=name) -->)$",
+    re.DOTALL | re.MULTILINE,
 )
-MARKER = re.compile(r"<!-- (/?)figures:([A-Za-z0-9_-]+) -->")
+MARKER = re.compile(r"^<!-- (/?)figures:([A-Za-z0-9_-]+) -->$", re.MULTILINE)
 
 
 class MissingResultsError(Exception):

@@ -29,7 +29,7 @@ kept as it is
 also kept
 <!-- /figures:nobody -->
 
-After.
+After: a marker quoted in a sentence, `<!-- figures:numbers -->`, is no marker.
 """
 
 
@@ -55,12 +55,12 @@ def results(tmp_path):
 
 def test_a_region_is_replaced_between_its_markers_and_the_rest_stays(results):
     new, report = rewrite(DOC, results, RENDER)
-    assert report.updated == ["numbers"]
+    assert report.updated == ["numbers"] and report.unmatched == []
     assert "| old | table |" not in new
     expected = "<!-- figures:numbers -->\n| value |\n|---|\n| 3.14 |\n<!-- /figures:numbers -->"
     assert expected in new
     assert new.startswith("# A doc\n\nBefore.\n\n")
-    assert "\nBetween.\n" in new and new.endswith("After.\n")
+    assert "\nBetween.\n" in new and new.endswith("is no marker.\n")
     # a second run changes nothing
     again, _ = rewrite(new, results, RENDER)
     assert again == new
