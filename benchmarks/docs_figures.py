@@ -90,7 +90,7 @@ def table1_errors(t1: dict) -> dict[int, float]:
 def largest_fap_errors(talking: dict, count: int = 3) -> str:
     faps = {c: e for c, e in talking["mean_abs_error"].items() if c.startswith("fap")}
     worst = sorted(faps, key=faps.get, reverse=True)[:count]
-    return ", ".join(f"{c[3:]} {100 * faps[c]:.1f} %" for c in worst)
+    return ", ".join(f"FAP {c[3:]}: {100 * faps[c]:.1f} %" for c in worst)
 
 
 def render_summary(results: Results) -> str:
@@ -237,8 +237,8 @@ def render_analysis(results: Results) -> str:
         [f"Table 1 pair: brows 35, 36 ({truths(35, 36)})", values(35, 36), ""],
         [f"Table 1 pair: lip corners 12, 13 ({truths(12, 13)})", values(12, 13), ""],
         [
-            "Table 1 pair: largest error of an unchanged FAP; translation error (mm)",
-            f"{t1['unchanged_max_error_percent']:.2f} % of range; {translation}",
+            "Table 1 pair: largest error of an unchanged FAP; translation error x, y, z",
+            f"{t1['unchanged_max_error_percent']:.2f} % of range; {translation} mm",
             "0.1 %",
         ],
         [
