@@ -45,11 +45,10 @@ OCCLUSION_REACH = 2  # pixels behind an occlusion edge that are left out
 FRONT_REACH = 1  # pixels in front of it that are left out: smoothing mixes the far side in
 # ... where the lips meet over the mouth's inside. A nearly closed mouth is a slit under a
 # pixel wide between two parts of the same surface, and the pixels along it are the only
-# ones that show whether it is open: left out at the reaches above, an upper lip that ended
-# a fifth of its range too low stayed there for 25 frames of the talking head. Measured
-# (development runs): Table 1 0.130 -> 0.085 % with reach 1 and nothing in front (1 and 1:
-# 0.20 %; 0 and 0: 0.16 %; 2 and 0: 0.094 %); the same everywhere, not only at the mouth,
-# took the talking head's frames estimated from truth from 64.7 to 61.4 dB mean
+# ones that show whether it is open: left out at the reaches above, an upper lip that ends
+# a fifth of its range too low stays there for many frames of the talking head. Reach 1
+# and nothing in front fits Table 1 best of the reaches 0-2; the same everywhere, not only
+# at the mouth, tracks the talking head worse
 MOUTH_OCCLUSION_REACH, MOUTH_FRONT_REACH = 1, 0
 
 

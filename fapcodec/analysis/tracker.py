@@ -64,8 +64,8 @@ REACQUIRED_RESIDUAL = 0.9
 FRAME_0_LIGHT = (0.0, 0.0)  # gain - 1 and offset: the light of the picture the head shows
 # the head model's outer surface; the other objects (eyeballs, teeth, mouth cavity) show
 # through its openings (see fapcodec.analysis.system.Layers). The mouth's edges get the
-# two-layer rows; the eyes' stay left out (a development run on the Table 1 pair: with them, the
-# pitch of an eyeball under a nearly closed lid ran to 0.93 of its range)
+# two-layer rows; the eyes' stay left out (with them, the pitch of an eyeball under the Table
+# 1 pair's nearly closed lid runs far off)
 OUTER_OBJECTS = ("skin", "neck")
 LAYERED_OBJECTS = ("teeth_upper", "teeth_lower", "mouth_cavity")
 # the view without the outer surface changes little between a frame's finest steps; it is

@@ -11,16 +11,14 @@ interpolated perspective-correctly, so they are the 3D barycentrics of that poin
 The model's colour is antialiased, as a camera integrates light over each pixel: an edge
 that moves by a fraction of a pixel changes the pixels along it by that fraction, so the
 picture is a smooth function of the parameters, which eq. (9) linearises. Aliased, a
-pixel flips from lip to mouth cavity all at once (measured on the talking head: a dozen
-such pixels along the lips held the median re-render PSNR at 53 dB). 4 samples a pixel
-(llvmpipe's most) still move in steps of a quarter of the edge's contrast, and those
-steps held 90 % of the re-render error; the colour is therefore drawn at twice the
-picture's size, 4 samples a pixel there, and each 2x2 block averaged: 16 samples a
-pixel. Measured with `python -m benchmarks.sweep --frames 30` (4 samples: the previous
-version; 36, three times the size: a development run): median re-render PSNR 59.0 dB
-with 4 samples, 64.1 with 16, 66.4 with 36, mean FAP error 0.52 / 0.41 / 0.40 % of range,
-at 1.13 / 0.87 / 0.60 analysed frames a second. The geometry (triangle, barycentrics, depth) is of
-one point per pixel, its centre, and comes from a second, single-sampled pass.
+pixel flips from lip to mouth cavity all at once (a dozen such pixels along the lips
+hold most of the talking head's re-render error). 4 samples a pixel (llvmpipe's most)
+still move in steps of a quarter of the edge's contrast; the colour is therefore drawn at
+twice the picture's size, 4 samples a pixel there, and each 2x2 block averaged: 16
+samples a pixel. More (36, three times the size) track a little better at a large cost
+in speed (`python -m benchmarks.sweep` compares them). The geometry (triangle,
+barycentrics, depth) is of one point per pixel, its centre, and comes from a second,
+single-sampled pass.
 """
 
 from __future__ import annotations
@@ -149,11 +147,9 @@ class Renderer:
         self._texture.build_mipmaps()
         self._texture.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
         # The texture's level of detail must not jump as a surface turns: the analysis reads
-        # such steps as motion. Single-sampled, isotropic trilinear filtering does (measured:
-        # 58.6 dB -> 39.6 dB median PSNR on 25 talking frames) and anisotropic filtering
-        # does not; multisampled, trilinear is as good (59.0 against 60.0 dB on 30 frames, a
-        # development run with the anisotropy switched), where anisotropic filtering would
-        # double the draw time on llvmpipe.
+        # such steps as motion. Single-sampled, isotropic trilinear filtering does (the
+        # tracking fails) and anisotropic filtering does not; multisampled, trilinear is
+        # about as good, where anisotropic filtering would double the draw time on llvmpipe.
         self._texture.anisotropy = 1.0 if self._samples > 1 else 8.0
         self._texture.repeat_x = self._texture.repeat_y = False
         corners = self.triangles.reshape(-1)
@@ -194,8 +190,7 @@ class Renderer:
         size = (camera.width, camera.height)
         drawn = (k * camera.width, k * camera.height)
         # colour is drawn here, and resolved into the second one when multisampled; 8 bits
-        # a sample are enough when 16 are averaged (a development run of the docstring's
-        # comparison: 64.1 against 64.3 dB with floats, 0.96 against 0.73 frames a second)
+        # a sample are enough when 16 are averaged (floats track hardly better, and slower)
         colour_format = "f1" if self._samples else "f4"
         self._colour_drawn = ctx.framebuffer(
             [ctx.renderbuffer(drawn, 4, samples=self._samples, dtype=colour_format)],
