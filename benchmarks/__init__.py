@@ -1,7 +1,9 @@
 """``make bench`` and its parts.
 
-fapcodec is imported first: it sets the BLAS thread default (see ``fapcodec/__init__.py``),
-which acts only before numpy loads, so the benchmarks measure what the CLI runs.
+The benchmarks run with the command line's BLAS thread count (``fapcodec_cli``), set here
+before numpy loads, so they measure what the CLI runs.
 """
 
-import fapcodec  # noqa: F401
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")

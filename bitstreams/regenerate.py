@@ -77,8 +77,8 @@ def person(model):
     """The talking head coded through the real-video path (fit, intra picture, photo),
     uncapped: the stream exercises the format, not the rate policy."""
     scene = Scene(model, Camera.for_size(352, 288))
-    renderer = Renderer(model, scene.camera)
-    frames = [renderer.render_colour(scene.vertices(v)) for v in talking(model.layout, 6, 12.5)]
+    with Renderer(model, scene.camera) as renderer:
+        frames = [renderer.render_colour(scene.vertices(v)) for v in talking(model.layout, 6, 12.5)]
     video = ArrayVideo.of(frames, FPS, "talking head")
     return encode_video(model, video, EncodeOptions(texture="video", max_payload_kbit_per_s=0))
 

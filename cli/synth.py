@@ -12,6 +12,7 @@ from fapcodec.camera import Camera
 from fapcodec.fileio import atomic_output, check_outputs
 from fapcodec.model import load_model
 from fapcodec.params import parameter_csv_text
+from fapcodec.pipeline.sequence import render_sequence
 from fapcodec.scene import Scene
 from fapcodec.synthesis import SCRIPT_FILE_SUFFIXES, load_script, script_frame_rate
 from fapcodec.video import DEFAULT_FPS
@@ -71,8 +72,6 @@ def synth(script, frames, fps: Fraction, size, output: Path, truth, model_path, 
     fps = fps or script_frame_rate(script, DEFAULT_FPS)
     values = load_script(script, model.layout, frames, float(fps))
     scene = Scene(model, Camera.for_size(*size))
-    from fapcodec.pipeline.sequence import render_sequence  # GL only once there is work
-
     with contextlib.ExitStack() as outputs:
         # the truth file is claimed first and committed last: a run that cannot write it
         # fails before rendering and leaves every existing output as it was

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fapcodec.analysis.first_frame import detect_face_box
 from fapcodec.errors import InputError
 
 # The Haar box spans about brows to mouth and cheek to cheek; 20 % more in each dimension
@@ -23,8 +24,6 @@ def face_box(luma: np.ndarray, enlarge: float = ENLARGE) -> tuple[int, int, int,
     (an HxW picture on the 0..255 scale; the detector of the first-frame fit), grown by
     ``enlarge`` of its width and height about its centre and clipped to the picture;
     InputError if no face is found."""
-    from fapcodec.analysis.first_frame import detect_face_box
-
     gray = np.clip(np.rint(luma), 0, 255).astype(np.uint8)
     height, width = gray.shape
     found = detect_face_box(gray)

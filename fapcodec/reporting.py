@@ -52,7 +52,8 @@ def reference_quality(
     """Luma PSNR of every decoded frame against ``reference``, over the full frame and over
     the facial area (the decoded head model's silhouette), and their means over the frames
     (a frame without facial area has none and is left out of that mean). JSON-ready."""
-    from fapcodec.pipeline.decoder import decoded_pictures  # renders: GL only once there is work
+    # here, not at the top: ``info`` shows a stream without loading the renderer's code
+    from fapcodec.pipeline.decoder import decoded_pictures
 
     check_reference(stream, reference)
     full, face = [], []

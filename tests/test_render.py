@@ -263,3 +263,35 @@ def test_colour_only_render_equals_the_full_render(gl_checked, model, scene, ren
         vertices = scene.vertices(params)
         full = renderer.render(vertices).colour_uint8()
         assert np.array_equal(renderer.render_colour(vertices), full)
+
+
+def _gl_objects(value) -> list:
+    """The moderngl objects among ``value``'s attributes, in dicts and lists too, but for
+    the shared context."""
+    import moderngl
+
+    found, todo = [], list(vars(value).values())
+    while todo:
+        item = todo.pop()
+        if isinstance(item, dict):
+            todo += item.values()
+        elif isinstance(item, list | tuple):
+            todo += item
+        elif isinstance(item, moderngl.Framebuffer):
+            found += [item, *item.color_attachments]
+            found += [item.depth_attachment] if item.depth_attachment else []
+        elif isinstance(item, moderngl.Context):
+            continue
+        elif type(item).__module__.startswith("moderngl") and hasattr(item, "mglo"):
+            found.append(item)
+    return found
+
+
+def test_a_released_renderer_frees_every_gl_object(gl_checked, model, scene):
+    from fapcodec.render.renderer import Renderer
+
+    with Renderer(model, scene.camera) as renderer:
+        renderer.render(scene.vertices(model.layout.zeros()))
+        owned = _gl_objects(renderer)
+        assert len(owned) >= 10 and all(type(o.mglo).__name__ != "InvalidObject" for o in owned)
+    assert all(type(o.mglo).__name__ == "InvalidObject" for o in owned)

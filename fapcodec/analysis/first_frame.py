@@ -25,6 +25,7 @@ from fapcodec.errors import InputError
 from fapcodec.model import HeadModel
 from fapcodec.model.shape import SHAPE_NAMES, Shape, ShapeWarp, adapt_model
 from fapcodec.params import TRANSLATIONS
+from fapcodec.render.renderer import Renderer
 from fapcodec.scene import Scene
 
 EYES, LIP_CORNERS = ("3.5", "3.6"), ("8.3", "8.4")  # the face's left first
@@ -361,11 +362,10 @@ def _box_on_generic_head(model: HeadModel, camera: Camera) -> np.ndarray:
     once per model and picture size)."""
     key = (model.fingerprint, camera.width, camera.height)
     if key not in _GENERIC_BOXES:
-        from fapcodec.render.renderer import Renderer
-
         neutral_camera = Camera.for_size(camera.width, camera.height)
         scene = Scene(model, neutral_camera)
-        rgb = Renderer(model, neutral_camera).render_colour(scene.vertices(model.layout.zeros()))
+        with Renderer(model, neutral_camera) as renderer:
+            rgb = renderer.render_colour(scene.vertices(model.layout.zeros()))
         box = detect_face_box(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
         if box is None:
             raise InputError("the Haar face detector does not find the generic head itself")

@@ -16,7 +16,9 @@ from fapcodec.coding import DecodedStream, StreamHeader, read_stream
 from fapcodec.errors import BitstreamError, InputError
 from fapcodec.model import HeadModel
 from fapcodec.model.shape import Shape
+from fapcodec.pipeline.sequence import render_sequence
 from fapcodec.render.appearance import Photo, photographed_scene
+from fapcodec.render.renderer import Renderer
 from fapcodec.scene import Scene
 from fapcodec.video.colour import lit
 from fapcodec.video.still import decode_picture
@@ -64,9 +66,8 @@ class DecodedScene:
     photo: Photo | None = None
     backdrop: np.ndarray | None = None
 
-    def renderer(self):
-        from fapcodec.render.renderer import Renderer  # GL only once there is work
-
+    def renderer(self) -> Renderer:
+        """A renderer of this scene; the caller releases it."""
         return Renderer(
             self.scene.model, self.scene.camera, photo=self.photo, backdrop=self.backdrop
         )
@@ -92,13 +93,12 @@ def render_decoded(
     progress: Callable[[int], None] | None = None,
 ) -> None:
     """Render every decoded frame at the stream's picture size and camera to ``output``."""
-    from fapcodec.pipeline.sequence import render_sequence
-
     shown = decoded_scene(stream, model)
     values = stream.values(model.layout)
-    render_sequence(
-        shown.scene, values, output, stream.header.fps, progress, shown.renderer(), stream.light()
-    )
+    with shown.renderer() as renderer:
+        render_sequence(
+            shown.scene, values, output, stream.header.fps, progress, renderer, stream.light()
+        )
 
 
 @dataclass(frozen=True)
@@ -110,7 +110,7 @@ class DecodedPicture:
 def decoded_pictures(stream: DecodedStream, model: HeadModel) -> Iterator[DecodedPicture]:
     """Every decoded frame as shown, with the facial area it covers (for quality figures)."""
     shown = decoded_scene(stream, model)
-    scene, renderer = shown.scene, shown.renderer()
-    for row, light in zip(stream.values(model.layout), stream.light(), strict=True):
-        frame = renderer.render(scene.vertices(row))
-        yield DecodedPicture(rgb=lit(frame.colour_uint8(), *light), face=frame.silhouette)
+    with shown.renderer() as renderer:
+        for row, light in zip(stream.values(model.layout), stream.light(), strict=True):
+            frame = renderer.render(shown.scene.vertices(row))
+            yield DecodedPicture(rgb=lit(frame.colour_uint8(), *light), face=frame.silhouette)

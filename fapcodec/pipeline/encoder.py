@@ -44,8 +44,10 @@ from fapcodec.coding.stream import MAX_REFRESH_INTERVAL, check_header
 from fapcodec.errors import InputError
 from fapcodec.model import HeadModel
 from fapcodec.model.shape import Shape
+from fapcodec.pipeline.sensitivity import image_sensitivity
 from fapcodec.quality import psnr
 from fapcodec.render.appearance import Photo, photographed_scene
+from fapcodec.render.renderer import Renderer
 from fapcodec.scene import Scene
 from fapcodec.video import Video
 from fapcodec.video.colour import rgb_to_luma
@@ -161,9 +163,8 @@ def start_analysis(
 
 def shows_model(scene: Scene, params: np.ndarray, rgb: np.ndarray) -> bool:
     """Whether ``rgb`` shows the generic head itself at ``params`` (a synthetic video)."""
-    from fapcodec.render.renderer import Renderer
-
-    frame = Renderer(scene.model, scene.camera).render(scene.vertices(params))
+    with Renderer(scene.model, scene.camera) as renderer:
+        frame = renderer.render(scene.vertices(params))
     similarity = psnr(rgb_to_luma(frame.colour_uint8()), rgb_to_luma(rgb), frame.silhouette)
     return bool(similarity >= SHOWS_MODEL_DB)
 
@@ -222,8 +223,6 @@ def encode_parameters(
     _check_codable(scene, values)
     header = stream_header(scene, fps, len(values), settings)  # refuse before the work
     if sensitivity is None:
-        from fapcodec.pipeline.sensitivity import image_sensitivity
-
         sensitivity = image_sensitivity(scene, values)
     layout = scene.layout
     if light is not None:
@@ -258,11 +257,8 @@ def _light_sensitivity(scene: Scene, values: np.ndarray, intra: IntraPicture | N
     if intra is not None:
         rgb = decode_picture(intra.picture, camera.width, camera.height)
     else:
-        from fapcodec.render.renderer import Renderer
-
-        rgb = Renderer(scene.model, camera).render_colour(
-            scene.vertices(values[0, : len(scene.layout)])
-        )
+        with Renderer(scene.model, camera) as renderer:
+            rgb = renderer.render_colour(scene.vertices(values[0, : len(scene.layout)]))
     luma = rgb_to_luma(rgb).astype(np.float64)
     return np.array([float(np.mean(luma**2)), 1.0])
 

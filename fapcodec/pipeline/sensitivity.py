@@ -26,10 +26,14 @@ def image_sensitivity(scene: Scene, values: np.ndarray, samples: int = SAMPLE_FR
     """Per parameter: mean squared luma change per pixel and per unit of it squared,
     averaged over ``samples`` frames spread over ``values`` (frames, parameters)."""
     values = np.atleast_2d(np.asarray(values, dtype=float))
-    renderer = Renderer(scene.model, scene.camera)
     frames = np.unique(np.linspace(0, len(values) - 1, min(samples, len(values))).round())
+    with Renderer(scene.model, scene.camera) as renderer:
+        return _sensitivity(renderer, scene, values, frames.astype(int))
+
+
+def _sensitivity(renderer: Renderer, scene: Scene, values: np.ndarray, frames) -> np.ndarray:
     sensitivity = np.zeros(values.shape[1])
-    for frame in frames.astype(int):
+    for frame in frames:
         pose = values[frame]
         base_points = scene.camera.project(scene.vertices(pose))
         base = _luma(renderer, scene, pose)

@@ -24,9 +24,13 @@ def render_sequence(
     light: np.ndarray | None = None,
 ) -> None:
     """Render every row of ``values`` and write the frames to ``output`` (atomically),
-    with ``renderer`` if given (one showing a person's photo) or the model's own texture,
-    and under ``light`` ((frames, 2) gain and offset, ``DecodedStream.light``) if given."""
-    renderer = renderer or Renderer(scene.model, scene.camera)
+    with ``renderer`` if given (one showing a person's photo; the caller releases it) or
+    the model's own texture, and under ``light`` ((frames, 2) gain and offset,
+    ``DecodedStream.light``) if given."""
+    if renderer is None:
+        with Renderer(scene.model, scene.camera) as own:
+            render_sequence(scene, values, output, fps, progress, own, light)
+        return
     with open_video_writer(output, scene.camera.width, scene.camera.height, fps) as writer:
         for k, row in enumerate(values):
             picture = renderer.render_colour(scene.vertices(row))

@@ -11,16 +11,14 @@ interpolated perspective-correctly, so they are the 3D barycentrics of that poin
 The model's colour is antialiased, as a camera integrates light over each pixel: an edge
 that moves by a fraction of a pixel changes the pixels along it by that fraction, so the
 picture is a smooth function of the parameters, which eq. (9) linearises. Aliased, a
-pixel flips from lip to mouth cavity all at once (measured on the talking head: a dozen
-such pixels along the lips held the median re-render PSNR at 53 dB). 4 samples a pixel
-(llvmpipe's most) still move in steps of a quarter of the edge's contrast, and those
-steps held 90 % of the re-render error; the colour is therefore drawn at twice the
-picture's size, 4 samples a pixel there, and each 2x2 block averaged: 16 samples a
-pixel. Measured with `python -m benchmarks.sweep --frames 30` (4 samples: the previous
-version; 36, three times the size: a development run): median re-render PSNR 59.0 dB
-with 4 samples, 64.1 with 16, 66.4 with 36, mean FAP error 0.52 / 0.41 / 0.40 % of range,
-at 1.13 / 0.87 / 0.60 analysed frames a second. The geometry (triangle, barycentrics, depth) is of
-one point per pixel, its centre, and comes from a second, single-sampled pass.
+pixel flips from lip to mouth cavity all at once. 4 samples a pixel (llvmpipe's most)
+still move in steps of a quarter of the edge's contrast; the colour is therefore drawn at
+twice the picture's size, 4 samples a pixel there, and each 2x2 block averaged: 16 samples
+a pixel (docs/ANALYSIS.md compares the sample counts; `python -m benchmarks.sweep`
+measures them). The geometry (triangle, barycentrics, depth) is of one point per pixel, its
+centre, and comes from a second, single-sampled pass.
+
+A renderer holds GL objects: ``release`` (or a ``with`` block) frees them.
 """
 
 from __future__ import annotations
@@ -113,9 +111,8 @@ class Renderer:
         self.triangles = model.basis.triangles
         ctx = gl_context()
         self._ctx = ctx
-        # The photo carries the camera's own antialiasing; the model alone is antialiased
-        # here (measured: multisampling the photo lowers the facial PSNR of the development
-        # clips, vtc1nw 26.0 -> 25.3 dB, woman 24.8 -> 24.4 dB)
+        # The photo carries the camera's own antialiasing; multisampling it again blurs the
+        # person's texture, so only the model's own colour is antialiased
         self._samples = min(COLOUR_SAMPLES, ctx.max_samples) if photo is None else 0
         # one vertex shader; the colour and the geometry passes each shade only their own
         self._programs = {
@@ -149,11 +146,9 @@ class Renderer:
         self._texture.build_mipmaps()
         self._texture.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
         # The texture's level of detail must not jump as a surface turns: the analysis reads
-        # such steps as motion. Single-sampled, isotropic trilinear filtering does (measured:
-        # 58.6 dB -> 39.6 dB median PSNR on 25 talking frames) and anisotropic filtering
-        # does not; multisampled, trilinear is as good (59.0 against 60.0 dB on 30 frames, a
-        # development run with the anisotropy switched), where anisotropic filtering would
-        # double the draw time on llvmpipe.
+        # such steps as motion. Single-sampled, isotropic trilinear filtering jumps and
+        # anisotropic filtering does not; multisampled, trilinear does not either, where
+        # anisotropic filtering would double the draw time on llvmpipe.
         self._texture.anisotropy = 1.0 if self._samples > 1 else 8.0
         self._texture.repeat_x = self._texture.repeat_y = False
         corners = self.triangles.reshape(-1)
@@ -194,8 +189,7 @@ class Renderer:
         size = (camera.width, camera.height)
         drawn = (k * camera.width, k * camera.height)
         # colour is drawn here, and resolved into the second one when multisampled; 8 bits
-        # a sample are enough when 16 are averaged (a development run of the docstring's
-        # comparison: 64.1 against 64.3 dB with floats, 0.96 against 0.73 frames a second)
+        # a sample are enough when 16 are averaged (the mean has 12 bits), and faster
         colour_format = "f1" if self._samples else "f4"
         self._colour_drawn = ctx.framebuffer(
             [ctx.renderbuffer(drawn, 4, samples=self._samples, dtype=colour_format)],
@@ -209,6 +203,26 @@ class Renderer:
         self._geometry = ctx.framebuffer(
             [ctx.renderbuffer(size, 4, dtype="f4")], ctx.depth_renderbuffer(size)
         )
+
+    def __enter__(self) -> Renderer:
+        return self
+
+    def __exit__(self, *_exc) -> None:
+        self.release()
+
+    def release(self) -> None:
+        """Free every GL object of this renderer; it cannot render afterwards."""
+        framebuffers = {
+            id(f): f for f in (self._colour_drawn, self._colour_resolved, self._geometry)
+        }
+        owned = [*self._vertex_arrays.values(), *self._programs.values(), *self._buffers]
+        owned += [self._positions, self._texture, self._photo]
+        for framebuffer in framebuffers.values():
+            owned += [framebuffer, *framebuffer.color_attachments, framebuffer.depth_attachment]
+        for gl_object in owned:
+            if gl_object is not None:
+                gl_object.release()
+        self._vertex_arrays = {}
 
     def render(
         self, vertices_camera: np.ndarray, colour: bool = True, hidden: np.ndarray | None = None
