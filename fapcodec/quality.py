@@ -32,9 +32,8 @@ def psnr(reference: np.ndarray, test: np.ndarray, mask: np.ndarray | None = None
 
 def differing(values) -> np.ndarray:
     """The per-frame PSNRs of the frames that differ from their reference. An identical
-    frame's capped figure stands for an infinite one: in a mean it would count as
-    MAX_PSNR_DB (the talking head's frame 0, identical after decoding, raised the mean of
-    its 100 frames by 0.5 dB). NaN (an empty mask) is left out too."""
+    frame's capped figure stands for an infinite one, which a mean would count as
+    MAX_PSNR_DB. NaN (an empty mask) is left out too."""
     values = np.asarray(values, dtype=np.float64)
     return values[np.isfinite(values) & (values < MAX_PSNR_DB)]
 

@@ -40,15 +40,16 @@ SHAPE_PRIOR |= {"eye_height": 4.0, "mouth_height": 4.0}
 GAUSS_NEWTON_STEPS = 12
 # finite-difference steps of the fitted pose: tx, ty, tz (mm), roll (range units)
 POSE_DIFFERENCES = (0.1, 0.1, 1.0, 1e-4)
-# The eyes in a Haar face box (the four development clips at CIF: 0.35-0.41 of its width
-# apart, within 0.06 of its width in height and 0.03 of the centre line), with spreads
+# Where OpenCV's frontal-face cascade puts a face's eyes in its box, with spreads: the
+# cascade was trained on boxes aligned to the eyes, so the proportions are the detector's,
+# not one person's, and the spreads cover faces' own variation
 EYE_DISTANCE_PER_BOX, EYE_DISTANCE_SPREAD = 0.38, 0.05
 EYE_HEIGHT_SPREAD, EYE_CENTRE_SPREAD = 0.08, 0.08
 EYE_PAIR_MISFIT = 4.0  # squared spreads, summed (two spreads off)
-# Where the eye cascades find no pair, the eyes go where they are in a face box on average:
-# their midpoint across and down the box and their distance, as parts of the box's width
-# and height (the four development clips, every fifth frame: midpoint 0.46-0.52 across,
-# 0.38-0.41 down, 0.35-0.39 apart), and are trusted to this part of the box's width
+# Where the eye cascades find no pair, the eyes go where the face cascade puts them on
+# average: their midpoint across and down the box and their distance, as parts of the
+# box's width and height (the detector's proportions, as above), trusted to this part of
+# the box's width
 EYES_IN_BOX = (0.49, 0.40, 0.365)
 BOX_EYE_SIGMA = 0.03
 FACE_WIDTH_PER_EYE_DISTANCE = 2.3
@@ -192,8 +193,8 @@ def _eye_pair_misfit(pair, box) -> float:
     """How far two eye candidates are from a face's eyes in its Haar box, in squared spreads
     summed: their distance from EYE_DISTANCE_PER_BOX of the box's width, their height
     difference (a rolled head), the offset of their midpoint from the box's centre line.
-    The largest candidate of each half (the earlier rule) took a glasses frame's corner
-    for the mirrored woman_glasses clip's eye: 46 instead of 74 pixels apart."""
+    The largest candidate of each half can be a glasses frame's corner; the pair that
+    fits a face's proportions is not."""
     (lx, ly), (rx, ry) = pair
     x, _, w, _ = box
     distance = np.hypot(rx - lx, ry - ly) / w

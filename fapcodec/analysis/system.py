@@ -35,21 +35,17 @@ import scipy.sparse as sp
 from fapcodec.camera import Camera
 from fapcodec.render.renderer import RenderedFrame
 
-# pixels: pre-smoothing of both images before differentiating (the default; the tracker's
-# settings choose). `python -m benchmarks.sweep --frames 30 gradient_smoothing=...`,
-# median re-render PSNR: 0.45 -> 59.0 dB, 0.6 -> 59.0, 0.8 -> 57.9, 1.1 -> 58.0; at 0.45
-# the Table 1 pair falls into a local minimum (11.2 % mean error against 7.9)
+# pixels: pre-smoothing of both images before differentiating (the default; the analysis'
+# settings choose): the least that keeps the Table 1 pair out of a local minimum, and more
+# blurs the edges the estimate rests on (`python -m benchmarks.sweep gradient_smoothing=`)
 GRADIENT_SMOOTHING = 0.6
 EDGE_MARGIN = 2  # pixels near the silhouette are left out: the background does not move
 OCCLUSION_REACH = 2  # pixels behind an occlusion edge that are left out
 FRONT_REACH = 1  # pixels in front of it that are left out: smoothing mixes the far side in
 # ... where the lips meet over the mouth's inside. A nearly closed mouth is a slit under a
 # pixel wide between two parts of the same surface, and the pixels along it are the only
-# ones that show whether it is open: left out at the reaches above, an upper lip that ended
-# a fifth of its range too low stayed there for 25 frames of the talking head. Measured
-# (development runs): Table 1 0.130 -> 0.085 % with reach 1 and nothing in front (1 and 1:
-# 0.20 %; 0 and 0: 0.16 %; 2 and 0: 0.094 %); the same everywhere, not only at the mouth,
-# took the talking head's frames estimated from truth from 64.7 to 61.4 dB mean
+# ones that show whether it is open: left out at the reaches above, an upper lip that ends
+# too low stays there. Elsewhere the wider reaches hold, as smoothing mixes the far side in
 MOUTH_OCCLUSION_REACH, MOUTH_FRONT_REACH = 1, 0
 
 

@@ -5,11 +5,9 @@ head with the first frame itself (projective texture mapping). Each rendered ver
 the texture coordinate of its projection into frame 0 at the fitted parameters, and every
 surface point shows the photo there: what frame 0 saw of it, or, where frame 0 did not
 see it (the mouth's inside behind closed lips, an eyeball's part under the lid, the neck
-under the chin), what covered it there, the person's own lips, lids and chin. Measured on
-the four development clips, that beats showing the generic head's own teeth, mouth cavity
-and sclera in every clip (facial PSNR: man 33.1 -> 33.9 dB, vtc1nw 24.1 -> 26.0, woman
-23.8 -> 24.8, suzie 22.6 -> 23.1; the generic textures were the largest error of a
-laughing mouth). Surface points outside frame 0's picture take its nearest edge.
+under the chin), what covered it there, the person's own lips, lids and chin: colours of
+this person, where the generic head's teeth, mouth cavity and sclera are another face's.
+Surface points outside frame 0's picture take its nearest edge.
 Rendering the model at the fitted parameters reproduces frame 0 up to resampling, so the
 analysis-by-synthesis loop compares every later frame with the person, not with the
 generic face.
