@@ -55,14 +55,17 @@ def report(stream_path: Path, reference_path, input_size, json_path, plot_path, 
     shared by the parameters it covers), the symbol histogram and the bits of every frame.
     With --reference VIDEO (conformed as encode conforms its input: cropped and scaled
     to the stream's picture, resampled to its rate; as many frames), every frame is rendered
-    and its luma PSNR measured over the full frame and over the facial area (inside the
-    head model's silhouette); this needs OpenGL and the stream's head model (--model).
+    and its luma PSNR measured over the full frame, over the facial area (the reference's
+    face box: OpenCV's Haar box of its frame 0, enlarged 20 %, the same pixels for every
+    codec) and inside the head model's silhouette; this needs OpenGL and the stream's head
+    model (--model).
 
     The JSON holds every key of `fapcodec info --json` plus bits_per_frame,
     refresh_packets, parameters, symbol_histogram, coding_efficiency, active_faps (the
     decoded tracks of the FAPs that vary most) and, with --reference, quality (psnr_db,
-    face_psnr_db, psnr_mean_db, face_psnr_mean_db, identical_frames: the means leave out
-    frames identical to the reference).
+    face_box, face_box_psnr_db, face_psnr_db (the silhouette), psnr_mean_db,
+    face_box_psnr_mean_db, face_psnr_mean_db, identical_frames: the means leave out frames
+    identical to the reference).
 
     \b
     Example:

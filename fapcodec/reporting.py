@@ -16,6 +16,7 @@ import numpy as np
 
 from fapcodec.coding import DecodedStream
 from fapcodec.errors import InputError
+from fapcodec.facial_area import face_box
 from fapcodec.model import HeadModel
 from fapcodec.params import PARAMETER_TABLE
 from fapcodec.quality import differing, identical_count, mean_psnr, psnr
@@ -49,23 +50,32 @@ def reference_quality(
     reference: Video,
     progress: Callable[[int], None] | None = None,
 ) -> dict:
-    """Luma PSNR of every decoded frame against ``reference``, over the full frame and over
-    the facial area (the decoded head model's silhouette), and their means over the frames
-    (a frame without facial area has none and is left out of that mean). JSON-ready."""
+    """Luma PSNR of every decoded frame against ``reference``: over the full frame, over the
+    facial area (the reference's face box, ``fapcodec.facial_area``: the same pixels for
+    every codec; None where the reference's frame 0 shows no face) and inside the decoded
+    head model's silhouette (a region the decoder chose, so not for comparisons), with
+    their means over the frames (a frame without silhouette has none and is left out of
+    that mean). JSON-ready."""
     # here, not at the top: ``info`` shows a stream without loading the renderer's code
     from fapcodec.pipeline.decoder import decoded_pictures
 
     check_reference(stream, reference)
-    full, face = [], []
+    full, face, boxed = [], [], []
+    box = None
     # a container's frame count can be wrong: the frames actually there must match, too
     references = reference.frames_luma()
     for picture in decoded_pictures(stream, model):
         luma = next(references, None)
         if luma is None:
             raise InputError(f"reference {reference.path} ends after {len(full)} frames")
+        if not full:
+            box = _face_box_or_none(luma)
         shown = rgb_to_yuv420(picture.rgb)[0]  # the luma a decoded 8-bit video carries
         full.append(psnr(luma, shown))
         face.append(psnr(luma, shown, picture.face))
+        if box is not None:
+            x0, y0, x1, y1 = box
+            boxed.append(psnr(luma[y0:y1, x0:x1], shown[y0:y1, x0:x1]))
         if progress:
             progress(1)
     if next(references, None) is not None:
@@ -74,12 +84,22 @@ def reference_quality(
     return {
         "reference": str(reference.path),
         "psnr_db": full,
+        "face_box": None if box is None else list(box),
+        "face_box_psnr_db": boxed if box is not None else None,
         "face_psnr_db": [None if math.isnan(v) else v for v in face],
         # the means leave out the frames identical to the reference (fapcodec.quality)
         "psnr_mean_db": mean_psnr(full),
+        "face_box_psnr_mean_db": mean_psnr(boxed) if box is not None else None,
         "face_psnr_mean_db": None if math.isnan(face_mean) else face_mean,
         "identical_frames": identical_count(full),
     }
+
+
+def _face_box_or_none(luma: np.ndarray) -> tuple[int, int, int, int] | None:
+    try:
+        return face_box(luma)
+    except InputError:  # no face in the reference: no facial area to compare
+        return None
 
 
 # ---------------------------------------------------------------------------------- text
@@ -196,7 +216,9 @@ def report_lines(path: Path | str, report: dict) -> list[str]:
             (
                 "quality",
                 f"luma PSNR against {quality['reference']}: mean {quality['psnr_mean_db']:.2f} "
-                f"dB, facial area {_db(quality['face_psnr_mean_db'])} dB"
+                f"dB, facial area (the reference's face box) "
+                f"{_db(quality['face_box_psnr_mean_db'])} dB, inside the head's silhouette "
+                f"{_db(quality['face_psnr_mean_db'])} dB"
                 + _identical_note(quality["identical_frames"]),
             )
         )

@@ -295,3 +295,5 @@ def test_a_released_renderer_frees_every_gl_object(gl_checked, model, scene):
         owned = _gl_objects(renderer)
         assert len(owned) >= 10 and all(type(o.mglo).__name__ != "InvalidObject" for o in owned)
     assert all(type(o.mglo).__name__ == "InvalidObject" for o in owned)
+    with Renderer(model, scene.camera) as again:  # the context works on after a release
+        again.render(scene.vertices(model.layout.zeros()))

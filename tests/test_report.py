@@ -43,6 +43,7 @@ DOCUMENTED_KEYS = {
     "active_faps",
 }
 QUALITY_KEYS = {"reference", "psnr_db", "face_psnr_db", "psnr_mean_db", "face_psnr_mean_db"}
+QUALITY_KEYS |= {"face_box", "face_box_psnr_db", "face_box_psnr_mean_db"}
 QUALITY_KEYS |= {"identical_frames"}
 
 
@@ -275,7 +276,13 @@ def test_report_measures_the_decoded_quality(gl_checked, talking_clip, tmp_path)
     # the background is drawn exactly; the error is all on the face
     face = quality["face_psnr_mean_db"]
     assert face is not None and 20 < face <= quality["psnr_mean_db"]
-    assert f"facial area {face:.2f} dB" in result.stdout
+    assert f"inside the head's silhouette {face:.2f} dB" in result.stdout
+    # the facial area is the reference's own face box, on the talking head's face
+    x0, y0, x1, y1 = quality["face_box"]
+    assert 0 < x0 < 176 / 2 < x1 < 176 and 0 < y0 < 144 / 2 < y1 <= 144
+    boxed = quality["face_box_psnr_mean_db"]
+    assert len(quality["face_box_psnr_db"]) == 6 and quality["psnr_mean_db"] > boxed > 20
+    assert f"facial area (the reference's face box) {boxed:.2f} dB" in result.stdout
     assert_ok(run("report", stream, "--plot", plain_plot))
     with_psnr, without = png_size(plot_path), png_size(plain_plot)
     assert with_psnr[0] == without[0] and with_psnr[1] > without[1]  # one more panel
@@ -288,6 +295,7 @@ def test_the_decoded_video_as_reference_is_identical(gl_checked, talking_clip, t
     assert_ok(run("report", stream, "--reference", decoded, "--json", json_path))
     quality = json.loads(json_path.read_text())["quality"]
     assert quality["psnr_db"] == quality["face_psnr_db"] == [MAX_PSNR_DB] * 6
+    assert quality["face_box_psnr_db"] == [MAX_PSNR_DB] * 6
     assert quality["psnr_mean_db"] == quality["face_psnr_mean_db"] == MAX_PSNR_DB
     assert quality["identical_frames"] == 6
 

@@ -212,6 +212,9 @@ class Renderer:
 
     def release(self) -> None:
         """Free every GL object of this renderer; it cannot render afterwards."""
+        # moderngl binds its last framebuffer again after making a new one: leave the
+        # default one bound, not one deleted here
+        self._ctx.detect_framebuffer(0).use()
         framebuffers = {
             id(f): f for f in (self._colour_drawn, self._colour_resolved, self._geometry)
         }
