@@ -19,7 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fapcodec.analysis.estimator import FrameEstimator
 from fapcodec.analysis.jacobian import vertex_jacobian
+from fapcodec.analysis.synthetic import synthetic_luma
 from fapcodec.analysis.system import (
     GRADIENT_SMOOTHING,
     build_system,
@@ -27,7 +29,6 @@ from fapcodec.analysis.system import (
     smoothed,
     usable_pixels,
 )
-from fapcodec.analysis.tracker import Tracker, synthetic_luma
 from fapcodec.camera import Camera
 from fapcodec.model import load_model
 from fapcodec.model.assets import HeadModel
@@ -57,7 +58,7 @@ def visibility(
     scene = Scene(model, Camera.for_size(*size))
     renderer = Renderer(model, scene.camera)
     patch_corners = model.triangles[model.basis.patch]
-    tracker = Tracker(scene)  # which surface is outer, which shows through it
+    tracker = FrameEstimator(scene)  # which surface is outer, which shows through it
 
     def luma(p):
         frame = renderer.render(scene.vertices(p))
@@ -74,7 +75,7 @@ def visibility(
     _, jacobian = vertex_jacobian(scene, params, active, compact=True)
     args = (frame, synthetic, synthetic, scene.camera, renderer.triangles, patch_corners)
     system = build_system(*args, jacobian, GRADIENT_SMOOTHING)
-    layers = tracker.layers(renderer, scene.vertices(params))
+    layers = tracker.synthetic.layers(renderer, scene.vertices(params))
     layered = build_system(*args, jacobian, GRADIENT_SMOOTHING, layers)
     direct = np.zeros(frame.triangle.shape, bool)
     direct[system.rows, system.cols] = True

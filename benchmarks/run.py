@@ -32,7 +32,10 @@ import numpy as np
 
 from benchmarks.bound import bound_figures, bounds
 from benchmarks.classic import Planes
-from fapcodec.analysis.tracker import AnalysisSettings, Tracker, synthetic_luma, track
+from fapcodec.analysis.estimator import FrameEstimator
+from fapcodec.analysis.sequence import track
+from fapcodec.analysis.settings import AnalysisSettings
+from fapcodec.analysis.synthetic import synthetic_luma
 from fapcodec.camera import Camera
 from fapcodec.errors import FapcodecError
 from fapcodec.facial_area import facial_area_mask
@@ -48,12 +51,12 @@ FPS = Fraction(25, 2)
 CLIP_FRAMES = 100  # 8 s at 12.5 Hz, as in the reference figures of ../shared/clips/README
 
 
-def render_luma(tracker: Tracker, values: np.ndarray) -> list[np.ndarray]:
-    renderer = tracker.renderers[0]
+def render_luma(tracker: FrameEstimator, values: np.ndarray) -> list[np.ndarray]:
+    renderer = tracker.synthetic.renderers[0]
     return [synthetic_luma(renderer.render(tracker.scene.vertices(v))) for v in values]
 
 
-def table1_run(tracker: Tracker) -> dict:
+def table1_run(tracker: FrameEstimator) -> dict:
     layout = tracker.scene.layout
     truth = table1(layout)
     frames = render_luma(tracker, truth)
@@ -70,11 +73,11 @@ def table1_run(tracker: Tracker) -> dict:
     }
 
 
-def talking_run(tracker: Tracker, frames: list[np.ndarray], truth: np.ndarray):
+def talking_run(tracker: FrameEstimator, frames: list[np.ndarray], truth: np.ndarray):
     """Track the talking head ``frames`` (rendered from ``truth``); returns the estimates
     and the figures."""
     layout = tracker.scene.layout
-    tracker.timings.clear()
+    tracker.timer.clear()
     start = time.perf_counter()
     estimate, reports = track(tracker, frames, truth[0])
     elapsed = time.perf_counter() - start
@@ -97,12 +100,14 @@ def talking_run(tracker: Tracker, frames: list[np.ndarray], truth: np.ndarray):
         "frames_per_second": len(frames) / elapsed,
         "steps_per_frame": float(np.mean([sum(r.iterations) for r in reports])),
         "seconds_per_frame_by_stage": {
-            k: v / len(frames) for k, v in sorted(tracker.timings.items())
+            k: v / len(frames) for k, v in sorted(tracker.timer.seconds.items())
         },
     }
 
 
-def global_only_run(global_only_tracker: Tracker, frames: list[np.ndarray], truth: np.ndarray):
+def global_only_run(
+    global_only_tracker: FrameEstimator, frames: list[np.ndarray], truth: np.ndarray
+):
     """PSNR per frame after the global-motion analysis alone (the paper's Figure 4)."""
     estimate, _ = track(global_only_tracker, frames, truth[0])
     rendered = render_luma(global_only_tracker, estimate)
@@ -199,17 +204,17 @@ def run(talking_frames: int, clip: Path | None, clip_frames: int) -> None:
         reference = talking_reference(scene, truth)
         frames = [Y.astype(np.float32) for Y, _, _ in reference]
         face = facial_area_mask(reference[0][0])
-    tracker = Tracker(scene, AnalysisSettings())
+    tracker = FrameEstimator(scene, AnalysisSettings())
     with clock.part("analysis: talking head, all FAPs"):
         estimate, talking_results = talking_run(tracker, frames, truth)
     with clock.part("analysis: talking head, global motion only"):
         talking_results |= global_only_run(
-            Tracker(scene, AnalysisSettings(global_only=True)), frames, truth
+            FrameEstimator(scene, AnalysisSettings(global_only=True)), frames, truth
         )
     with clock.part("analysis: Table 1 pair"):
         # a sequence of its own: a fresh tracker, as `fapcodec analyze` would start it
         results = {
-            "table1": table1_run(Tracker(scene, AnalysisSettings())),
+            "table1": table1_run(FrameEstimator(scene, AnalysisSettings())),
             "talking": talking_results,
         }
     with clock.part("analysis: Table 1 pair, Cramer-Rao bound"):

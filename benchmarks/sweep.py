@@ -22,7 +22,9 @@ import dataclasses
 import numpy as np
 
 from benchmarks.run import FPS, render_luma, table1_run, talking_reference, talking_run
-from fapcodec.analysis.tracker import FRAME_0_LIGHT, AnalysisSettings, Tracker
+from fapcodec.analysis.estimator import FrameEstimator
+from fapcodec.analysis.settings import AnalysisSettings
+from fapcodec.analysis.state import AnalysisState
 from fapcodec.camera import Camera
 from fapcodec.model import load_model
 from fapcodec.quality import mean_psnr, psnr
@@ -44,14 +46,15 @@ def settings_of(text: str) -> AnalysisSettings:
     return dataclasses.replace(AnalysisSettings(), **changes)
 
 
-def from_truth_run(tracker: Tracker, frames: list[np.ndarray], truth: np.ndarray, every: int):
+def from_truth_run(
+    tracker: FrameEstimator, frames: list[np.ndarray], truth: np.ndarray, every: int
+):
     """Mean and worst re-render PSNR and mean FAP error (% of range) over the frames
     ``1, 1 + every, ...``, each estimated from the previous frame's truth."""
     picked = range(1, len(frames), every)
     estimates = []
     for k in picked:
-        tracker.light = np.array(FRAME_0_LIGHT)
-        estimates.append(tracker.estimate(frames[k], truth[k - 1])[0])
+        estimates.append(tracker.estimate(frames[k], AnalysisState(truth[k - 1]))[0].params)
     rendered = render_luma(tracker, np.array(estimates))
     curve = [psnr(frames[k], r) for k, r in zip(picked, rendered, strict=True)]
     error = np.abs(np.array(estimates) - truth[list(picked)])[:, 3:]
@@ -80,9 +83,11 @@ def main(argv: list[str] | None = None) -> None:
     )
     for run in args.runs:
         settings = settings_of(run)
-        _, talk = talking_run(Tracker(scene, settings), frames, truth)
-        pair = table1_run(Tracker(scene, settings))
-        mean, worst, fap = from_truth_run(Tracker(scene, settings), alone_frames, alone, args.every)
+        _, talk = talking_run(FrameEstimator(scene, settings), frames, truth)
+        pair = table1_run(FrameEstimator(scene, settings))
+        mean, worst, fap = from_truth_run(
+            FrameEstimator(scene, settings), alone_frames, alone, args.every
+        )
         print(
             f"{run or 'defaults':36} {talk['median_psnr_db']:9.1f} "
             f"{talk['first10_mean_psnr_db']:7.1f} {talk['last10_mean_psnr_db']:7.1f} "

@@ -9,7 +9,7 @@ import click
 import numpy as np
 
 from fapcodec.analysis.pyramid import check_analysable
-from fapcodec.analysis.tracker import AnalysisSettings
+from fapcodec.analysis.settings import AnalysisSettings
 from fapcodec.fapfile import read_parameter_sequence
 from fapcodec.fileio import atomic_output, check_outputs
 from fapcodec.model import load_model

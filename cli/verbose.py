@@ -11,7 +11,7 @@ import numpy as np
 from .common import frames_phrase
 
 if TYPE_CHECKING:  # the tracker imports GL, which commands load only once there is work
-    from fapcodec.analysis.tracker import FrameReport
+    from fapcodec.analysis.estimator import FrameReport
 
 
 def echo_analysis_statistics(reports: Sequence[FrameReport]) -> None:

@@ -13,11 +13,15 @@ import cv2
 import numpy as np
 import pytest
 
+from fapcodec.analysis.estimator import FrameEstimator
 from fapcodec.analysis.jacobian import vertex_jacobian
 from fapcodec.analysis.pyramid import auto_levels, level_camera, pyramid
+from fapcodec.analysis.sequence import track
+from fapcodec.analysis.settings import AnalysisSettings
 from fapcodec.analysis.solve import damped_solve
+from fapcodec.analysis.state import AnalysisState
+from fapcodec.analysis.synthetic import synthetic_luma
 from fapcodec.analysis.system import EDGE_MARGIN, build_system, smoothed, usable_pixels
-from fapcodec.analysis.tracker import AnalysisSettings, Tracker, synthetic_luma, track
 from fapcodec.camera import Camera
 from fapcodec.params import HEAD_ROTATION_FAPS, TRANSLATIONS
 from fapcodec.quality import psnr
@@ -45,7 +49,7 @@ def small_renderer(gl, model, small_scene):
 
 @pytest.fixture(scope="module")
 def tracker(gl, small_scene):
-    return Tracker(small_scene)
+    return FrameEstimator(small_scene)
 
 
 @pytest.fixture(scope="module")
@@ -307,7 +311,8 @@ def test_recovers_a_small_pose_change(gl_checked, model, tracker, real_frame, se
     truth[2] = rng.uniform(-5, 5)
     for fap in HEAD_ROTATION_FAPS:
         truth[layout.fap_index(fap)] = rng.uniform(-0.05, 0.05)
-    estimate, report = tracker.estimate(real_frame(truth), layout.zeros())
+    found, report = tracker.estimate(real_frame(truth), AnalysisState(layout.zeros()))
+    estimate = found.params
     err = errors(layout, estimate, truth)
     for column, e in err.items():
         if column in ("tx", "ty", "tz"):
@@ -361,8 +366,8 @@ def test_recovers_a_single_fap(gl_checked, model, small_scene, real_frame, fap):
     truth = params_with(layout, **{f"fap{fap}": 0.1})
     # a closing lid at this size needs more than the default 4 steps a level (measured for
     # FAP 19: 0.134 after 4, 0.095 after 8; at CIF 0.099 after 4)
-    tracker = Tracker(small_scene, AnalysisSettings(max_iterations=8))
-    estimate, _ = tracker.estimate(real_frame(truth), layout.zeros())
+    tracker = FrameEstimator(small_scene, AnalysisSettings(max_iterations=8))
+    estimate = tracker.estimate(real_frame(truth), AnalysisState(layout.zeros()))[0].params
     err = errors(layout, estimate, truth)
     assert abs(err[f"fap{fap}"]) < 0.02, (fap, estimate[layout.fap_index(fap)])
     # measured: the head moves by at most 0.07 mm and 0.001 along
@@ -385,7 +390,7 @@ def several_faps(gl, model, tracker, real_frame):
         fap49=0.03,
         fap50=0.03,
     )
-    estimate, _ = tracker.estimate(real_frame(truth), layout.zeros())
+    estimate = tracker.estimate(real_frame(truth), AnalysisState(layout.zeros()))[0].params
     return errors(layout, estimate, truth)
 
 
@@ -411,7 +416,7 @@ def test_recovers_eyelids_among_several_faps(gl_checked, several_faps, fap):
 
 
 def _pose_errors(layout, tracker, real_frame, truth):
-    estimate, _ = tracker.estimate(real_frame(truth), layout.zeros())
+    estimate = tracker.estimate(real_frame(truth), AnalysisState(layout.zeros()))[0].params
     err = errors(layout, estimate, truth)
     rotation = max(abs(err[f"fap{f}"]) for f in HEAD_ROTATION_FAPS)
     translation = max(abs(err[c]) for c in ("tx", "ty", "tz"))
@@ -438,8 +443,9 @@ def test_hierarchy_matters_for_a_larger_pose_offset(gl_checked, model, small_sce
     real = real_frame(truth)
     steps = {}
     for levels in (None, 1):
-        tracker = Tracker(small_scene, AnalysisSettings(levels=levels, illumination=False))
-        estimate, report = tracker.estimate(real, layout.zeros())
+        tracker = FrameEstimator(small_scene, AnalysisSettings(levels=levels, illumination=False))
+        found, report = tracker.estimate(real, AnalysisState(layout.zeros()))
+        estimate = found.params
         err = errors(layout, estimate, truth)
         rotation = max(abs(err[f"fap{f}"]) for f in HEAD_ROTATION_FAPS)
         translation = max(abs(err[c]) for c in ("tx", "ty", "tz"))
@@ -454,7 +460,7 @@ def test_hidden_eyeballs_stay_put(gl_checked, model, tracker, real_frame):
     layout = model.layout
     start = params_with(layout, fap19=1.0, fap20=1.0)
     truth = start + params_with(layout, fap49=0.03)
-    estimate, _ = tracker.estimate(real_frame(truth), start)
+    estimate = tracker.estimate(real_frame(truth), AnalysisState(start))[0].params
     for fap in (23, 24, 25, 26):
         assert abs(estimate[layout.fap_index(fap)]) < 0.01, fap
     assert abs(estimate[layout.fap_index(49)] - 0.03) < 0.002
@@ -470,7 +476,7 @@ def test_eyeballs_the_closing_lids_hide_stay_where_the_frame_started(
     layout = model.layout
     truth = table1(layout)
     real = synthetic_luma(renderer.render(scene.vertices(truth[1])))
-    estimate, _ = Tracker(scene).estimate(real, truth[0])
+    estimate = FrameEstimator(scene).estimate(real, AnalysisState(truth[0]))[0].params
     for fap in (23, 24, 25, 26):
         assert estimate[layout.fap_index(fap)] == truth[1, layout.fap_index(fap)], fap
     for fap in (19, 20):
@@ -485,8 +491,8 @@ def test_global_only_changes_only_pose(gl_checked, model, small_scene, real_fram
     layout = model.layout
     start = params_with(layout, fap3=0.1, fap19=0.3, fap31=-0.2)
     truth = start + params_with(layout, tx=1.0, fap49=0.04, fap31=0.1, fap3=0.05)
-    global_tracker = Tracker(small_scene, AnalysisSettings(global_only=True))
-    estimate, _ = global_tracker.estimate(real_frame(truth), start)
+    global_tracker = FrameEstimator(small_scene, AnalysisSettings(global_only=True))
+    estimate = global_tracker.estimate(real_frame(truth), AnalysisState(start))[0].params
     is_global = np.isin(layout.columns, GLOBAL_COLUMNS)
     np.testing.assert_array_equal(estimate[~is_global], start[~is_global])
     assert not np.array_equal(estimate[is_global], start[is_global])
@@ -499,12 +505,12 @@ def test_track_runs_every_frame_from_the_previous_estimate(
     layout = model.layout
     truths = [params_with(layout, tx=0.5 * k, fap49=0.01 * k) for k in range(3)]
     frames = [real_frame(t) for t in truths]
-    tracker = Tracker(small_scene, AnalysisSettings(max_iterations=4))
+    tracker = FrameEstimator(small_scene, AnalysisSettings(max_iterations=4))
     starts = []
     estimate = tracker.estimate
 
     def spy(real, start):
-        starts.append(np.array(start))
+        starts.append(np.array(start.params))
         return estimate(real, start)
 
     tracker.estimate = spy
@@ -531,7 +537,7 @@ def test_a_nearly_closed_mouth_shows_an_upper_lip_left_too_low(gl_checked, model
     truth = talking(layout, 25, 12.5)[24]
     start = truth + params_with(layout, fap4=0.2, fap8=0.1, fap9=0.23, fap11=-0.11)
     real = synthetic_luma(renderer.render(scene.vertices(truth)))
-    estimate, _ = Tracker(scene).estimate(real, start)
+    estimate = FrameEstimator(scene).estimate(real, AnalysisState(start))[0].params
     for fap in (4, 8, 9, 11):
         i = layout.fap_index(fap)
         assert abs(estimate[i] - truth[i]) < 0.08, (fap, estimate[i] - truth[i])
@@ -548,7 +554,7 @@ def test_a_slightly_open_mouth_is_fitted_beyond_the_two_layer_rows(
     after the steps with the two-layer rows, 56.6 dB)."""
     script = talking(model.layout, 18, 12.5)
     real = synthetic_luma(renderer.render(scene.vertices(script[17])))
-    estimate, _ = Tracker(scene).estimate(real, script[16])
+    estimate = FrameEstimator(scene).estimate(real, AnalysisState(script[16]))[0].params
     assert psnr(real, synthetic_luma(renderer.render(scene.vertices(estimate)))) > 62.0
 
 
@@ -558,7 +564,7 @@ def test_two_layer_rows_follow_the_mouths_edge(gl_checked, model, scene, rendere
     render of what the lips hide explain most of it, measured against central differences
     of real renders (FAP 12: 0.76 of the change on those pixels, the jaw 0.83)."""
     layout = model.layout
-    tracker = Tracker(scene)
+    tracker = FrameEstimator(scene)
     params = table1(layout)[1]
     active = np.zeros(len(layout), bool)
     faps = (3, 12)
@@ -566,9 +572,9 @@ def test_two_layer_rows_follow_the_mouths_edge(gl_checked, model, scene, rendere
         active[layout.fap_index(fap)] = True
     vertices, J = vertex_jacobian(scene, params, active, compact=True)
     frame = renderer.render(vertices)
-    layers = tracker.layers(renderer, vertices)
+    layers = tracker.synthetic.layers(renderer, vertices)
     shown = layers.behind.triangle[layers.behind.triangle >= 0]
-    assert len(shown) and not np.any(tracker.outer_triangles[shown])  # the lips are gone
+    assert len(shown) and not np.any(tracker.synthetic.outer_triangles[shown])  # the lips are gone
     synthetic = synthetic_luma(frame)
     args = (frame, synthetic, synthetic, scene.camera, renderer.triangles, patch_corners, J)
     without, with_layers = build_system(*args), build_system(*args, layers=layers)

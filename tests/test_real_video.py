@@ -261,7 +261,10 @@ def test_the_photo_reproduces_frame_0_and_shows_what_covered_the_unseen(gl, mode
 def test_a_brightness_ramp_is_not_read_as_motion(gl, model):
     """Luma gains 12 % and 6 levels over 5 frames of a still head: with the illumination
     unknowns the FAPs stay put; without them the same frames move them."""
-    from fapcodec.analysis.tracker import AnalysisSettings, Tracker, synthetic_luma, track
+    from fapcodec.analysis.estimator import FrameEstimator
+    from fapcodec.analysis.sequence import track
+    from fapcodec.analysis.settings import AnalysisSettings
+    from fapcodec.analysis.synthetic import synthetic_luma
     from fapcodec.render.renderer import Renderer
 
     scene = Scene(model, Camera.for_size(*SMALL))
@@ -270,10 +273,10 @@ def test_a_brightness_ramp_is_not_read_as_motion(gl, model):
     )
     frames = [np.clip(still * (1 + 0.03 * k) + 1.5 * k, 0, 255) for k in range(5)]
     start = model.layout.zeros()
-    compensated, reports = track(Tracker(scene), frames, start)
+    compensated, reports = track(FrameEstimator(scene), frames, start)
     assert reports[-1].gain == pytest.approx(1.12, abs=0.01)
     assert np.max(np.abs(compensated[:, 3:])) < 0.01
-    fooled, _ = track(Tracker(scene, AnalysisSettings(illumination=False)), frames, start)
+    fooled, _ = track(FrameEstimator(scene, AnalysisSettings(illumination=False)), frames, start)
     assert np.max(np.abs(fooled[:, 3:])) > 5 * max(np.max(np.abs(compensated[:, 3:])), 0.002)
 
 
@@ -305,7 +308,9 @@ def test_a_brightness_ramp_is_coded_and_decoded(gl, cif_render, model, tmp_path)
 
 
 def test_a_frame_hidden_by_an_occluder_is_held_and_tracking_recovers(gl, model):
-    from fapcodec.analysis.tracker import Tracker, synthetic_luma, track
+    from fapcodec.analysis.estimator import FrameEstimator
+    from fapcodec.analysis.sequence import track
+    from fapcodec.analysis.synthetic import synthetic_luma
     from fapcodec.render.renderer import Renderer
 
     scene = Scene(model, Camera.for_size(*SMALL))
@@ -316,7 +321,7 @@ def test_a_frame_hidden_by_an_occluder_is_held_and_tracking_recovers(gl, model):
     occluded = frames[3].copy()
     occluded[30:110, 50:130] = np.random.default_rng(3).uniform(16, 235, (80, 80))  # a "hand"
     frames[3] = occluded
-    values, reports = track(Tracker(scene), frames, truth[0])
+    values, reports = track(FrameEstimator(scene), frames, truth[0])
     assert [bool(r.gave_up) for r in reports] == [False, False, False, True, False, False]
     assert np.array_equal(values[3], values[2])
     # two frames later: within 0.1 mm and 2.5 % of each FAP's range (measured: 0.09 mm
@@ -345,8 +350,10 @@ def test_the_head_placed_on_detected_points_takes_their_pose(model):
 def test_a_lost_track_is_found_again_by_the_face_detector(gl, model):
     """The estimate starts a head's width off the face, which the coarse-to-fine steps do
     not bridge; with the face detector's restart the frame's estimate is the truth."""
+    from fapcodec.analysis.estimator import FrameEstimator
     from fapcodec.analysis.reacquire import Reacquirer
-    from fapcodec.analysis.tracker import Tracker, synthetic_luma, track
+    from fapcodec.analysis.sequence import track
+    from fapcodec.analysis.synthetic import synthetic_luma
     from fapcodec.render.renderer import Renderer
 
     layout = model.layout
@@ -355,10 +362,10 @@ def test_a_lost_track_is_found_again_by_the_face_detector(gl, model):
     truth = params_with(layout, tx=15.0, ty=5.0, fap3=0.05)
     frames = [synthetic_luma(renderer.render(scene.vertices(truth)))] * 2
     lost = params_with(layout, tx=-85.0)
-    values, _ = track(Tracker(scene), frames, lost)
+    values, _ = track(FrameEstimator(scene), frames, lost)
     assert np.abs(values[-1, 0] - truth[0]) > 20.0  # what the restart is for
     reacquirer = Reacquirer(scene, layout.zeros())
-    values, reports = track(Tracker(scene), frames, lost, reacquirer=reacquirer)
+    values, reports = track(FrameEstimator(scene), frames, lost, reacquirer=reacquirer)
     assert reports[0].reacquired and not reports[1].reacquired
     assert not any(r.gave_up for r in reports)
     # measured: 0.011 mm, 0.8 % of a FAP's range at worst (without the restart: 95 mm off)
@@ -369,7 +376,9 @@ def test_a_lost_track_is_found_again_by_the_face_detector(gl, model):
 def test_a_restart_that_fits_no_better_leaves_the_track_as_it_was(gl, model):
     """A detector that always disagrees, with a pose far off: every frame is estimated
     twice, and the first estimates, their light and their reports stay."""
-    from fapcodec.analysis.tracker import Tracker, synthetic_luma, track
+    from fapcodec.analysis.estimator import FrameEstimator
+    from fapcodec.analysis.sequence import track
+    from fapcodec.analysis.synthetic import synthetic_luma
     from fapcodec.render.renderer import Renderer
 
     layout = model.layout
@@ -385,13 +394,13 @@ def test_a_restart_that_fits_no_better_leaves_the_track_as_it_was(gl, model):
             self.restarts += 1
             return params_with(layout, tx=60.0, ty=-40.0)
 
-    plain_tracker, tracker = Tracker(scene), Tracker(scene)
-    plain, _ = track(plain_tracker, frames, truth[0])
+    plain_tracker, tracker = FrameEstimator(scene), FrameEstimator(scene)
+    plain, plain_reports = track(plain_tracker, frames, truth[0])
     far_off = FarOff()
     values, reports = track(tracker, frames, truth[0], reacquirer=far_off)
     assert far_off.restarts == 3 and not any(r.reacquired or r.gave_up for r in reports)
     assert np.array_equal(values, plain)
-    assert np.array_equal(tracker.light, plain_tracker.light)
+    assert [(r.gain, r.offset) for r in reports] == [(r.gain, r.offset) for r in plain_reports]
 
 
 def test_eyes_placed_by_the_face_box_do_not_restart_a_track(gl, model, cif_render):
@@ -411,7 +420,9 @@ def test_eyes_placed_by_the_face_box_do_not_restart_a_track(gl, model, cif_rende
 def test_a_head_that_partly_leaves_the_picture_is_tracked_out_and_back(gl, model):
     """The head slides until only 36 % of it is in view, then comes back, the jaw moving:
     no frame is given up and the estimates stay on the truth."""
-    from fapcodec.analysis.tracker import Tracker, synthetic_luma, track
+    from fapcodec.analysis.estimator import FrameEstimator
+    from fapcodec.analysis.sequence import track
+    from fapcodec.analysis.synthetic import synthetic_luma
     from fapcodec.render.renderer import Renderer
 
     centred = Camera.for_size(*SMALL)
@@ -430,7 +441,7 @@ def test_a_head_that_partly_leaves_the_picture_is_tracked_out_and_back(gl, model
         for f, p in zip(rendered, truth, strict=True)
     ]
     assert min(in_view) < 0.4 and max(in_view) > 0.9
-    values, reports = track(Tracker(scene), [synthetic_luma(f) for f in rendered], truth[0])
+    values, reports = track(FrameEstimator(scene), [synthetic_luma(f) for f in rendered], truth[0])
     assert not any(r.gave_up for r in reports)
     # measured: 0.09 mm (depth), 5.1 % of a FAP's range at worst
     error = np.abs(values - np.array(truth))

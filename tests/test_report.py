@@ -337,7 +337,7 @@ def test_mean_psnr_leaves_out_identical_frames():
 
 def test_the_encode_summary_counts_held_frames_and_faces_found_again():
     from cli.verbose import tracking_note
-    from fapcodec.analysis.tracker import FrameReport
+    from fapcodec.analysis.estimator import FrameReport
 
     assert tracking_note([FrameReport(estimated=False), FrameReport()]) == ""
     reports = [

@@ -49,7 +49,8 @@ from fapcodec.video.colour import rgb_to_luma
 from fapcodec.video.still import DEFAULT_INTRA_CRF, decode_picture, encode_picture
 
 if TYPE_CHECKING:  # the tracker imports GL, loaded only once there is work
-    from fapcodec.analysis.tracker import AnalysisSettings, FrameReport
+    from fapcodec.analysis.estimator import FrameReport
+    from fapcodec.analysis.settings import AnalysisSettings
 
 # Measured on the 100-frame talking head at CIF (docs/FORMAT.md, "Rate and quality"):
 # 0.33 kbit/s of FAP payload and 44.8 dB decoded PSNR against the input. The same for a
@@ -95,7 +96,7 @@ class AnalysisStart:
     @property
     def settings(self) -> AnalysisSettings:
         """The analysis settings that suit the video: tuned for real faces with a photo."""
-        from fapcodec.analysis.tracker import REAL_VIDEO_SETTINGS, AnalysisSettings
+        from fapcodec.analysis.settings import REAL_VIDEO_SETTINGS, AnalysisSettings
 
         if self.photo is None:
             return AnalysisSettings()
@@ -175,9 +176,10 @@ def analyse(
     In a real video frame 0 is the intra picture itself, mapped onto the model at
     ``start.initial``: it is not estimated (the estimate could only move away from the
     mapping it defines)."""
-    from fapcodec.analysis.tracker import FrameReport, Tracker, track
+    from fapcodec.analysis.estimator import FrameEstimator, FrameReport
+    from fapcodec.analysis.sequence import track
 
-    tracker = Tracker(start.scene, settings or start.settings, start.photo, start.backdrop)
+    tracker = FrameEstimator(start.scene, settings or start.settings, start.photo, start.backdrop)
     frames = iter(frames_luma)
     if start.photo is None:
         return track(tracker, frames, start.initial, progress=progress)

@@ -1,0 +1,266 @@
+"""The coarse-to-fine analysis-by-synthesis estimate of one frame (section 4).
+
+Starting from the previous estimate: render the model, set up eq. (9) between the real
+frame and the synthetic one, solve for the parameter change, move the model and render
+again, until the change is negligible. On the coarsest pyramid level the global motion
+(head rotation about the neck pivot and translation) is estimated first, then all
+parameters; the finer levels refine all parameters. Because every step compares with a
+fresh rendering of the current estimate, errors do not accumulate between frames.
+
+Illumination: real lighting changes (a cloud, automatic exposure) would be read as motion.
+The synthetic luma is compensated by a gain and an offset over the face, estimated with
+the motion as two more unknowns of eq. (9): ``I_real = (1 + g) I_synth + o`` linearises
+to two more columns, ``I_synth`` and 1, on the right of the system (the simplest of the
+models of Eisert & Girod's illumination-compensated motion estimation). The light comes in
+with the start of a frame and goes out with its estimate (fapcodec.analysis.state).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fapcodec.analysis.jacobian import vertex_jacobian
+from fapcodec.analysis.pyramid import auto_levels, pyramid
+from fapcodec.analysis.settings import AnalysisSettings
+from fapcodec.analysis.solve import ObservableSolver, huber_weights, prior_weights
+from fapcodec.analysis.state import AnalysisState, StateLayout
+from fapcodec.analysis.synthetic import SyntheticFrames
+from fapcodec.analysis.system import build_system, smoothed
+from fapcodec.analysis.timing import StageTimer
+from fapcodec.params import HEAD_ROTATION_FAPS, TRANSLATIONS
+from fapcodec.render.appearance import Photo
+from fapcodec.scene import Scene
+
+# An update below these is converged: 0.001 mm, 0.001 % of a FAP's range.
+TRANSLATION_TOLERANCE = 1e-3
+FAP_TOLERANCE = 1e-5
+GAIN_TOLERANCE, OFFSET_TOLERANCE = 1e-4, 0.01
+MU_START = 1e-3  # Levenberg-Marquardt damping, relative to the information
+MU_GIVE_UP = 1e3  # no step helps any more: keep the best estimate
+MIN_PIXELS_PER_PARAMETER = 4
+# a pyramid level whose last step still lowered the mean squared difference by more than
+# this part (a large change between two frames) gets more steps, up to this many times the
+# setting
+FAR_FROM_CONVERGED, EXTRA_ITERATIONS = 0.01, 3
+# per-step prior spreads of the illumination unknowns: relative gain, offset in grey levels
+PRIOR_GAIN, PRIOR_OFFSET = 0.05, 5.0
+ANCHOR_GAIN, ANCHOR_OFFSET = 0.2, 20.0  # and spreads of their absolute values
+GAIN_LIMIT, OFFSET_LIMIT = 0.5, 60.0
+
+
+@dataclass
+class FrameReport:
+    iterations: list[int] = field(default_factory=list)  # per pyramid level, coarsest first
+    residual: float = 0.0  # rms temporal difference on the finest level at the estimate
+    # of the illumination compensation (synthetic luma x gain + offset); a held frame keeps
+    # the light it started with
+    gain: float = 1.0
+    offset: float = 0.0
+    gave_up: str = ""  # why the estimate was not trusted ("" when it was)
+    # started again from the head placed on the detected face (fapcodec.analysis.reacquire)
+    reacquired: bool = False
+    # False for a real video's frame 0, the intra picture the head was fitted to
+    estimated: bool = True
+
+
+class FrameEstimator:
+    """Estimates the parameters and the light of single frames of one video.
+
+    ``photo`` and ``backdrop`` make the synthetic frames show the person of a real video
+    (see ``fapcodec.render.appearance``); without them the model shows its own texture.
+    The solver steps a vector in ``self.state_layout``: the parameters, then the light.
+    """
+
+    def __init__(
+        self,
+        scene: Scene,
+        settings: AnalysisSettings = AnalysisSettings(),
+        photo: Photo | None = None,
+        backdrop: np.ndarray | None = None,
+    ):
+        self.scene = scene
+        self.settings = settings
+        camera = scene.camera
+        self.levels = settings.levels or auto_levels(camera.width, camera.height)
+        self.timer = StageTimer()
+        self.synthetic = SyntheticFrames(
+            scene, self.levels, photo, backdrop, settings.layered_edges, self.timer
+        )
+        layout = scene.layout
+        n = len(layout)
+        vec = self.state_layout = StateLayout(n)
+        translation = np.arange(n) < len(TRANSLATIONS)
+        self.global_mask = np.zeros(len(vec), bool)
+        vec.params(self.global_mask)[translation] = True
+        for fap in HEAD_ROTATION_FAPS:
+            vec.params(self.global_mask)[layout.fap_index(fap)] = True
+        vec.light(self.global_mask)[:] = settings.illumination
+        self.all_mask = self.global_mask.copy()
+        if not settings.global_only:
+            vec.params(self.all_mask)[:] = True
+        self.patch_corners = scene.model.triangles[scene.model.basis.patch]
+        noise = settings.luma_noise
+        light_prior = (noise / np.array([PRIOR_GAIN * 128.0, PRIOR_OFFSET])) ** 2
+        self.prior = vec.join(prior_weights(len(TRANSLATIONS), n, noise), light_prior)
+        # pulls on absolute values: the light towards gain 1 and offset 0, the FAPs towards
+        # neutral, the head pose towards where the frame started (self.pose_is_anchored)
+        self.anchor = np.zeros(len(vec))
+        vec.light(self.anchor)[:] = (noise / np.array([ANCHOR_GAIN * 128.0, ANCHOR_OFFSET])) ** 2
+        self.pose_is_anchored = np.zeros(len(vec), bool)
+        is_global = vec.params(self.global_mask)
+        if settings.expression_anchor is not None:
+            faps = ~translation & ~is_global
+            vec.params(self.anchor)[faps] = (noise / settings.expression_anchor) ** 2
+        if settings.motion_anchor is not None:
+            translation_spread, rotation_spread = settings.motion_anchor
+            spread = np.where(translation, translation_spread, rotation_spread)
+            vec.params(self.pose_is_anchored)[:] = is_global
+            vec.params(self.anchor)[is_global] = (noise / spread[is_global]) ** 2
+        self.centre = np.zeros(len(vec))  # of the anchors, set per frame
+        self.limits = vec.join(
+            [s.range for s in TRANSLATIONS] + [1.0] * (n - len(TRANSLATIONS)),
+            [GAIN_LIMIT, OFFSET_LIMIT],
+        )
+        self.tolerance = vec.join(
+            np.where(translation, TRANSLATION_TOLERANCE, FAP_TOLERANCE),
+            [GAIN_TOLERANCE, OFFSET_TOLERANCE],
+        )
+
+    def estimate(
+        self, real_luma: np.ndarray, start: AnalysisState
+    ) -> tuple[AnalysisState, FrameReport]:
+        """The parameters and the light of the frame ``real_luma``, starting from
+        ``start``."""
+        with self.timer("pyramid"):
+            levels = pyramid(real_luma, self.levels)
+        initial = self.state_layout.pack(start)
+        self.centre = np.where(self.pose_is_anchored, initial, 0.0)
+        vector = initial
+        report = FrameReport()
+        self.synthetic.new_frame()
+        for level in reversed(range(self.levels)):
+            # the coarsest level finds the global motion first, as in the paper
+            coarsest = level == self.levels - 1
+            stages = [(self.global_mask, True)] if coarsest else []
+            stages.append((self.all_mask, True))
+            if level == 0 and self.synthetic.layered:
+                # the two-layer rows carry a large change of the lips, but their first-order
+                # model errs by more than what is left once the estimate is close, and
+                # steps they set then make the fit worse (see docs/ANALYSIS.md); the level
+                # ends with steps from the plain rows, judged on all rows
+                stages.append((self.all_mask, False))
+            steps = 0
+            for active, two_layer_steps in stages:
+                vector, used, cost, shown = self._refine(
+                    level, levels[level], vector, active, two_layer_steps
+                )
+                steps += used
+                # a coarse level with too few pixels is skipped; the finest one decides
+                if np.isnan(cost) and level == 0:
+                    report.gave_up = "too little of the head in view"
+            report.iterations.append(steps)
+            if level == 0:
+                report.residual = float(np.sqrt(cost))
+                if shown is not None:
+                    # what the finest picture does not show at the estimate (an eyeball
+                    # under a closed lid) was not measured, only pushed while it still
+                    # showed: it stays where the frame started
+                    hidden = np.flatnonzero(active)[~shown]
+                    vector[hidden] = initial[hidden]
+        estimate = self.state_layout.unpack(vector)
+        report.gain, report.offset = 1.0 + float(estimate.light[0]), float(estimate.light[1])
+        return estimate, report
+
+    def residual(self, real_luma: np.ndarray, state: AnalysisState) -> float:
+        """The rms temporal difference on the finest level at ``state``."""
+        real = pyramid(real_luma, 1)[0]
+        b = self._system(0, real, self.state_layout.pack(state), self.global_mask).b
+        return float(np.sqrt(np.mean(b**2))) if len(b) else np.inf
+
+    def _refine(self, level, real, vector, active, two_layer_steps=True):
+        """Gauss-Newton steps with Levenberg-Marquardt control on one pyramid level: a
+        step that raises the mean squared temporal difference is undone and retried, more
+        damped. Without ``two_layer_steps`` the two-layer rows' equations take no part in
+        the steps; their temporal differences still count in whether a step helped.
+
+        Returns the state vector, the steps taken, the mean squared difference and which
+        of the active unknowns the last solved system shows (``ObservableSolver.shown``;
+        None when nothing was solved)."""
+        tolerance = (self.tolerance * 4.0**level)[active]
+        prior = self.prior[active]
+        mu, best, best_cost, solver = MU_START, vector, np.inf, None
+        limit, step = self.settings.max_iterations, 0
+        while step < limit:
+            step += 1
+            candidate = self._system(level, real, vector, active)
+            cost = float(np.mean(candidate.b**2)) if len(candidate.b) else 0.0
+            if len(candidate.b) < MIN_PIXELS_PER_PARAMETER * int(active.sum()):
+                shown = solver.shown if solver else None
+                return (best if solver else vector), step, np.nan, shown  # the head is out of view
+            if cost <= best_cost:
+                if cost > (1.0 - self.settings.stall) * best_cost:
+                    # converged as far as the picture tells
+                    return vector, step, cost, solver.shown
+                if step == limit and cost < (1.0 - FAR_FROM_CONVERGED) * best_cost:
+                    limit = min(limit + 1, EXTRA_ITERATIONS * self.settings.max_iterations)
+                best, best_cost = vector, cost
+                weights = huber_weights(candidate)
+                if not two_layer_steps:
+                    weights[len(weights) - candidate.two_layer :] = 0.0
+                with self.timer("solve"):
+                    solver = ObservableSolver(
+                        candidate.A,
+                        candidate.b,
+                        weights,
+                        prior,
+                        self.anchor[active],
+                        (vector - self.centre)[active],
+                    )
+                mu = max(mu / 3.0, MU_START)
+            else:
+                mu = 2.0 * mu + 1.0  # halves the step
+                if mu > MU_GIVE_UP:
+                    break
+            update = solver.step(mu)
+            vector = best.copy()
+            vector[active] = np.clip(
+                best[active] + update, -self.limits[active], self.limits[active]
+            )
+            if np.all(np.abs(update) <= tolerance):
+                return vector, step, best_cost, solver.shown
+        return best, step, best_cost, solver.shown
+
+    def _system(self, level: int, real, vector: np.ndarray, active: np.ndarray):
+        state = self.state_layout.unpack(vector)
+        params, (gain, offset) = state.params, state.light
+        with self.timer("model"):
+            # the system gets one column per active parameter
+            vertices, jacobian = vertex_jacobian(
+                self.scene, params, self.state_layout.params(active), compact=True
+            )
+        frame, synthetic = self.synthetic.level(level, params, vertices)
+        layers = None
+        if level == 0 and self.synthetic.layered:
+            layers = self.synthetic.hidden(params, vertices)
+        with self.timer("system"):
+            system = build_system(
+                frame,
+                (1.0 + gain) * synthetic + offset,
+                real,
+                self.synthetic.cameras[level],
+                self.synthetic.renderers[level].triangles,
+                self.patch_corners,
+                jacobian,
+                self.settings.gradient_smoothing,
+                layers,
+            )
+            active_light = self.state_layout.light(active)
+            if not active_light.any():
+                return system
+            # d(I_t)/d(gain) = I_synth and d(I_t)/d(offset) = 1, on the right of eq. (9)
+            shown = smoothed(synthetic, self.settings.gradient_smoothing)[system.rows, system.cols]
+            light = np.stack([shown, np.ones_like(shown)], axis=1)[:, active_light]
+            return dataclasses.replace(system, A=np.hstack([system.A, light]))

@@ -1,0 +1,94 @@
+"""Tracking a sequence: every frame estimated from the previous estimate, with the
+divergence guard and, for real video, re-acquisition of a lost face."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Iterable
+
+import numpy as np
+
+from fapcodec.analysis.estimator import FrameEstimator, FrameReport
+from fapcodec.analysis.reacquire import Reacquirer
+from fapcodec.analysis.state import FRAME_0_LIGHT, AnalysisState
+
+# divergence guard: a frame whose residual exceeds this many times the running median of
+# the previous frames' (and the floor, in grey levels) is not trusted; the estimate holds
+DIVERGENCE_FACTOR, DIVERGENCE_FLOOR, DIVERGENCE_HISTORY = 3.0, 6.0, 25
+# ... unless the estimate explains the change: fast motion leaves a large residual, but far
+# less than the previous estimate does; an occluder or a cut is not explained by motion
+EXPLAINED_BY_MOTION = 0.8
+MAX_HELD = 3  # frames in a row
+# re-acquisition: the estimate from the head placed on the detected face replaces the
+# tracked one only where its residual is below this part of it: a lost track's restart
+# fits far better, one from a false detection (a wrong pair of eyes) barely
+REACQUIRED_RESIDUAL = 0.9
+
+
+def track(
+    estimator: FrameEstimator,
+    frames: Iterable[np.ndarray],
+    initial: np.ndarray,
+    progress: Callable[[int], None] | None = None,
+    reacquirer: Reacquirer | None = None,
+) -> tuple[np.ndarray, list[FrameReport]]:
+    """Estimate every frame from the previous estimate; the first from ``initial``, under
+    frame 0's light.
+
+    Re-acquisition (with a ``reacquirer``): where the face detector finds the face away
+    from the estimate, the frame is estimated again from the head placed on the detected
+    face. The second estimate is kept (marked ``reacquired``) where its residual is clearly
+    the smaller (REACQUIRED_RESIDUAL) or the first gave up; the divergence guard then
+    judges it like any other, and the residual history starts anew from it.
+
+    Divergence guard: a frame whose residual is far above the recent ones (a hand over the
+    face, a cut, a head leaving the picture) that the estimated motion does not explain
+    either (the previous frame's estimate fits nearly as well) keeps that estimate, and the
+    next frame starts from it again; such frames are marked in their report
+    (``gave_up``). A large residual that the estimate clearly lowers (fast motion) is kept.
+    After ``MAX_HELD`` held frames in a row the estimate is taken again and the residuals
+    start anew: the picture has changed for good (the head moved on behind the hand, a
+    new shot), and holding on would never catch up.
+    """
+    values, reports = [], []
+    state = AnalysisState(np.asarray(initial, dtype=float), np.array(FRAME_0_LIGHT))
+    recent: list[float] = []
+    held = 0
+    for frame in frames:
+        estimate, report = estimator.estimate(frame, state)
+        restart = reacquirer.restart(frame, estimate.params) if reacquirer else None
+        if restart is not None:
+            # a lost track's light has absorbed the misplaced face, so the restart takes
+            # frame 0's
+            second, second_report = estimator.estimate(frame, AnalysisState(restart))
+            if not second_report.gave_up and (
+                report.gave_up or second_report.residual < REACQUIRED_RESIDUAL * report.residual
+            ):
+                estimate, report = second, dataclasses.replace(second_report, reacquired=True)
+        usual = float(np.median(recent)) if recent else np.inf
+        if held >= MAX_HELD:
+            recent, held = [], 0
+        elif report.gave_up == "" and report.residual > max(
+            DIVERGENCE_FACTOR * usual, DIVERGENCE_FLOOR
+        ):
+            holding = estimator.residual(frame, state)
+            if report.residual > EXPLAINED_BY_MOTION * holding:
+                report.gave_up = (
+                    f"residual {report.residual:.1f} against {usual:.1f} usually and "
+                    f"{holding:.1f} holding the previous estimate"
+                )
+        if report.gave_up:
+            report.gain, report.offset = 1.0 + float(state.light[0]), float(state.light[1])
+            report.reacquired = False  # not kept either
+            held += 1
+        else:
+            held = 0
+            state = estimate
+            # the residuals of a lost track say nothing about the found one
+            recent = [] if report.reacquired else recent
+            recent = [*recent, report.residual][-DIVERGENCE_HISTORY:]
+        values.append(state.params)
+        reports.append(report)
+        if progress:
+            progress(1)
+    return np.array(values), reports

@@ -1,0 +1,49 @@
+"""The analysis settings: the defaults, exact for synthetic video, and those for real
+video (``REAL_VIDEO_SETTINGS``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from fapcodec.analysis.solve import LUMA_NOISE
+from fapcodec.analysis.system import GRADIENT_SMOOTHING
+
+
+@dataclass(frozen=True)
+class AnalysisSettings:
+    # pyramid levels; None: halve until the coarsest is about 88 pixels wide
+    levels: int | None = None
+    # steps per pyramid level (and stage), more while a step still gains (FAR_FROM_CONVERGED
+    # in fapcodec.analysis.estimator); `python -m benchmarks.sweep max_iterations=...`
+    # compares values
+    max_iterations: int = 4
+    # a level stops when a step lowers the mean squared difference by less than this part
+    stall: float = 1e-3
+    global_only: bool = False
+    illumination: bool = True  # estimate a gain and offset of the face's luma per frame
+    # rms luma difference (grey levels) the model cannot explain even at the right
+    # parameters: a rendering of the model itself leaves little, a real face far more
+    luma_noise: float = LUMA_NOISE
+    gradient_smoothing: float = GRADIENT_SMOOTHING  # pixels (see fapcodec.analysis.system)
+    # on the finest level, the rows along the openings' edges from a second render of what
+    # the outer surface hides, instead of leaving those pixels out
+    layered_edges: bool = True
+    # spread of the FAPs' absolute values (range units) that pulls them towards neutral;
+    # None: no pull, as for synthetic video, where the model is exact
+    expression_anchor: float | None = None
+    # spreads (mm, range units) of the head pose's change from the previous frame: a head
+    # holds still unless the picture clearly shows it move; None: no pull
+    motion_anchor: tuple[float, float] | None = None
+
+
+# Real video: the generic head with a photo matches a face only roughly, so the luma noise
+# is that of the fit's remaining error and an expression must be clearly seen; a camera's
+# noise wants the smoothing antialiased renders do not need; the photo shows frame 0's lips
+# on the teeth and cavity too, so a second layer holds nothing new (docs/ANALYSIS.md)
+REAL_VIDEO_SETTINGS = AnalysisSettings(
+    luma_noise=8.0,
+    expression_anchor=0.25,
+    motion_anchor=(3.0, 0.02),
+    gradient_smoothing=0.8,
+    layered_edges=False,
+)

@@ -1,0 +1,123 @@
+"""The synthetic side of eq. (9): the model rendered at an estimate on each pyramid level,
+as 8-bit video would store its luma, and what the outer surface hides (the two-layer rows
+of fapcodec.analysis.system); the last renders are kept for reuse."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fapcodec.analysis.pyramid import level_camera, pyramid
+from fapcodec.analysis.system import Layers
+from fapcodec.analysis.timing import StageTimer
+from fapcodec.render.appearance import Photo
+from fapcodec.render.renderer import RenderedFrame, Renderer
+from fapcodec.scene import Scene
+from fapcodec.video.colour import rgb_to_luma
+
+# the head model's outer surface; the other objects (eyeballs, teeth, mouth cavity) show
+# through its openings (see fapcodec.analysis.system.Layers). The mouth's edges get the
+# two-layer rows; the eyes' stay left out, since under a nearly closed lid their rows push
+# an eyeball's pitch far off with too little of it in view to pull it back
+OUTER_OBJECTS = ("skin", "neck")
+LAYERED_OBJECTS = ("teeth_upper", "teeth_lower", "mouth_cavity")
+# the view without the outer surface changes little between a frame's finest steps; it is
+# drawn again once a parameter has moved by more than this (range units, mm) since it was:
+# far fewer draws for estimates as accurate (docs/ANALYSIS.md)
+LAYERS_REDRAWN_AFTER = 0.1
+# a stage starts where the previous one ended, and a level that runs out of steps ends at
+# its best state, drawn some steps before: the last few renders are kept
+RENDERS_KEPT = 4
+
+
+def synthetic_luma(frame: RenderedFrame) -> np.ndarray:
+    """Luma exactly as a rendered frame stored in 8-bit video would have it."""
+    return luma_of_8bit(frame.colour_uint8())
+
+
+def luma_of_8bit(colour: np.ndarray) -> np.ndarray:
+    return np.rint(rgb_to_luma(colour))
+
+
+class SyntheticFrames:
+    """Renders the model of ``scene`` on ``levels`` pyramid levels; ``photo`` and
+    ``backdrop`` make it show the person of a real video (see
+    ``fapcodec.render.appearance``). With ``layered_edges``, and when the outer surface
+    can be hidden leaving every other object whole, it also draws what that surface hides
+    (``layered``)."""
+
+    def __init__(
+        self,
+        scene: Scene,
+        levels: int,
+        photo: Photo | None,
+        backdrop: np.ndarray | None,
+        layered_edges: bool,
+        timer: StageTimer,
+    ):
+        camera = scene.camera
+        self.cameras = [level_camera(camera, k) for k in range(levels)]
+        # only the full-size colour is used (see level): the coarser renderers need no photo
+        self.renderers = [Renderer(scene.model, camera, photo=photo, backdrop=backdrop)]
+        self.renderers += [Renderer(scene.model, c) for c in self.cameras[1:]]
+        model = scene.model
+        self.outer_triangles = _triangles_of(model, OUTER_OBJECTS)
+        self.inner_triangles = _triangles_of(model, LAYERED_OBJECTS)
+        rendered = model.basis.triangles
+        self.outer_vertices = np.unique(rendered[self.outer_triangles])
+        # hiding the outer surface's vertices must leave every other object whole
+        shared = np.intersect1d(self.outer_vertices, rendered[~self.outer_triangles])
+        self.layered = layered_edges and self.outer_triangles.any() and not len(shared)
+        self.timer = timer
+        # what the outer surface hides, and the parameters it was drawn at (see hidden)
+        self._layers_drawn_at: tuple[Layers, np.ndarray] | None = None
+        # the last renders by level and parameters (see RENDERS_KEPT)
+        self._rendered: dict[tuple[int, bytes], tuple[RenderedFrame, np.ndarray]] = {}
+
+    def level(
+        self, level: int, params: np.ndarray, vertices: np.ndarray
+    ) -> tuple[RenderedFrame, np.ndarray]:
+        """The rendered geometry of ``level`` at ``params`` (whose vertices are
+        ``vertices``) and its synthetic luma."""
+        key = (level, params.tobytes())
+        if key not in self._rendered:
+            self._rendered[key] = self._render(level, vertices)
+            if len(self._rendered) > RENDERS_KEPT:
+                del self._rendered[next(iter(self._rendered))]  # the oldest
+        return self._rendered[key]
+
+    def new_frame(self) -> None:
+        """Forgets the hidden layers: a frame's first finest step draws them anew."""
+        self._layers_drawn_at = None
+
+    def hidden(self, params: np.ndarray, vertices: np.ndarray) -> Layers:
+        """What the outer surface hides at full size, drawn again only once ``params``
+        have moved by more than LAYERS_REDRAWN_AFTER since it was drawn in this frame."""
+        drawn = self._layers_drawn_at
+        if drawn is None or np.max(np.abs(params - drawn[1])) > LAYERS_REDRAWN_AFTER:
+            with self.timer("render"):
+                self._layers_drawn_at = (self.layers(self.renderers[0], vertices), params.copy())
+        return self._layers_drawn_at[0]
+
+    def layers(self, renderer: Renderer, vertices: np.ndarray) -> Layers:
+        """What the outer surface hides at ``vertices``, rendered by ``renderer``."""
+        behind = renderer.render(vertices, hidden=self.outer_vertices)
+        return Layers(behind, synthetic_luma(behind), self.outer_triangles, self.inner_triangles)
+
+    def _render(self, level: int, vertices: np.ndarray) -> tuple[RenderedFrame, np.ndarray]:
+        with self.timer("render"):
+            # on coarser levels the full-size colour only feeds the synthetic image
+            frame = self.renderers[level].render(vertices, colour=level == 0)
+            colour = (
+                frame.colour_uint8() if level == 0 else self.renderers[0].render_colour(vertices)
+            )
+        # The synthetic image goes through the same pyramid as the real one, so that at the
+        # true parameters the two agree on every level; only the geometry is rendered at
+        # the level's own resolution.
+        with self.timer("pyramid"):
+            return frame, pyramid(luma_of_8bit(colour), level + 1)[level]
+
+
+def _triangles_of(model, names: tuple[str, ...]) -> np.ndarray:
+    """Which rendered triangles belong to the model's objects of these names."""
+    wanted = [k for k, name in enumerate(model.object_names) if name in names]
+    return np.isin(model.rendered_object, wanted)
