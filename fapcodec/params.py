@@ -125,7 +125,7 @@ PARAMETER_TABLE: tuple[ParameterSpec, ...] = (
 TRANSLATIONS: tuple[ParameterSpec, ...] = tuple(p for p in PARAMETER_TABLE if p.fap is None)
 # The light of an analysed video's frame (docs/FORMAT.md, version 1.2): the decoder shows
 # each picture with its luma at ``(1 + light_gain) Y + light_offset`` (8-bit levels;
-# fapcodec.video.colour.lit), as the analysis estimates it (fapcodec.analysis.tracker,
+# fapcodec.video.colour.lit), as the analysis estimates it (fapcodec.analysis.estimator,
 # "Illumination"). Not FAPs: a stream numbers them after the table above (71, 72); the
 # ranges are the analysis' limits.
 LIGHT_PARAMETERS: tuple[ParameterSpec, ...] = (

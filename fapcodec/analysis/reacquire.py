@@ -1,13 +1,12 @@
 """Finding the face again once tracking has lost it (real video).
 
-The tracker starts every frame from the previous estimate. Fast motion can carry that
-estimate off the face, and from there no local step finds the way back: on suzie_qcif
-the head turned and tilted within three frames (18-20), the estimate slid 35 pixels
-aside and stayed there for the rest of the clip. The Haar detector of the first-frame fit
+Tracking starts every frame from the previous estimate. Fast motion (a head turning and
+tilting within a few frames) can carry that estimate off the face, and from there no
+local step finds the way back. The Haar detector of the first-frame fit
 (``fapcodec.analysis.first_frame``) does not depend on any earlier estimate. Where it
 finds the eyes far from where the estimate puts them, a second estimate starts from the
-head placed on the detected points. The tracker keeps the second estimate only where it
-leaves a clearly smaller residual (``fapcodec.analysis.tracker.track``), so a false
+head placed on the detected points. Tracking keeps the second estimate only where it
+leaves a clearly smaller residual (``fapcodec.analysis.sequence.track``), so a false
 detection costs one more estimate, not a frame.
 """
 
@@ -30,8 +29,8 @@ from fapcodec.scene import Scene
 
 # The estimate has lost the face when the detected eyes' midpoint is more than LOST_OFFSET
 # eye distances from the estimate's, or their distance differs by more than LOST_SCALE of
-# it and by more than LOST_PIXELS (the detector's own jitter on a small face: on vtc1nw,
-# 28 pixels between the eyes, six frames of 150 read more than 20 % off the median).
+# it and by more than LOST_PIXELS (the detector's own jitter, which on a small face is a
+# large part of the eyes' distance).
 LOST_OFFSET, LOST_SCALE, LOST_PIXELS = 0.25, 0.2, 2 * EYE_SIGMA
 
 

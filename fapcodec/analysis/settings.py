@@ -39,7 +39,8 @@ class AnalysisSettings:
 # Real video: the generic head with a photo matches a face only roughly, so the luma noise
 # is that of the fit's remaining error and an expression must be clearly seen; a camera's
 # noise wants the smoothing antialiased renders do not need; the photo shows frame 0's lips
-# on the teeth and cavity too, so a second layer holds nothing new (docs/ANALYSIS.md)
+# on the teeth and cavity too, so a second layer holds nothing new (docs/ANALYSIS.md,
+# "Real video")
 REAL_VIDEO_SETTINGS = AnalysisSettings(
     luma_noise=8.0,
     expression_anchor=0.25,

@@ -6,8 +6,8 @@ them amplifies noise; shrinking every parameter towards its previous value (ridg
 the well observed ones. The update is solved instead in the eigenbasis of the normal
 equations, whitened by a prior on each parameter's per-frame change: a direction whose
 information from the picture exceeds the prior's is solved for exactly (no bias), and the
-others are held (no drift). ``mu`` is the Levenberg-Marquardt damping the tracker raises
-when a step made the fit worse.
+others are held (no drift). ``mu`` is the Levenberg-Marquardt damping the frame estimator
+(fapcodec.analysis.estimator) raises when a step made the fit worse.
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ import numpy as np
 from fapcodec.analysis.system import LinearSystem
 
 HUBER_K = 2.0  # residuals beyond 2 robust sigmas get weight k sigma / |r|
-HUBER_FLOOR = 1.0  # luma levels: the smallest sigma the robust weights assume
-LUMA_NOISE = 2.0  # rms of eq. (9)'s right side that motion does not explain (levels)
+HUBER_FLOOR = 1.0  # grey levels: the smallest sigma the robust weights assume
+LUMA_NOISE = 2.0  # rms of eq. (9)'s right side that motion does not explain (grey levels)
 PRIOR_TRANSLATION = 10.0  # mm: a plausible change between two frames
 PRIOR_FAP = 0.05  # of the FAP range: below this precision a direction is not observed
 

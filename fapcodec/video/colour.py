@@ -40,7 +40,7 @@ def rgb_to_luma(rgb: np.ndarray) -> np.ndarray:
 
 def lit(rgb: np.ndarray, gain: float, offset: float) -> np.ndarray:
     """``rgb`` (uint8) under another light: its luma becomes ``gain * Y + offset`` (the
-    analysis' illumination model, fapcodec.analysis.tracker), R, G and B changing alike,
+    analysis' illumination model, fapcodec.analysis.estimator), R, G and B changing alike,
     so that colours keep their hue; uint8, rounded and clipped."""
     if gain == 1.0 and offset == 0.0:
         return rgb
@@ -58,8 +58,7 @@ def rgb_to_yuv420(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     rgb = rgb.astype(np.float64, copy=False)
     luma = rgb @ _RGB_TO_YCC[0] + _OFFSET[0]
     # The matrix is linear, so averaging RGB first equals averaging Cb/Cr, at a quarter cost.
-    # four strided slices: the same sums of integers as a reshaped mean (measured, the
-    # whole conversion of a CIF frame: 3.4 ms that way, 1.3 ms this)
+    # four strided slices: the same sums of integers as a reshaped mean, and faster
     block_mean = (rgb[0::2, 0::2] + rgb[1::2, 0::2] + rgb[0::2, 1::2] + rgb[1::2, 1::2]) * 0.25
     chroma = block_mean @ _RGB_TO_YCC[1:].T + _OFFSET[1:]
     return _to_uint8(luma), _to_uint8(chroma[..., 0]), _to_uint8(chroma[..., 1])
