@@ -3,15 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
 
 import click
 import numpy as np
 
-from .common import frames_phrase
+from fapcodec.analysis.estimator import FrameReport
 
-if TYPE_CHECKING:  # the tracker imports GL, which commands load only once there is work
-    from fapcodec.analysis.tracker import FrameReport
+from .common import frames_phrase
 
 
 def echo_analysis_statistics(reports: Sequence[FrameReport]) -> None:

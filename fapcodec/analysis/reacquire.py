@@ -1,12 +1,12 @@
 """Finding the face again once tracking has lost it (real video).
 
-The tracker starts every frame from the previous estimate. Fast motion can carry that
-estimate off the face (a head that turns and tilts within a few frames), and from there
-no local step finds the way back. The Haar detector of the first-frame fit
+Tracking starts every frame from the previous estimate. Fast motion (a head turning and
+tilting within a few frames) can carry that estimate off the face, and from there no
+local step finds the way back. The Haar detector of the first-frame fit
 (``fapcodec.analysis.first_frame``) does not depend on any earlier estimate. Where it
 finds the eyes far from where the estimate puts them, a second estimate starts from the
-head placed on the detected points. The tracker keeps the second estimate only where it
-leaves a clearly smaller residual (``fapcodec.analysis.tracker.track``), so a false
+head placed on the detected points. Tracking keeps the second estimate only where it
+leaves a clearly smaller residual (``fapcodec.analysis.sequence.track``), so a false
 detection costs one more estimate, not a frame.
 """
 

@@ -14,10 +14,10 @@ import dataclasses
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import TYPE_CHECKING
 
 import numpy as np
 
+from fapcodec.analysis.estimator import FrameEstimator, FrameReport
 from fapcodec.analysis.first_frame import (
     INIT_POINTS_HINT,
     FacePoints,
@@ -27,6 +27,8 @@ from fapcodec.analysis.first_frame import (
 )
 from fapcodec.analysis.pyramid import check_analysable, levels_for_face
 from fapcodec.analysis.reacquire import Reacquirer
+from fapcodec.analysis.sequence import track
+from fapcodec.analysis.settings import REAL_VIDEO_SETTINGS, AnalysisSettings
 from fapcodec.camera import Camera
 from fapcodec.coding import (
     EncodedStream,
@@ -52,9 +54,6 @@ from fapcodec.scene import Scene
 from fapcodec.video import Video
 from fapcodec.video.colour import rgb_to_luma
 from fapcodec.video.still import DEFAULT_INTRA_CRF, decode_picture, encode_picture
-
-if TYPE_CHECKING:  # the tracker imports GL, loaded only once there is work
-    from fapcodec.analysis.tracker import AnalysisSettings, FrameReport
 
 # The PSNR the quantisation error alone may leave (docs/FORMAT.md, "Rate and quality",
 # gives the rate it costs). The same for a real face, although the analysis matches it far
@@ -97,8 +96,6 @@ class AnalysisStart:
     @property
     def settings(self) -> AnalysisSettings:
         """The analysis settings that suit the video: tuned for real faces with a photo."""
-        from fapcodec.analysis.tracker import REAL_VIDEO_SETTINGS, AnalysisSettings
-
         if self.photo is None:
             return AnalysisSettings()
         if self.fit is None:
@@ -178,9 +175,7 @@ def analyse(
     In a real video frame 0 is the intra picture itself, mapped onto the model at
     ``start.initial``: it is not estimated (the estimate could only move away from the
     mapping it defines)."""
-    from fapcodec.analysis.tracker import FrameReport, Tracker, track
-
-    tracker = Tracker(start.scene, settings or start.settings, start.photo, start.backdrop)
+    tracker = FrameEstimator(start.scene, settings or start.settings, start.photo, start.backdrop)
     frames = iter(frames_luma)
     if start.photo is None:
         return track(tracker, frames, start.initial, progress=progress)

@@ -40,7 +40,7 @@ def rgb_to_luma(rgb: np.ndarray) -> np.ndarray:
 
 def lit(rgb: np.ndarray, gain: float, offset: float) -> np.ndarray:
     """``rgb`` (uint8) under another light: its luma becomes ``gain * Y + offset`` (the
-    analysis' illumination model, fapcodec.analysis.tracker), R, G and B changing alike,
+    analysis' illumination model, fapcodec.analysis.estimator), R, G and B changing alike,
     so that colours keep their hue; uint8, rounded and clipped."""
     if gain == 1.0 and offset == 0.0:
         return rgb
