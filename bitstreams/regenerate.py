@@ -104,7 +104,7 @@ def fading_light(frames: int) -> np.ndarray:
 
 def flip_packet_bit(data: bytes) -> bytes:
     """``data`` with one bit flipped in the middle of its packet data (the last chunk)."""
-    packet_bytes = read_stream(data).packet_bytes
+    packet_bytes = read_stream(data).statistics.packet_bytes
     at = len(data) - 4 - packet_bytes + packet_bytes // 2
     return data[:at] + bytes([data[at] ^ (1 << DAMAGED_BIT)]) + data[at + 1 :]
 

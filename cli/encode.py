@@ -11,7 +11,6 @@ import click
 
 from fapcodec.analysis.pyramid import check_analysable
 from fapcodec.camera import Camera
-from fapcodec.coding import read_stream
 from fapcodec.coding.statistics import stream_statistics
 from fapcodec.errors import InputError
 from fapcodec.fapfile import read_parameter_sequence
@@ -207,7 +206,7 @@ def encode(
         stream_tmp.write_bytes(stream.data)
         if faps_tmp is not None:
             faps_tmp.write_text(parameter_csv_text(model.layout, values))
-    stats = stream_statistics(read_stream(stream.data))
+    stats = stream_statistics(stream)
     cap = settings.max_payload_kbit_per_s
     if cap is not None and stats["payload_kbit_per_s"] > cap:
         click.echo(

@@ -9,8 +9,8 @@ import numpy as np
 
 from fapcodec.camera import Camera
 from fapcodec.coding import CodedParameter, StreamHeader, write_stream
+from fapcodec.coding.container import CHUNK_OVERHEAD, MAJOR_VERSION, SIGNATURE, chunk
 from fapcodec.coding.quantiser import limit_micro, step_micro
-from fapcodec.coding.stream import CHUNK_OVERHEAD, MAJOR_VERSION, SIGNATURE, chunk
 from fapcodec.params import PARAMETER_TABLE
 
 FINGERPRINT = "5a" * 32

@@ -3,11 +3,14 @@ checks, allocation and the conformance streams. No GL anywhere in this file."""
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
+import re
 import struct
 import subprocess
 import sys
 import tracemalloc
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +31,7 @@ from stream_helpers import (
     with_head,
 )
 
+from fapcodec.camera import Camera
 from fapcodec.coding import (
     PREDICT_LINEAR,
     PREDICT_PREVIOUS,
@@ -40,6 +44,7 @@ from fapcodec.coding import (
 )
 from fapcodec.coding.allocation import allocate, target_mse
 from fapcodec.coding.bits import BitReader, BitWriter
+from fapcodec.coding.header import MAX_FRAMES, check_header
 from fapcodec.coding.huffman import MAX_CODE_LENGTH, HuffmanCode
 from fapcodec.coding.integrity import segment_crc
 from fapcodec.coding.packets import (
@@ -51,8 +56,7 @@ from fapcodec.coding.packets import (
     write_delta_packet,
 )
 from fapcodec.coding.statistics import stream_statistics
-from fapcodec.coding.stream import MAX_FRAMES
-from fapcodec.errors import BitstreamError
+from fapcodec.errors import BitstreamError, InputError
 from fapcodec.params import parameter_csv_text
 from fapcodec.pipeline.decoder import check_model
 
@@ -73,7 +77,7 @@ def test_closed_loop_encoder_and_decoder_hold_the_same_levels():
     micro = random_walk(rng, coded, 200)
     args = (steps_of(coded), [c.order for c in coded], [c.max_level for c in coded])
     encoder, decoder = ClosedLoop(*args), ClosedLoop(*args)
-    encoder.start(encoder.quantise_levels(micro[0]))
+    encoder.start(encoder.nearest_indices(micro[0]))
     decoder.start(encoder.previous)
     for frame in micro[1:]:
         residuals = encoder.encode(frame)
@@ -89,7 +93,7 @@ def test_closed_loop_reconstruction_is_the_input_on_the_step_grid():
     steps = np.array([1000, 2500, 64, 77777])
     for order in (PREDICT_PREVIOUS, PREDICT_LINEAR):
         loop = ClosedLoop(steps, [order] * 4, 10**6 // steps)
-        loop.start(loop.quantise_levels(micro[0]))
+        loop.start(loop.nearest_indices(micro[0]))
         for frame in micro[1:]:
             loop.encode(frame)
             assert np.array_equal(loop.previous, np.floor(frame / steps + 0.5).astype(int))
@@ -97,7 +101,7 @@ def test_closed_loop_reconstruction_is_the_input_on_the_step_grid():
 
 def test_linear_prediction_codes_steady_motion_with_zero_residuals():
     loop = ClosedLoop([100], [PREDICT_LINEAR], [10_000])
-    loop.start(loop.quantise_levels([0]))
+    loop.start(loop.nearest_indices([0]))
     residuals = [int(loop.encode([300 * k])[0]) for k in range(1, 10)]
     assert residuals == [3] + [0] * 8
 
@@ -281,7 +285,7 @@ def test_the_light_travels_in_a_version_1_2_stream(model):
     micro = np.array([[100_000, 0, 0], [100_000, -80_000, 2_000_000]])
     encoded = write_stream(header(coded, 2), micro)
     decoded = read_stream(encoded.data)
-    assert decoded.minor_version == 2
+    assert decoded.statistics.minor_version == 2
     np.testing.assert_array_equal(decoded.micro, encoded.micro)
     gain_step, offset_step = coded[1].step, coded[2].step
     np.testing.assert_allclose(
@@ -299,7 +303,7 @@ def test_the_light_travels_in_a_version_1_2_stream(model):
     ):
         read_stream(older)
     without = write_stream(header(coded[:1], 2), micro[:, :1])
-    assert read_stream(without.data).minor_version == 0
+    assert read_stream(without.data).statistics.minor_version == 0
     np.testing.assert_array_equal(read_stream(without.data).light(), [[1.0, 0.0]] * 2)
 
 
@@ -348,14 +352,14 @@ def test_damaged_packet_holds_the_last_good_values_until_the_next_refresh():
 
 
 def stream_packet_bytes(stream) -> int:
-    return read_stream(stream.data).packet_bytes
+    return read_stream(stream.data).statistics.packet_bytes
 
 
 def test_every_single_bit_flip_in_the_packets_is_caught():
     """Each flip is concealed within its segment; the other segments decode exactly."""
     stream = small_stream(12, frames=24, count=4, refresh=8)
     good = read_stream(stream.data)
-    for bit in range(8 * good.packet_bytes):
+    for bit in range(8 * good.statistics.packet_bytes):
         damaged = read_stream(corrupt_packet_data(stream.data, bit // 8, 0x80 >> bit % 8))
         assert len(damaged.damage) == 1, bit
         hit = damaged.damage[0]
@@ -394,7 +398,7 @@ def test_unknown_major_version(stream_bytes):
 
 def test_newer_minor_version_is_read(stream_bytes):
     decoded = read_stream(stream_bytes[:8] + b"\x01\x07" + stream_bytes[10:])
-    assert decoded.minor_version == 7
+    assert decoded.statistics.minor_version == 7
 
 
 @pytest.mark.parametrize("keep", [10, 14, 30, 60, 100, -3])
@@ -415,7 +419,7 @@ def test_flipped_header_bit_fails_the_crc(stream_bytes):
     [
         (0, 0, "picture size"),  # width 0
         (0, 9999, "picture size"),
-        (2, 145, "odd"),
+        (2, 145, r"picture size 176x145 \(even"),
         (4, 0, "frame rate"),
         (4, 10**6, "frame rate"),
         (12, 0, "frame count"),
@@ -430,8 +434,28 @@ def test_absurd_header_fields(stream_bytes, offset, value, message):
     def edit(head: bytes) -> bytes:
         return head[:offset] + packed + head[offset + width :]
 
-    with pytest.raises(BitstreamError, match=message):
+    with pytest.raises(BitstreamError, match=message) as refused:
         read_stream(with_head(stream_bytes, edit))
+    assert message == "segments" or "the stream's header is malformed" in str(refused.value)
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "what"),
+    [
+        ("camera", Camera.for_size(176, 145), "picture size 176x145"),
+        ("fps", Fraction(300), "frame rate 300"),
+        ("frame_count", 0, "frame count 0"),
+        ("refresh_interval", 70000, "refresh interval 70000"),
+        ("check_bits", 17, "17 check bits"),
+        ("model_name", "x" * 256, "model name"),
+    ],
+)
+def test_writer_and_reader_hold_the_header_to_the_same_limits(field, value, what):
+    """The writer refuses what was asked for, naming it (the reader's side of the same limits:
+    ``test_absurd_header_fields``)."""
+    wanted = dataclasses.replace(header([], 1), **{field: value})
+    with pytest.raises(InputError, match=f"^a stream cannot carry this {re.escape(what)}"):
+        check_header(wanted)
 
 
 def test_a_huge_frame_count_is_refused_before_anything_is_allocated(stream_bytes):
@@ -487,7 +511,7 @@ def test_chunk_rules(stream_bytes):
     with pytest.raises(BitstreamError, match="chunk type"):
         read_stream(join([head, (b"tx\x00t", b""), packets]))
     decoded = read_stream(join([head, (b"note", b"made by a test"), packets]))
-    assert decoded.skipped_chunks == ["note"]
+    assert decoded.statistics.skipped_chunks == ("note",)
 
 
 def test_segment_table_must_match_the_packet_data(stream_bytes):
@@ -526,7 +550,7 @@ def test_allocation_meets_the_distortion_target_at_lower_rates_for_lower_quality
     sensitivity[layout.fap_index(49)] = 30_000.0
     rates = []
     for quality in (35.0, 45.0, 55.0):
-        coded = allocate(values, layout, sensitivity, target_mse(quality), 25)
+        coded = allocate(to_micro(values), layout, sensitivity, target_mse(quality), 25)
         encoded = write_stream(header(coded, 80), to_micro(values[:, cols(coded, layout)]))
         error = (encoded.values(layout) - values) ** 2 @ sensitivity
         assert error.mean() <= target_mse(quality)
@@ -547,7 +571,7 @@ def test_the_most_often_changing_parameters_are_scanned_first(model):
     values = layout.zeros(20)
     values[10:, layout.fap_index(3)] = 0.5  # changes once
     values[:, layout.fap_index(4)] = 0.2 * (np.arange(20) % 2)  # changes every frame
-    coded = allocate(values, layout, np.full(len(layout), 100.0), target_mse(50), 25)
+    coded = allocate(to_micro(values), layout, np.full(len(layout), 100.0), target_mse(50), 25)
     assert [c.spec.column for c in coded] == ["fap4", "fap3"]
 
 
@@ -558,7 +582,7 @@ def test_invisible_and_still_parameters_are_not_coded(model):
     values[:, layout.fap_index(4)] = 0.3  # constant, but not zero: must be coded
     sensitivity = np.full(len(layout), 1000.0)
     sensitivity[layout.fap_index(3)] = 0.0  # moves, but changes no pixel
-    coded = allocate(values, layout, sensitivity, target_mse(50), 5)
+    coded = allocate(to_micro(values), layout, sensitivity, target_mse(50), 5)
     assert [c.spec.column for c in coded] == ["fap4"]
 
 

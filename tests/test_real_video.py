@@ -211,7 +211,7 @@ def test_the_intra_chunk_travels_in_the_stream(model):
     micro = np.zeros((3, 0), np.int64)
     stream = write_stream(header((), 3, model=model), micro, intra)
     decoded = read_stream(stream.data)
-    assert decoded.minor_version == 1 and decoded.intra == intra
+    assert decoded.statistics.minor_version == 1 and decoded.intra == intra
     assert Shape(decoded.intra.shape_values()) == shape
     assert np.array_equal(decoded.intra.mapping_values(model.layout), mapping)
     assert read_stream(write_stream(header((), 3, model=model), micro).data).intra is None
@@ -290,7 +290,7 @@ def test_a_brightness_ramp_is_coded_and_decoded(gl, cif_render, model, tmp_path)
     _write_clip(clip, [lit(still, g, 0.0) for g in gains])
     assert_ok(run("encode", clip, "-o", stream, "-q"))
     coded = read_stream(stream.read_bytes())
-    assert coded.minor_version == 2
+    assert coded.statistics.minor_version == 2
     np.testing.assert_allclose(coded.light()[:, 0], gains, atol=0.01)
     csv_path = tmp_path / "out.csv"
     assert_ok(run("decode", stream, "-o", decoded, "--faps", csv_path, "-q"))
@@ -506,7 +506,7 @@ def test_the_person_conformance_stream_carries_the_person():
     from pathlib import Path
 
     stream = read_stream((Path(__file__).parents[1] / "bitstreams" / "person.fapc").read_bytes())
-    assert stream.minor_version == 1 and stream.intra is not None
+    assert stream.statistics.minor_version == 1 and stream.intra is not None
     camera = stream.header.camera
     picture = decode_picture(stream.intra.picture, camera.width, camera.height)
     assert picture.shape == (camera.height, camera.width, 3) and picture.std() > 10

@@ -52,6 +52,10 @@ def leftovers(directory) -> list[str]:
 
 
 def busy_stream(model=None, frames: int = 40, refresh: int = 10) -> bytes:
+    return busy_encoded(model, frames, refresh).data
+
+
+def busy_encoded(model=None, frames: int = 40, refresh: int = 10):
     """Two fast FAPs (their changes need escapes), four slow ones (small changes and runs of
     unchanged values) and a translation: every kind of symbol occurs."""
     columns = ("fap3", "fap4", "fap5", "fap6", "fap19", "fap20", "tx")
@@ -61,7 +65,14 @@ def busy_stream(model=None, frames: int = 40, refresh: int = 10) -> bytes:
     slow = 3e4 * np.sin(2 * np.pi * t / [40.0, 25.0, 31.0, 17.0]) * (t % 3 == 0)
     translation = 2e6 * np.sin(2 * np.pi * t / 50.0)  # 2 mm
     micro = np.rint(np.hstack([fast, slow, translation])).astype(np.int64)
-    return write_stream(header(coded, frames, refresh, model=model), micro).data
+    return write_stream(header(coded, frames, refresh, model=model), micro)
+
+
+def test_the_writer_reports_what_the_reader_finds():
+    """The statistics come from the packets as written, and match the stream read back."""
+    encoded = busy_encoded()
+    decoded = read_stream(encoded.data)
+    assert stream_report(encoded) == stream_report(decoded)
 
 
 def damaged(data: bytes) -> bytes:
@@ -95,15 +106,15 @@ def test_each_symbol_is_charged_to_the_parameters_it_codes():
     residual = np.array([3, 0, 0, 0, -40, 0, 0])
     micro = np.vstack([np.zeros(7, np.int64), residual * step_micro(16)])
     decoded = read_stream(write_stream(header(coded, 2, check_bits=4), micro).data)
-    length = decoded.code_lengths
+    length = decoded.statistics.code_lengths
     change, run, end = length[CHANGE_OFFSET + 3], length[RUN_BASE + 3], length[END]
     np.testing.assert_allclose(
-        decoded.parameter_codeword_bits,
+        decoded.statistics.parameter_codeword_bits,
         [change, run / 3, run / 3, run / 3, length[ESCAPE], end / 2, end / 2],
     )
     # after the escape: ue(40 - 32) is 0001001, 7 bits, then the sign bit
-    assert decoded.parameter_escape_bits.tolist() == [0, 0, 0, 0, 8, 0, 0]
-    assert decoded.frame_bits[1] == change + run + length[ESCAPE] + 8 + end + 4
+    assert decoded.statistics.parameter_escape_bits.tolist() == [0, 0, 0, 0, 8, 0, 0]
+    assert decoded.statistics.frame_bits[1] == change + run + length[ESCAPE] + 8 + end + 4
 
 
 @pytest.mark.parametrize("is_damaged", [False, True])
@@ -117,10 +128,10 @@ def test_the_report_is_consistent_with_the_stream(is_damaged):
     frames, refresh = report["frames"], report["refresh_interval"]
 
     bits = np.array(report["bits_per_frame"])
-    assert len(bits) == frames and bits.tolist() == stream.frame_bits.tolist()
+    assert len(bits) == frames and bits.tolist() == stream.statistics.frame_bits.tolist()
     segments = math.ceil(frames / refresh)
     # every packet bit is a frame's, but for the byte alignment of each segment
-    padding = 8 * stream.packet_bytes - bits[1:].sum()
+    padding = 8 * stream.statistics.packet_bytes - bits[1:].sum()
     assert padding >= 0
     if not is_damaged:
         assert padding < 8 * segments
@@ -186,7 +197,10 @@ def test_report_prints_text_and_writes_json_and_plot(tmp_path):
     assert set(saved) >= DOCUMENTED_KEYS
     assert "quality" not in saved
     assert saved["stream"] == str(stream_path)
-    assert saved["bits_per_frame"] == read_stream(stream_path.read_bytes()).frame_bits.tolist()
+    assert (
+        saved["bits_per_frame"]
+        == read_stream(stream_path.read_bytes()).statistics.frame_bits.tolist()
+    )
     width, height = png_size(plot_path)
     assert 600 <= width <= 2000 and 300 <= height <= 2000
     assert leftovers(tmp_path) == []

@@ -5,6 +5,8 @@ codec, so parsing a stream never needs GL. docs/FORMAT.md is the normative descr
 what is written here.
 """
 
+from fapcodec.coding.accounting import StreamStatistics
+from fapcodec.coding.header import StreamHeader
 from fapcodec.coding.quantiser import (
     PREDICT_LINEAR,
     PREDICT_PREVIOUS,
@@ -15,14 +17,8 @@ from fapcodec.coding.quantiser import (
     step_micro,
     to_micro,
 )
-from fapcodec.coding.stream import (
-    Damage,
-    DecodedStream,
-    EncodedStream,
-    StreamHeader,
-    read_stream,
-    write_stream,
-)
+from fapcodec.coding.segments import Damage
+from fapcodec.coding.stream import DecodedStream, EncodedStream, read_stream, write_stream
 
 __all__ = [
     "PREDICT_LINEAR",
@@ -33,6 +29,7 @@ __all__ = [
     "DecodedStream",
     "EncodedStream",
     "StreamHeader",
+    "StreamStatistics",
     "from_micro",
     "parameter_id",
     "read_stream",

@@ -7,7 +7,7 @@ sensitivities (``sensitivity[i]``: mean squared luma change per frame and per un
 parameter squared, see ``fapcodec.pipeline.sensitivity``) by a Lagrangian allocation over
 the sequence itself: for every parameter and every candidate step, the rate is the
 empirical entropy of its residual symbols plus the Exp-Golomb bits of its absolute
-levels, the distortion is ``sensitivity * squared error`` summed over frames, and one
+quantiser indices, the distortion is ``sensitivity * squared error`` summed over frames, and one
 multiplier, found by bisection, meets the requested distortion at the least total rate.
 A parameter whose best choice is never to move is not coded at all.
 """
@@ -28,7 +28,6 @@ from fapcodec.coding.quantiser import (
     limit_micro,
     parameter_id,
     step_micro,
-    to_micro,
 )
 from fapcodec.params import ParameterLayout
 
@@ -43,16 +42,17 @@ def target_mse(psnr_db: float) -> float:
 
 
 def allocate(
-    values: np.ndarray,
+    micro: np.ndarray,
     layout: ParameterLayout,
     sensitivity: np.ndarray,
     mse: float,
     refresh_interval: int,
 ) -> tuple[CodedParameter, ...]:
-    """Steps and predictors for ``values`` ((frames, parameters) in ``layout``) so that the
+    """Steps and predictors for ``micro`` ((frames, parameters) in ``layout``, micro-units,
+    what the packets will code: ``fapcodec.coding.intra.mapping_offsets``) so that the
     predicted quantisation error stays below ``mse`` per frame at the least rate; returned
     in scan order (most often changing first)."""
-    micro = to_micro(values)
+    micro = np.asarray(micro, dtype=np.int64)
     anchors = np.arange(len(micro)) % refresh_interval == 0
     options = [_options(micro[:, k], spec, anchors) for k, spec in enumerate(layout.specs)]
     distortion = [o.squared_error * g for o, g in zip(options, sensitivity, strict=True)]
@@ -105,20 +105,20 @@ class _Options:
 
 def _options(micro: np.ndarray, spec, anchors: np.ndarray) -> _Options:
     limit = limit_micro(spec)
-    indices = [i for i in range(STEP_INDEX_LIMIT) if step_micro(i) <= limit]
-    step = np.array([step_micro(i) for i in indices], dtype=np.int64)
+    step_indices = [i for i in range(STEP_INDEX_LIMIT) if step_micro(i) <= limit]
+    step = np.array([step_micro(i) for i in step_indices], dtype=np.int64)
     x = np.repeat(micro[:, None], len(step), axis=1)
-    # Predictions lie on the step grid, so the closed loop reconstructs exactly the grid
-    # levels of the input: the allocation can quantise all frames at once.
-    levels = ClosedLoop(step, np.ones(len(step)), limit // step).quantise_levels(x)
-    squared_error = np.sum(((levels * step - x) / MICRO) ** 2, axis=0)
-    residual = {order: _residuals(levels, anchors, order) for order in (1, 2)}
+    # Predictions lie on the step grid, so the closed loop reconstructs exactly the input
+    # rounded to the grid: the allocation can quantise all frames at once.
+    quantised = ClosedLoop(step, np.ones(len(step)), limit // step).nearest_indices(x)
+    squared_error = np.sum(((quantised * step - x) / MICRO) ** 2, axis=0)
+    residual = {order: _residuals(quantised, anchors, order) for order in (1, 2)}
     bits = {order: _entropy_bits(r) for order, r in residual.items()}
     linear = bits[PREDICT_LINEAR] < bits[PREDICT_PREVIOUS]
-    rate = np.where(linear, bits[2], bits[1]) + _signed_exp_golomb_bits(levels[anchors]).sum(0)
+    rate = np.where(linear, bits[2], bits[1]) + _signed_exp_golomb_bits(quantised[anchors]).sum(0)
     changes = np.count_nonzero(np.where(linear, residual[2], residual[1]), axis=0)
     return _Options(
-        step_index=np.r_[-1, indices],
+        step_index=np.r_[-1, step_indices],
         rate=np.r_[0.0, rate],
         squared_error=np.r_[np.sum((micro / MICRO) ** 2), squared_error],
         linear=np.r_[False, linear],
@@ -126,16 +126,16 @@ def _options(micro: np.ndarray, spec, anchors: np.ndarray) -> _Options:
     )
 
 
-def _residuals(levels: np.ndarray, anchors: np.ndarray, order: int) -> np.ndarray:
+def _residuals(quantised: np.ndarray, anchors: np.ndarray, order: int) -> np.ndarray:
     """Residuals of the delta frames (rows that are not anchors) under one predictor."""
-    previous = np.vstack([levels[:1], levels[:-1]])
+    previous = np.vstack([quantised[:1], quantised[:-1]])
     prediction = previous
     if order == PREDICT_LINEAR:
-        before = np.vstack([levels[:1], previous[:-1]])
+        before = np.vstack([quantised[:1], previous[:-1]])
         # linear extrapolation needs two frames since the last anchor
         has_two = ~anchors & ~np.r_[True, anchors[:-1]]
         prediction = np.where(has_two[:, None], 2 * previous - before, previous)
-    return (levels - prediction)[~anchors]
+    return (quantised - prediction)[~anchors]
 
 
 def _entropy_bits(symbols: np.ndarray) -> np.ndarray:
@@ -150,6 +150,6 @@ def _entropy_bits(symbols: np.ndarray) -> np.ndarray:
     return bits
 
 
-def _signed_exp_golomb_bits(levels: np.ndarray) -> np.ndarray:
-    code = np.where(levels > 0, 2 * levels - 1, -2 * levels)
+def _signed_exp_golomb_bits(indices: np.ndarray) -> np.ndarray:
+    code = np.where(indices > 0, 2 * indices - 1, -2 * indices)
     return 2 * np.floor(np.log2(code + 1)) + 1

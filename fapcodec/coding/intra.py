@@ -10,6 +10,7 @@ packs and checks the chunk; it never decodes the picture.
 from __future__ import annotations
 
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,6 +60,23 @@ class IntraPicture:
 
     def mapping_values(self, layout: ParameterLayout) -> np.ndarray:
         return from_micro(self.mapping_micro(layout))
+
+    def mapping_of(self, parameters: Sequence[int]) -> np.ndarray:
+        """The mapping parameters by stream parameter number, micro-units (int64); 0 for
+        any not in the mapping (the light never is)."""
+        mapping = dict(self.mapping)
+        return np.array([mapping.get(number, 0) for number in parameters], dtype=np.int64)
+
+
+def mapping_offsets(
+    micro: np.ndarray, parameters: Sequence[int], intra: IntraPicture | None
+) -> np.ndarray:
+    """What the packets code of absolute values ``micro`` ((frames, parameters) with these
+    stream parameter numbers, micro-units): with an intra picture, the offset from its
+    mapping (docs/FORMAT.md, "HEAD"), so frame 0 shows the mapping exactly whatever the
+    steps; without one, the values themselves."""
+    micro = np.asarray(micro, dtype=np.int64)
+    return micro if intra is None else micro - intra.mapping_of(parameters)
 
 
 def pack_intra(intra: IntraPicture) -> bytes:

@@ -1,4 +1,5 @@
-"""Packets: one per frame, the Huffman-coded residuals or, in a refresh, absolute levels.
+"""Packets: one per frame, the Huffman-coded residuals or, in a refresh, the absolute
+quantiser indices.
 
 Symbols of the Huffman alphabet (docs/FORMAT.md, "Packets"):
 
@@ -53,12 +54,18 @@ def residual_symbols(residuals: Sequence[int]) -> Iterator[tuple[int, int | None
         yield END, None
 
 
-def write_delta_packet(writer: BitWriter, code: HuffmanCode, residuals: Sequence[int]) -> None:
+def write_delta_packet(
+    writer: BitWriter, code: HuffmanCode, residuals: Sequence[int]
+) -> tuple[int, ...]:
+    """Write one frame's residuals; returns the symbols that coded them."""
+    symbols = []
     for symbol, escaped in residual_symbols(residuals):
+        symbols.append(symbol)
         writer.extend(code.codewords[symbol])
         if escaped is not None:
             writer.exp_golomb(abs(escaped) - (MAX_CHANGE + 1))
             writer.uint(escaped < 0, 1)
+    return tuple(symbols)
 
 
 def read_delta_packet(
@@ -125,10 +132,11 @@ def escape_length(residual: int) -> int:
     return exp_golomb_length(abs(residual) - (MAX_CHANGE + 1)) + 1
 
 
-def write_refresh_packet(writer: BitWriter, levels: Sequence[int]) -> None:
-    """Absolute levels, signed Exp-Golomb: the frame decodes without any earlier one."""
-    for level in levels:
-        writer.signed_exp_golomb(int(level))
+def write_refresh_packet(writer: BitWriter, indices: Sequence[int]) -> None:
+    """Absolute quantiser indices, signed Exp-Golomb: the frame decodes without any earlier
+    one."""
+    for index in indices:
+        writer.signed_exp_golomb(int(index))
 
 
 def read_refresh_packet(reader: BitReader, count: int) -> np.ndarray:

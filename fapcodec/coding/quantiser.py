@@ -2,12 +2,13 @@
 
 All coding arithmetic is on integers, so encoder and decoder agree bit for bit on every
 platform: a parameter's value is held in micro-units (1e-6 of its CSV unit: of the FAP's
-range for FAPs, of a millimetre for translations), a quantised value is ``level * step``
-micro-units, and predictions are integer combinations of earlier levels.
+range for FAPs, of a millimetre for translations), a quantised value is ``index * step``
+micro-units (FORMAT.md's level), and predictions are integer combinations of earlier
+indices.
 
 Closed loop: the encoder quantises the change of each parameter relative to the
 decoder's prediction, which is built from the decoder's own reconstructions (the previous
-level, or the linear extrapolation of the previous two). Since a prediction always lies on
+index, or the linear extrapolation of the previous two). Since a prediction always lies on
 the step grid, the reconstruction is the input rounded to the grid: the error is at most
 half a step in every frame and can never accumulate.
 """
@@ -39,7 +40,7 @@ FIRST_LIGHT_PARAMETER = len(PARAMETER_TABLE)
 
 
 def limit_micro(spec: ParameterSpec) -> int:
-    """The largest magnitude of a parameter in micro-units: its range (mm, levels) for
+    """The largest magnitude of a parameter in micro-units: its range (mm, grey levels) for
     translations and the light, 1 (the normalised range) for FAPs; the parameter CSV
     accepts nothing beyond."""
     return round((spec.range if spec.fap is None else 1.0) * MICRO)
@@ -92,7 +93,7 @@ def layout_columns(coded: Sequence[CodedParameter], layout: ParameterLayout) -> 
 class ClosedLoop:
     """The decoder's state over one refresh period, shared by encoder and decoder.
 
-    ``start`` sets absolute levels (the first frame or a refresh packet); each later frame
+    ``start`` sets absolute indices (the first frame or a refresh packet); each later frame
     is ``prediction + residual``, the prediction using only reconstructions since the last
     start, so a refresh makes the decoder independent of everything before it.
     """
@@ -104,8 +105,8 @@ class ClosedLoop:
         self.previous: np.ndarray | None = None
         self.before: np.ndarray | None = None
 
-    def start(self, levels: np.ndarray) -> np.ndarray:
-        self.previous, self.before = np.asarray(levels, dtype=np.int64), None
+    def start(self, indices: np.ndarray) -> np.ndarray:
+        self.previous, self.before = np.asarray(indices, dtype=np.int64), None
         return self.previous
 
     def prediction(self) -> np.ndarray:
@@ -113,8 +114,8 @@ class ClosedLoop:
             return self.previous
         return np.where(self.linear, 2 * self.previous - self.before, self.previous)
 
-    def quantise_levels(self, micro: np.ndarray) -> np.ndarray:
-        """Absolute levels nearest to ``micro`` (halves round up), within the range."""
+    def nearest_indices(self, micro: np.ndarray) -> np.ndarray:
+        """Absolute quantiser indices nearest to ``micro`` (halves round up), within the range."""
         rounded = np.floor_divide(
             2 * np.asarray(micro, dtype=np.int64) + self.steps, 2 * self.steps
         )
@@ -126,15 +127,15 @@ class ClosedLoop:
         prediction = self.prediction()
         change = np.asarray(micro, dtype=np.int64) - prediction * self.steps
         residuals = np.floor_divide(2 * change + self.steps, 2 * self.steps)
-        levels = np.clip(prediction + residuals, -self.max_levels, self.max_levels)
-        self.decode(levels - prediction)
-        return levels - prediction
+        indices = np.clip(prediction + residuals, -self.max_levels, self.max_levels)
+        self.decode(indices - prediction)
+        return indices - prediction
 
     def decode(self, residuals: np.ndarray) -> np.ndarray | None:
-        """Apply one frame's residuals; returns the new levels, or None (state unchanged) if
+        """Apply one frame's residuals; returns the new indices, or None (state unchanged) if
         they leave a parameter's range, which no encoder writes."""
-        levels = self.prediction() + np.asarray(residuals, dtype=np.int64)
-        if np.any(np.abs(levels) > self.max_levels):
+        indices = self.prediction() + np.asarray(residuals, dtype=np.int64)
+        if np.any(np.abs(indices) > self.max_levels):
             return None
-        self.previous, self.before = levels, self.previous
-        return levels
+        self.previous, self.before = indices, self.previous
+        return indices

@@ -1,5 +1,6 @@
-"""Where a stream's bits go: rates, bits per frame, and the symbols' entropy against the
-Huffman bits actually spent (``fapcodec info`` and the coding benchmark); per frame, per
+"""A stream's figures, JSON-ready, from its ``StreamStatistics`` (written or read alike):
+rates, bits per frame, and the symbols' entropy against the Huffman bits actually spent
+(``fapcodec info``, the encoder's summary and the coding benchmark); per frame, per
 refresh packet, per parameter and per symbol (``fapcodec report``)."""
 
 from __future__ import annotations
@@ -10,32 +11,32 @@ import numpy as np
 
 from fapcodec.coding.packets import symbol_meaning
 from fapcodec.coding.quantiser import PREDICT_LINEAR, from_micro
-from fapcodec.coding.stream import DecodedStream
+from fapcodec.coding.stream import DecodedStream, EncodedStream
 from fapcodec.params import SHAPE_NAMES
 
 
-def stream_statistics(stream: DecodedStream) -> dict:
-    """A JSON-ready summary of a decoded stream."""
+def stream_statistics(stream: EncodedStream | DecodedStream) -> dict:
+    """A JSON-ready summary of a written or a decoded stream."""
     header = stream.header
+    statistics = stream.statistics
     frames = header.frame_count
     seconds = frames / float(header.fps)
     refresh = _refresh_frames(header)
     delta = ~refresh
     delta[0] = False
-    counts = stream.symbol_counts
+    counts = statistics.symbol_counts
     symbols = sum(counts.values())
     # a single symbol has entropy 0, not -0 (printed '-0.00')
     entropy = sum(c * math.log2(symbols / c) for c in counts.values()) if symbols else 0.0
-    codewords = sum(c * stream.code_lengths[s] for s, c in counts.items())
-    bits = stream.frame_bits
-    intact = delta.copy()
-    for damage in stream.damage:
-        intact[damage.first : damage.last + 1] = False
-    payload = 8 * stream.packet_bytes + int(bits[0])
+    codewords = sum(c * statistics.code_lengths[s] for s, c in counts.items())
+    bits = statistics.frame_bits
+    intact = delta & statistics.used
+    packet_bytes, file_bytes = statistics.packet_bytes, statistics.file_bytes
+    payload = 8 * packet_bytes + int(bits[0])
     camera = header.camera
     return {
-        "version": f"1.{stream.minor_version}",
-        "bytes": stream.file_bytes,
+        "version": f"1.{statistics.minor_version}",
+        "bytes": file_bytes,
         "width": camera.width,
         "height": camera.height,
         "camera": {"fx": camera.fx, "fy": camera.fy, "X0": camera.X0, "Y0": camera.Y0},
@@ -60,8 +61,8 @@ def stream_statistics(stream: DecodedStream) -> dict:
         "bits_per_frame_max": int(bits.max()),
         "payload_bits": payload,
         "payload_kbit_per_s": payload / seconds / 1000,
-        "total_kbit_per_s": 8 * stream.file_bytes / seconds / 1000,
-        "header_bytes": stream.file_bytes - stream.packet_bytes,
+        "total_kbit_per_s": 8 * file_bytes / seconds / 1000,
+        "header_bytes": file_bytes - packet_bytes,
         "bits": {
             "first_frame": int(bits[0]),
             "refresh_packets": int(bits[refresh].sum()),
@@ -71,13 +72,13 @@ def stream_statistics(stream: DecodedStream) -> dict:
             - header.check_bits * int(intact.sum()),
             "delta_checks": header.check_bits * int(intact.sum()),
             # byte alignment of the segments, and the packets of damaged frames
-            "padding_and_unreadable": 8 * stream.packet_bytes - int(bits[1:].sum()),
+            "padding_and_unreadable": 8 * packet_bytes - int(bits[1:].sum()),
         },
         "symbols": symbols,
         "symbol_entropy_bits": entropy,
         "huffman_bits": codewords,
         "damage": [{"first": d.first, "last": d.last, "reason": d.reason} for d in stream.damage],
-        "skipped_chunks": stream.skipped_chunks,
+        "skipped_chunks": list(statistics.skipped_chunks),
         "intra": None
         if stream.intra is None
         else {
@@ -85,12 +86,12 @@ def stream_statistics(stream: DecodedStream) -> dict:
             "codec": "AV1",
             "shape": dict(zip(SHAPE_NAMES, stream.intra.shape_values(), strict=True)),
         },
-        # the gain and offset (levels) the frames are shown under, least and most
+        # the gain and offset (grey levels) the frames are shown under, least and most
         "light": _light_ranges(stream) if stream.codes_light else None,
     }
 
 
-def _light_ranges(stream: DecodedStream) -> dict:
+def _light_ranges(stream: EncodedStream | DecodedStream) -> dict:
     gain, offset = stream.light().T
     return {
         "gain": [float(gain.min()), float(gain.max())],
@@ -101,14 +102,15 @@ def _light_ranges(stream: DecodedStream) -> dict:
 ACTIVE_FAPS = 6  # the FAP tracks a report shows
 
 
-def stream_report(stream: DecodedStream, active_faps: int = ACTIVE_FAPS) -> dict:
+def stream_report(stream: EncodedStream | DecodedStream, active_faps: int = ACTIVE_FAPS) -> dict:
     """``stream_statistics`` and the detail behind it, JSON-ready: the bits of every frame
     (frame 0's are its values in the header; a damaged frame's are 0) and of every refresh
     packet, the bits each coded parameter costs, the symbol histogram, the coding
     efficiency (entropy / Huffman bits), and the decoded tracks of the ``active_faps``
     FAPs whose values vary most (standard deviation over the frames, normalised units)."""
     stats = stream_statistics(stream)
-    bits = stream.frame_bits
+    statistics = stream.statistics
+    bits = statistics.frame_bits
     header = stream.header
     parameters = [
         {
@@ -119,7 +121,10 @@ def stream_report(stream: DecodedStream, active_faps: int = ACTIVE_FAPS) -> dict
             "bits": float(codeword + escape),
         }
         for c, codeword, escape in zip(
-            header.coded, stream.parameter_codeword_bits, stream.parameter_escape_bits, strict=True
+            header.coded,
+            statistics.parameter_codeword_bits,
+            statistics.parameter_escape_bits,
+            strict=True,
         )
     ]
     histogram = [
@@ -127,9 +132,9 @@ def stream_report(stream: DecodedStream, active_faps: int = ACTIVE_FAPS) -> dict
             "symbol": symbol,
             "meaning": symbol_meaning(symbol),
             "count": count,
-            "codeword_length": stream.code_lengths[symbol],
+            "codeword_length": statistics.code_lengths[symbol],
         }
-        for symbol, count in sorted(stream.symbol_counts.items())
+        for symbol, count in sorted(statistics.symbol_counts.items())
     ]
     values = from_micro(stream.micro)
     faps = [k for k, c in enumerate(header.coded) if c.spec.fap is not None]

@@ -26,19 +26,12 @@ from fapcodec.analysis.first_frame import (
 from fapcodec.analysis.pyramid import levels_for_face
 from fapcodec.analysis.reacquire import Reacquirer
 from fapcodec.camera import Camera
-from fapcodec.coding import (
-    EncodedStream,
-    StreamHeader,
-    from_micro,
-    read_stream,
-    to_micro,
-    write_stream,
-)
+from fapcodec.coding import EncodedStream, StreamHeader, to_micro, write_stream
 from fapcodec.coding.allocation import allocate, target_mse
+from fapcodec.coding.header import MAX_REFRESH_INTERVAL, check_header
 from fapcodec.coding.integrity import DEFAULT_CHECK_BITS
-from fapcodec.coding.intra import IntraPicture
-from fapcodec.coding.quantiser import layout_columns
-from fapcodec.coding.stream import MAX_REFRESH_INTERVAL, check_header
+from fapcodec.coding.intra import IntraPicture, mapping_offsets
+from fapcodec.coding.quantiser import layout_columns, parameter_id
 from fapcodec.errors import InputError
 from fapcodec.model import HeadModel
 from fapcodec.model.shape import Shape
@@ -228,11 +221,8 @@ def encode_parameters(
         layout = layout.with_light()
         values = np.hstack([values, light])
         sensitivity = np.concatenate([sensitivity, _light_sensitivity(scene, values, intra)])
-    # with an intra picture, what is coded is the offset from its mapping (docs/FORMAT.md)
     micro = to_micro(values)
-    if intra is not None:
-        micro -= intra.mapping_micro(layout)
-    offsets = from_micro(micro)
+    offsets = mapping_offsets(micro, [parameter_id(c) for c in layout.columns], intra)
     quality = settings.quality_db
     while True:
         mse = target_mse(quality)
@@ -266,7 +256,7 @@ def payload_kbit_per_s(stream: EncodedStream) -> float:
     """The FAP payload of a stream written by this encoder (as ``fapcodec info`` counts it)."""
     from fapcodec.coding.statistics import stream_statistics
 
-    return stream_statistics(read_stream(stream.data))["payload_kbit_per_s"]
+    return stream_statistics(stream)["payload_kbit_per_s"]
 
 
 def stream_header(

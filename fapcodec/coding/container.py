@@ -1,0 +1,124 @@
+"""The .fapc container: signature, version and chunks (docs/FORMAT.md, "File layout").
+
+``container_bytes`` puts chunks together behind the signature; ``read_container`` checks
+the signature, the version and every chunk's framing and CRC-32, and hands back the data
+of the chunks this version knows. What is inside a chunk is the business of the modules
+that read it.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+from fapcodec.coding.integrity import chunk_crc
+from fapcodec.errors import BitstreamError
+
+SIGNATURE = b"\x89FAP\r\n\x1a\n"
+# minor 1 adds the INTR chunk (real video), minor 2 the light's parameters (71, 72); a
+# stream is written with the lowest minor version that holds what it carries
+MAJOR_VERSION, MINOR_VERSION = 1, 2
+LIGHT_MINOR_VERSION, INTRA_MINOR_VERSION = 2, 1
+HEAD, INTRA, PACKETS = b"HEAD", b"INTR", b"PKTS"
+CHUNK_OVERHEAD = 12  # u32 length, 4-byte type, u32 CRC-32
+
+
+def chunk(chunk_type: bytes, data: bytes) -> bytes:
+    """One chunk: u32 data length, the 4-letter type, the data, CRC-32 of type and data."""
+    return (
+        struct.pack(">I", len(data))
+        + chunk_type
+        + data
+        + struct.pack(">I", chunk_crc(chunk_type, data))
+    )
+
+
+def container_bytes(minor: int, head: bytes, intra: bytes | None, packets: bytes) -> bytes:
+    """A whole stream: signature, version, then the HEAD, INTR (if any) and PKTS chunks."""
+    return b"".join(
+        [
+            SIGNATURE,
+            bytes([MAJOR_VERSION, minor]),
+            chunk(HEAD, head),
+            b"" if intra is None else chunk(INTRA, intra),
+            chunk(PACKETS, packets),
+        ]
+    )
+
+
+@dataclass(frozen=True)
+class Container:
+    """The checked chunks of a stream: HEAD with a good CRC, the INTR data if the version
+    has it, PKTS (damage inside is found per segment), and the ancillary chunks skipped."""
+
+    minor: int
+    head: bytes
+    intra: bytes | None
+    packets: bytes
+    skipped: tuple[str, ...]
+
+
+def read_container(data: bytes) -> Container:
+    """Check the signature, the version and the chunks; BitstreamError for anything wrong."""
+    if len(data) < len(SIGNATURE) + 2:
+        raise BitstreamError("not a fapcodec stream: too short for the signature")
+    if data[: len(SIGNATURE)] != SIGNATURE:
+        raise BitstreamError("not a fapcodec stream: wrong signature")
+    major, minor = data[len(SIGNATURE)], data[len(SIGNATURE) + 1]
+    if major != MAJOR_VERSION:
+        raise BitstreamError(
+            f"stream version {major}.{minor} is not supported (this fapcodec reads "
+            f"{MAJOR_VERSION}.x)"
+        )
+    head = packets = intra = None
+    skipped = []
+    for chunk_type, chunk_data, crc_ok in _chunks(data, len(SIGNATURE) + 2):
+        name = chunk_type.decode("ascii")
+        if head is None and chunk_type != HEAD:
+            raise BitstreamError(f"the first chunk is '{name}', not 'HEAD'")
+        if chunk_type == HEAD and head is not None:
+            raise BitstreamError("the stream has two 'HEAD' chunks")
+        if chunk_type == HEAD:
+            if not crc_ok:
+                raise BitstreamError("the header is damaged (CRC-32 mismatch)")
+            head = chunk_data
+        elif chunk_type == PACKETS:
+            packets = chunk_data
+        elif chunk_type == INTRA and minor >= INTRA_MINOR_VERSION:
+            if intra is not None:
+                raise BitstreamError("the stream has two 'INTR' chunks")
+            if not crc_ok:
+                raise BitstreamError("the intra picture is damaged (CRC-32 mismatch)")
+            intra = chunk_data
+        elif chunk_type[:1].isupper():
+            raise BitstreamError(
+                f"unsupported critical chunk '{name}' (stream version {major}.{minor})"
+            )
+        else:
+            skipped.append(name)
+    if packets is None:
+        raise BitstreamError("the stream is truncated: no packet data")
+    return Container(minor, head, intra, packets, tuple(skipped))
+
+
+def _chunks(data: bytes, offset: int) -> Iterator[tuple[bytes, bytes, bool]]:
+    """(type, data, CRC matches) of every chunk; the packet chunk must be the last."""
+    while offset < len(data):
+        if len(data) - offset < CHUNK_OVERHEAD:
+            raise BitstreamError("the stream is truncated inside a chunk header")
+        (length,) = struct.unpack_from(">I", data, offset)
+        chunk_type = data[offset + 4 : offset + 8]
+        if not (chunk_type.isascii() and chunk_type.isalpha()):
+            raise BitstreamError(f"invalid chunk type {chunk_type!r} at byte {offset + 4}")
+        if length > len(data) - offset - CHUNK_OVERHEAD:
+            raise BitstreamError(
+                f"the stream is truncated: chunk '{chunk_type.decode()}' needs {length} "
+                f"bytes, {max(len(data) - offset - CHUNK_OVERHEAD, 0)} remain"
+            )
+        body = data[offset + 8 : offset + 8 + length]
+        (crc,) = struct.unpack_from(">I", data, offset + 8 + length)
+        offset += CHUNK_OVERHEAD + length
+        if chunk_type == PACKETS and offset != len(data):
+            raise BitstreamError("bytes follow the packet chunk, which must be the last")
+        yield chunk_type, body, crc == chunk_crc(chunk_type, body)
