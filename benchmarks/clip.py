@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.classic import Planes
+from fapcodec.coding import read_stream_file
 from fapcodec.coding.statistics import stream_statistics
 from fapcodec.errors import FapcodecError
-from fapcodec.pipeline.decoder import read_stream_file
 from fapcodec.quality import mean_psnr, psnr
 from fapcodec.video import CIF, Y4MWriter, open_video
 

@@ -14,7 +14,7 @@ from fapcodec.fapfile import fap_sequence, write_fap_file
 from fapcodec.fileio import check_outputs
 from fapcodec.model import load_model
 from fapcodec.params import TRANSLATIONS, read_parameter_csv
-from fapcodec.pipeline.decoder import read_stream_file
+from fapcodec.pipeline.decoder import open_stream
 from fapcodec.video import DEFAULT_FPS
 
 from .common import OutputPath, echo_damage, frames_phrase, model_option, parse_fps
@@ -61,7 +61,7 @@ def export_fap(source: Path, output: Path, name, fps: Fraction | None, model_pat
     check_outputs([output], [source])
     model = load_model(model_path)
     if kind == ".fapc":
-        stream = read_stream_file(source, model)
+        stream = open_stream(source, model)
         echo_damage(stream)
         values, fps = stream.values(model.layout), stream.header.fps
     else:

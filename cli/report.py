@@ -11,7 +11,7 @@ import click
 from fapcodec.coding.statistics import stream_report
 from fapcodec.fileio import atomic_output, check_outputs
 from fapcodec.model import load_model
-from fapcodec.pipeline.decoder import read_stream_file
+from fapcodec.pipeline.decoder import open_stream
 from fapcodec.reporting import reference_quality, report_lines, write_plot
 from fapcodec.video import open_video
 
@@ -78,7 +78,7 @@ def report(stream_path: Path, reference_path, input_size, json_path, plot_path, 
     reference = model = None
     if reference_path is not None:
         model = load_model(model_path)
-    stream = read_stream_file(stream_path, model)
+    stream = open_stream(stream_path, model)
     if reference_path is not None:
         # conformed as encode conforms its input: the original clip is a valid reference
         camera = stream.header.camera

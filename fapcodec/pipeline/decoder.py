@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from fapcodec.coding import DecodedStream, StreamHeader, read_stream
-from fapcodec.errors import BitstreamError, InputError
+from fapcodec.coding import DecodedStream, StreamHeader, read_stream_file
+from fapcodec.errors import BitstreamError
 from fapcodec.model import HeadModel
 from fapcodec.model.shape import Shape
 from fapcodec.pipeline.sequence import render_sequence
@@ -23,24 +23,12 @@ from fapcodec.scene import Scene
 from fapcodec.video.colour import lit
 from fapcodec.video.still import decode_picture
 
-# Far beyond any FAP stream (a day at 12.5 Hz is a few MB): a larger file is not one.
-MAX_STREAM_BYTES = 1 << 28
 
-
-def read_stream_file(path: Path | str, model: HeadModel | None = None) -> DecodedStream:
-    """Read, check and decode a .fapc file, and check it was coded for ``model`` if given;
-    errors name the file."""
-    path = Path(path)
+def open_stream(path: Path | str, model: HeadModel) -> DecodedStream:
+    """Read, check and decode a .fapc file coded for ``model``; errors name the file."""
+    stream = read_stream_file(path)
     try:
-        if path.stat().st_size > MAX_STREAM_BYTES:
-            raise BitstreamError(f"{path}: {path.stat().st_size} bytes is not a fapcodec stream")
-        data = path.read_bytes()
-    except OSError as exc:
-        raise InputError(f"cannot read {path}: {exc.strerror}") from None
-    try:
-        stream = read_stream(data)
-        if model is not None:
-            check_model(stream.header, model)
+        check_model(stream.header, model)
     except BitstreamError as exc:
         raise BitstreamError(f"{path}: {exc.message}", exc.options) from None
     return stream
