@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
-.PHONY: help setup demo test bench bench-real lint format bitstreams model
+.PHONY: help setup demo test test-fast bench bench-real lint format bitstreams model
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
 
@@ -28,8 +28,11 @@ demo: $(STAMP) ## synthesise the talking head, encode it (a few minutes), decode
 	@echo "demo: input $(OUT)/talking.y4m (parameters $(OUT)/talking.csv), stream $(OUT)/talking.fapc,"
 	@echo "      decoded video $(OUT)/decoded.mp4 (parameters $(OUT)/decoded.csv; estimates $(OUT)/estimated.csv)"
 
-test: $(STAMP) ## run the test suite
+test: $(STAMP) ## run every test (the product's and the benchmarks')
 	$(BIN)/python -m pytest -q
+
+test-fast: $(STAMP) ## the tests not marked slow (a couple of minutes)
+	$(BIN)/python -m pytest -q -m "not slow"
 
 bench: $(STAMP) ## benchmark tables, fapcodec next to x264/x265/AV1; CLIP=video [CLIP_FRAMES=100] adds a clip
 	$(BIN)/python -m benchmarks.run $(if $(CLIP),--clip '$(CLIP)') $(if $(CLIP_FRAMES),--clip-frames $(CLIP_FRAMES))

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from fapcodec.coding import read_stream_file
 from fapcodec.coding.statistics import stream_report
 from fapcodec.fileio import atomic_output, check_outputs
 from fapcodec.model import load_model
@@ -78,7 +79,7 @@ def report(stream_path: Path, reference_path, input_size, json_path, plot_path, 
     reference = model = None
     if reference_path is not None:
         model = load_model(model_path)
-    stream = open_stream(stream_path, model)
+    stream = read_stream_file(stream_path) if model is None else open_stream(stream_path, model)
     if reference_path is not None:
         # conformed as encode conforms its input: the original clip is a valid reference
         camera = stream.header.camera

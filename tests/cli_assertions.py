@@ -1,7 +1,13 @@
 """Helpers and assertions shared by the command-line tests."""
 
+import sys
+from pathlib import Path
+
 from click.testing import CliRunner
 from fapcodec_cli.main import main
+
+# the installed command, for tests that run it as a user's shell would
+FAPCODEC = Path(sys.executable).with_name("fapcodec")
 
 
 def run(command, *args):

@@ -259,6 +259,7 @@ def test_the_photo_reproduces_frame_0_and_shows_what_covered_the_unseen(gl, mode
 # --- tracking that survives real video -----------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_brightness_ramp_is_not_read_as_motion(gl, model):
     """Luma gains 12 % and 6 levels over 5 frames of a still head: with the illumination
     unknowns the FAPs stay put; without them the same frames move them."""
@@ -281,6 +282,7 @@ def test_a_brightness_ramp_is_not_read_as_motion(gl, model):
     assert np.max(np.abs(fooled[:, 3:])) > 5 * max(np.max(np.abs(compensated[:, 3:])), 0.002)
 
 
+@pytest.mark.slow
 def test_a_brightness_ramp_is_coded_and_decoded(gl, cif_render, model, tmp_path):
     """A still head whose light fades by 20 % over 6 frames: the stream carries the light
     (version 1.2) and the decoded video fades with it, where without the light every frame
@@ -308,6 +310,7 @@ def test_a_brightness_ramp_is_coded_and_decoded(gl, cif_render, model, tmp_path)
     assert psnr(rgb_to_luma(lit(still, gains[-1], 0.0)), unlit) < 25.0  # what it would be
 
 
+@pytest.mark.slow
 def test_a_frame_hidden_by_an_occluder_is_held_and_tracking_recovers(gl, model):
     from fapcodec.analysis.estimator import FrameEstimator
     from fapcodec.analysis.sequence import track
@@ -348,6 +351,7 @@ def test_the_head_placed_on_detected_points_takes_their_pose(model):
     assert reacquirer.lost(points, reference) and not reacquirer.lost(points, placed)
 
 
+@pytest.mark.slow
 def test_a_lost_track_is_found_again_by_the_face_detector(gl, model):
     """The estimate starts a head's width off the face, which the coarse-to-fine steps do
     not bridge; with the face detector's restart the frame's estimate is the truth."""
@@ -374,6 +378,7 @@ def test_a_lost_track_is_found_again_by_the_face_detector(gl, model):
     assert error[:, :3].max() < 0.2 and error[:, 3:].max() < 0.03, error
 
 
+@pytest.mark.slow
 def test_a_restart_that_fits_no_better_leaves_the_track_as_it_was(gl, model):
     """A detector that always disagrees, with a pose far off: every frame is estimated
     twice, and the first estimates, their light and their reports stay."""
@@ -418,6 +423,7 @@ def test_eyes_placed_by_the_face_box_do_not_restart_a_track(gl, model, cif_rende
     assert reacquirer.restart(closed, far_off) is None
 
 
+@pytest.mark.slow
 def test_a_head_that_partly_leaves_the_picture_is_tracked_out_and_back(gl, model):
     """The head slides until only 36 % of it is in view, then comes back, the jaw moving:
     no frame is given up and the estimates stay on the truth."""
@@ -459,6 +465,7 @@ def _write_clip(path, frames, fps=Fraction(25, 2)):
             writer.write(frame)
 
 
+@pytest.mark.slow
 def test_a_face_is_fitted_coded_once_and_decoded(gl, model, cif_render, tmp_path):
     """Encoding the generic head as if it were a person (--texture video): frame 0 is the
     intra picture, the decoded video reproduces it, and a one-frame clip codes just it."""
@@ -496,6 +503,7 @@ def test_no_face_found_names_the_option_that_helps(gl, tmp_path):
     assert not (tmp_path / "x.fapc").exists()
 
 
+@pytest.mark.slow
 def test_a_development_clip_codes_at_a_low_rate(gl, tmp_path):
     """The first 0.4 s of a real talking head at CIF 12.5 Hz: the person is found, coded
     and decoded; the facial area (inside the model's silhouette) keeps its likeness."""
@@ -517,13 +525,14 @@ def test_a_development_clip_codes_at_a_low_rate(gl, tmp_path):
 def test_the_person_conformance_stream_carries_the_person():
     from pathlib import Path
 
-    stream = read_stream((Path(__file__).parents[1] / "bitstreams" / "person.fapc").read_bytes())
+    stream = read_stream((Path(__file__).parents[2] / "bitstreams" / "person.fapc").read_bytes())
     assert stream.statistics.minor_version == 1 and stream.intra is not None
     camera = stream.header.camera
     picture = decode_picture(stream.intra.picture, camera.width, camera.height)
     assert picture.shape == (camera.height, camera.width, 3) and picture.std() > 10
 
 
+@pytest.mark.slow
 def test_a_payload_cap_lowers_the_quality_until_the_stream_fits(gl, model):
     from fapcodec.pipeline.encoder import EncoderSettings, encode_parameters, payload_kbit_per_s
     from fapcodec.synthesis import talking

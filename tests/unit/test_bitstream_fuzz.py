@@ -7,6 +7,7 @@ from __future__ import annotations
 import tracemalloc
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from stream_helpers import join, small_stream, split
@@ -83,6 +84,7 @@ def _mutate(data: bytes, edits) -> bytes:
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
+@pytest.mark.slow
 @given(data=hostile_streams())
 def test_only_bitstream_errors_and_bounded_memory(data):
     tracemalloc.start()  # traces the reader only, not hypothesis

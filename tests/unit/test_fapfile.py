@@ -299,6 +299,7 @@ def integer_script(model, tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 def test_export_fap_from_a_stream(gl, model, integer_script, tmp_path):
     stream, out = tmp_path / "x.fapc", tmp_path / "x.fap"
     assert_ok(
@@ -353,6 +354,7 @@ def test_synth_warns_once_for_visemes(gl, tmp_path):
     assert "viseme" in warning_lines[0] and "greta.fap" in warning_lines[0]
 
 
+@pytest.mark.slow
 def test_analyze_starts_from_the_first_frame_of_a_fap_file(gl, model, tmp_path):
     """With --global-only every FAP but the head rotation keeps its start: the .fap's brow."""
     from fapcodec.camera import Camera

@@ -1,4 +1,6 @@
-"""Shared, expensive test objects: the head model, the scene, the GL context, a renderer."""
+"""What the product's tests (tests/) and the benchmarks' tests (benchmarks/tests/) share:
+the head model, the scene, the GL context and a renderer, and the ``gl`` marker, which
+every test that uses the GL context carries (``pytest -m "not gl"`` runs the rest)."""
 
 from __future__ import annotations
 
@@ -13,6 +15,12 @@ from fapcodec.model import load_model
 from fapcodec.scene import Scene
 
 CIF = (352, 288)
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        if "gl" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.gl)
 
 
 @pytest.fixture(scope="session")

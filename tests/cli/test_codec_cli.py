@@ -8,7 +8,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from cli_assertions import assert_ok, assert_user_error
+from cli_assertions import FAPCODEC, assert_ok, assert_user_error
 from cli_assertions import run_quiet as run
 from click.testing import CliRunner
 from fapcodec_cli.main import main
@@ -81,6 +81,7 @@ def test_a_still_stream_has_zero_symbol_entropy(model, tmp_path):
 # --- the whole chain ----------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_encode_decode_info_on_a_tiny_clip(gl_checked, model, clip, tmp_path):
     stream, raw = tmp_path / "clip.fapc", tmp_path / "raw.csv"
     result = run("encode", clip, "--size", "176x144", "-o", stream, "--faps", raw)
@@ -114,6 +115,7 @@ def test_encode_decode_info_on_a_tiny_clip(gl_checked, model, clip, tmp_path):
     assert stats["total_kbit_per_s"] > stats["payload_kbit_per_s"] > 0
 
 
+@pytest.mark.slow
 def test_encode_from_a_csv_is_deterministic(gl_checked, csv_stream, tmp_path):
     script, stream = csv_stream
     again = tmp_path / "again.fapc"
@@ -252,6 +254,7 @@ def test_a_frame_rate_that_rounds_to_zero_is_refused(model, tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_a_payload_cap_that_cannot_be_met_is_reported(gl_checked, csv_stream, tmp_path):
     script, _ = csv_stream
     out = tmp_path / "capped.fapc"
@@ -274,6 +277,7 @@ def test_encode_options_that_do_not_fit_the_input(model, tmp_path, model_stream)
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_an_mpeg4_fap_file_is_coded_like_its_csv(gl_checked, model, csv_stream, tmp_path):
     script, from_csv = csv_stream
     fap, from_fap = tmp_path / "talking.fap", tmp_path / "talking.fapc"
@@ -319,8 +323,6 @@ def test_a_terminated_command_leaves_no_temporary_file(gl_checked, tmp_path, sig
     import signal
     import subprocess
     import time
-
-    from benchmarks.clip import FAPCODEC
 
     signum = getattr(signal, signal_name)
 

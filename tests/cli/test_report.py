@@ -272,6 +272,7 @@ def talking_clip(gl, tmp_path_factory):
     return clip, stream
 
 
+@pytest.mark.slow
 def test_report_measures_the_decoded_quality(gl_checked, talking_clip, tmp_path):
     clip, stream = talking_clip
     json_path, plot_path, plain_plot = tmp_path / "r.json", tmp_path / "r.png", tmp_path / "p.png"
@@ -330,6 +331,7 @@ def test_a_raw_yuv_reference_takes_its_frame_size(gl_checked, talking_clip, tmp_
     assert quality[0] == quality[1]
 
 
+@pytest.mark.slow
 def test_encode_verbose_prints_the_analysis_of_every_frame(gl_checked, tmp_path):
     clip = tmp_path / "two.y4m"
     size = "x".join(map(str, SIZE))

@@ -707,7 +707,10 @@ def readme_clips() -> list[tuple[str, Fraction, int]]:
 def test_development_clips_conform_to_cif_at_12_5_hz() -> None:
     require_clips()
     clips = readme_clips()
-    assert len(clips) == 4
+    # the README's table lists every clip there is, and each row is read
+    assert clips and sorted(name for name, _, _ in clips) == sorted(
+        path.name for path in CLIPS.glob("*.mp4")
+    )
     for name, fps, frames in clips:
         video = open_video(CLIPS / name, fps=Fraction(25, 2), size=CIF)
         # as long as the source, rounded up to whole 12.5 Hz frames

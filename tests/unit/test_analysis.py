@@ -300,6 +300,7 @@ def errors(layout, estimate, truth):
     return {c: float(e) for c, e in zip(layout.columns, estimate - truth, strict=True)}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_recovers_a_small_pose_change(gl_checked, model, tracker, real_frame, seed):
     """Measured over 5 seeds: translations <= 0.009 mm, rotations <= 0.0002, other FAPs
@@ -361,6 +362,7 @@ SINGLE_FAPS = {
         for f, r in SINGLE_FAPS.items()
     ],
 )
+@pytest.mark.slow
 def test_recovers_a_single_fap(gl_checked, model, small_scene, real_frame, fap):
     layout = model.layout
     truth = params_with(layout, **{f"fap{fap}": 0.1})
@@ -394,6 +396,7 @@ def several_faps(gl, model, tracker, real_frame):
     return errors(layout, estimate, truth)
 
 
+@pytest.mark.slow
 def test_recovers_several_faps_together(gl_checked, several_faps):
     """Measured: brows <= 0.0025, head <= 0.0009, tx 0.0014 mm."""
     err = several_faps
@@ -423,6 +426,7 @@ def _pose_errors(layout, tracker, real_frame, truth):
     return rotation, translation
 
 
+@pytest.mark.slow
 def test_hierarchy_converges_from_a_pose_offset(gl_checked, model, tracker, real_frame):
     """Yaw 0.25 (4.3 degrees), pitch -0.2, ty 4 mm: measured 0.0008 and 0.025 mm. (Without
     the hierarchy this offset converges as well: measured 0.0002 and 0.007 mm.)"""
@@ -431,6 +435,7 @@ def test_hierarchy_converges_from_a_pose_offset(gl_checked, model, tracker, real
     assert rotation < 0.005 and translation < 0.2, (rotation, translation)
 
 
+@pytest.mark.slow
 def test_hierarchy_matters_for_a_larger_pose_offset(gl_checked, model, small_scene, real_frame):
     """Yaw 0.8 (14 degrees), pitch -0.4, 8 mm up and sideways. With the default two levels
     the coarse one takes the offset and the finest needs few steps (measured: 14 coarse
@@ -454,6 +459,7 @@ def test_hierarchy_matters_for_a_larger_pose_offset(gl_checked, model, small_sce
     assert steps[1] >= 2 * steps[None], steps
 
 
+@pytest.mark.slow
 def test_hidden_eyeballs_stay_put(gl_checked, model, tracker, real_frame):
     """Closed lids hide the eyeballs: their FAPs have (almost) empty columns and the prior
     keeps them at the start while the head turns. Measured: exactly 0."""
@@ -466,6 +472,7 @@ def test_hidden_eyeballs_stay_put(gl_checked, model, tracker, real_frame):
     assert abs(estimate[layout.fap_index(49)] - 0.03) < 0.002
 
 
+@pytest.mark.slow
 def test_eyeballs_the_closing_lids_hide_stay_where_the_frame_started(
     gl_checked, model, scene, renderer
 ):
@@ -487,6 +494,7 @@ def test_eyeballs_the_closing_lids_hide_stay_where_the_frame_started(
 # --- 8-9: settings and the sequence loop --------------------------------------------------
 
 
+@pytest.mark.slow
 def test_global_only_changes_only_pose(gl_checked, model, small_scene, real_frame):
     layout = model.layout
     start = params_with(layout, fap3=0.1, fap19=0.3, fap31=-0.2)
@@ -499,6 +507,7 @@ def test_global_only_changes_only_pose(gl_checked, model, small_scene, real_fram
     assert abs(estimate[layout.index("tx")] - 1.0) < 0.5  # the pose still moves towards it
 
 
+@pytest.mark.slow
 def test_track_runs_every_frame_from_the_previous_estimate(
     gl_checked, model, small_scene, real_frame
 ):
@@ -526,6 +535,7 @@ def test_track_runs_every_frame_from_the_previous_estimate(
     assert np.abs(values[:, 0] - [0.0, 0.5, 1.0]).max() < 0.1
 
 
+@pytest.mark.slow
 def test_a_nearly_closed_mouth_shows_an_upper_lip_left_too_low(gl_checked, model, scene, renderer):
     """The talking head's frame 24: the mouth nearly closed (the inner lips 1.8 mm apart,
     under a pixel). Started with the upper inner lip a fifth of its range too low (where a
@@ -543,6 +553,7 @@ def test_a_nearly_closed_mouth_shows_an_upper_lip_left_too_low(gl_checked, model
         assert abs(estimate[i] - truth[i]) < 0.08, (fap, estimate[i] - truth[i])
 
 
+@pytest.mark.slow
 def test_a_slightly_open_mouth_is_fitted_beyond_the_two_layer_rows(
     gl_checked, model, scene, renderer
 ):

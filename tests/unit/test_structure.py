@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-PACKAGE = Path(__file__).resolve().parents[1] / "fapcodec"
+PACKAGE = Path(__file__).resolve().parents[2] / "fapcodec"
 
 # Each stage of the data flow and the stages it builds on; a stage may import those and,
 # through them, every stage below. docs/STRUCTURE.md draws the same graph.

@@ -41,6 +41,7 @@ def clip(gl, model, truth, tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 def test_analyze_writes_one_row_per_frame(gl_checked, model, clip, truth, tmp_path):
     out = tmp_path / "out.csv"
     result = run(clip, "--faps", out, "--verbose")
@@ -58,12 +59,14 @@ def test_analyze_writes_one_row_per_frame(gl_checked, model, clip, truth, tmp_pa
     np.testing.assert_allclose(values[:, 3:], truth[:, 3:], atol=0.02)
 
 
+@pytest.mark.slow
 def test_analyze_is_quiet_without_verbose(gl_checked, clip, tmp_path):
     result = run(clip, "--faps", tmp_path / "out.csv", "--max-iterations", "2")
     assert_ok(result)
     assert not any(line.startswith("frame ") for line in result.output.splitlines())
 
 
+@pytest.mark.slow
 def test_global_only_leaves_every_other_fap_at_zero(gl_checked, model, clip, tmp_path):
     out = tmp_path / "out.csv"
     assert_ok(run(clip, "--faps", out, "--global-only"))
@@ -75,6 +78,7 @@ def test_global_only_leaves_every_other_fap_at_zero(gl_checked, model, clip, tmp
     assert values[:, :3].any()  # the pose was estimated
 
 
+@pytest.mark.slow
 def test_init_csv_gives_the_first_start(gl_checked, model, clip, truth, tmp_path):
     init = tmp_path / "init.csv"
     start = model.layout.zeros(2)
@@ -88,6 +92,7 @@ def test_init_csv_gives_the_first_start(gl_checked, model, clip, truth, tmp_path
     assert abs(values[0, 0] - truth[0, 0]) < 0.1
 
 
+@pytest.mark.slow
 def test_init_row_is_where_the_estimate_starts(gl_checked, model, clip, truth, tmp_path):
     """With --global-only every other FAP keeps its start: the --init row's brow value."""
     layout = model.layout
@@ -142,6 +147,7 @@ def test_bad_levels_is_a_usage_error(clip, tmp_path):
     assert_user_error(run(clip, "--faps", tmp_path / "o.csv", "--levels", "0"), "--levels")
 
 
+@pytest.mark.slow
 def test_a_bad_output_path_fails_before_the_analysis(gl_checked, clip, tmp_path, monkeypatch):
     import fapcodec_cli.analyze
 

@@ -60,7 +60,7 @@ from fapcodec.errors import BitstreamError, InputError
 from fapcodec.params import parameter_csv_text
 from fapcodec.pipeline.decoder import check_model
 
-BITSTREAMS = Path(__file__).resolve().parents[1] / "bitstreams"
+BITSTREAMS = Path(__file__).resolve().parents[2] / "bitstreams"
 REPEATABLE = settings(derandomize=True, database=None)  # the same examples on every run
 
 

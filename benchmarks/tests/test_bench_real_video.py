@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import subprocess
 
+import pytest
+
 from benchmarks.clip import FAPCODEC
 from benchmarks.real_video import clip_results, print_table
 
 
+@pytest.mark.slow
 def test_a_clip_goes_through_encode_and_report(gl, tmp_path, capsys):
     clip = tmp_path / "head.y4m"
     synth = ["synth", "--script", "talking", "--frames", "4", "--size", "176x144"]

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from benchmarks.bound import bound_figures, bounds, print_table
 
 
+@pytest.mark.slow
 def test_bound_is_tight_where_the_picture_moves_and_loose_along_the_line_of_sight(
     gl, model, capsys
 ):
