@@ -11,6 +11,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(BIN)/fapcodec fetch-models
 	touch $(STAMP)
 
 .PHONY: help setup demo test bench bench-real lint format bitstreams model

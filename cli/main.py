@@ -17,6 +17,7 @@ from .common import FapcodecGroup
 from .decode import decode
 from .encode import encode
 from .export_fap import export_fap
+from .fetch_models import fetch_models_command
 from .info import info
 from .report import report
 from .synth import synth
@@ -93,3 +94,4 @@ main.add_command(decode)
 main.add_command(info)
 main.add_command(report)
 main.add_command(export_fap)
+main.add_command(fetch_models_command)
