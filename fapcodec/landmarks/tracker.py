@@ -1,0 +1,122 @@
+"""A face followed through a video: detection where needed, the mesh tracked from frame
+to frame, the iris network on both eyes."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fapcodec.landmarks.crop import Crop, from_pixels, to_pixels
+from fapcodec.landmarks.detector import LEFT_EYE, RIGHT_EYE, Face, FaceDetector
+from fapcodec.landmarks.measures import eye_opening, mouth_opening
+from fapcodec.landmarks.mesh import (
+    LEFT_EYE_CORNERS,
+    MIN_PRESENCE,
+    RIGHT_EYE_CORNERS,
+    IrisModel,
+    MeshModel,
+    MeshResult,
+    eye_crop,
+    mesh_crop_from_face,
+    mesh_crop_from_points,
+)
+
+
+@dataclass(frozen=True)
+class Landmarks:
+    """One face in one frame, in frame pixels (pixel centres at integers). Depth is
+    relative, in the units of x, smaller nearer the camera. "Right" is the person's."""
+
+    points: np.ndarray  # (468, 3) face mesh
+    right_eye: np.ndarray  # (71, 3) iris network contour: lids (0-15), brow, rings
+    left_eye: np.ndarray  # (71, 3)
+    right_iris: np.ndarray  # (5, 3) centre, then four rim points
+    left_iris: np.ndarray  # (5, 3)
+    score: float  # the mesh's face presence
+    detected: bool  # this frame's crop came from the detector, not the previous frame
+
+    @property
+    def box(self) -> np.ndarray:
+        """(x0, y0, x1, y1) around the mesh points."""
+        xy = self.points[:, :2]
+        return np.concatenate([xy.min(axis=0), xy.max(axis=0)])
+
+    @property
+    def mouth_opening(self) -> float:
+        return mouth_opening(self.points)
+
+    @property
+    def eye_openings(self) -> tuple[float, float]:
+        """(right, left) lid gap over eye width."""
+        return eye_opening(self.right_eye), eye_opening(self.left_eye)
+
+
+def face_crop(face: Face) -> Crop:
+    """The mesh window of a detected face."""
+    keypoints = from_pixels(face.keypoints)
+    box = from_pixels(face.box.reshape(2, 2)).reshape(4)
+    return mesh_crop_from_face(box, keypoints[RIGHT_EYE], keypoints[LEFT_EYE])
+
+
+class FaceLandmarker:
+    """Landmarks of one face per frame of a video, frames given in order.
+
+    The first frame, and any frame after the face was lost (presence below one half), is
+    detected and the ``face``-th largest face taken; every other frame's mesh crop comes
+    from the previous frame's points.
+    """
+
+    def __init__(self, directory: Path | None = None, face: int = 0):
+        self.detector = FaceDetector(directory)
+        self.mesh = MeshModel(directory)
+        self.iris = IrisModel(directory)
+        self.face = face
+        self._window: Crop | None = None
+
+    def reset(self) -> None:
+        """The next frame is detected afresh (a cut, a new video)."""
+        self._window = None
+
+    def __call__(self, rgb: np.ndarray) -> Landmarks | None:
+        """The face's landmarks in ``rgb`` (H, W, 3 uint8), None where there is none."""
+        detected = self._window is None
+        result = None if detected else self._tracked(rgb)
+        if result is None:
+            detected = True
+            result = self._detected(rgb)
+        if result is None:
+            self._window = None
+            return None
+        self._window = mesh_crop_from_points(result.points)
+        return self._landmarks(rgb, result, detected)
+
+    def _tracked(self, rgb: np.ndarray) -> MeshResult | None:
+        result = self.mesh(rgb, self._window)
+        return result if result.presence >= MIN_PRESENCE else None
+
+    def _detected(self, rgb: np.ndarray) -> MeshResult | None:
+        faces = self.detector(rgb)
+        if len(faces) <= self.face:
+            return None
+        first = self.mesh(rgb, face_crop(faces[self.face]))
+        if first.presence < MIN_PRESENCE:
+            return None
+        # once more from its own points: a detected frame is framed as a tracked one is,
+        # so the points do not jump between it and the next
+        again = self.mesh(rgb, mesh_crop_from_points(first.points))
+        return again if again.presence >= MIN_PRESENCE else first
+
+    def _landmarks(self, rgb: np.ndarray, result: MeshResult, detected: bool) -> Landmarks:
+        right = self.iris(rgb, eye_crop(result.points, RIGHT_EYE_CORNERS), mirrored=False)
+        left = self.iris(rgb, eye_crop(result.points, LEFT_EYE_CORNERS), mirrored=True)
+        return Landmarks(
+            points=to_pixels(result.points),
+            right_eye=to_pixels(right.contour),
+            left_eye=to_pixels(left.contour),
+            right_iris=to_pixels(right.iris),
+            left_iris=to_pixels(left.iris),
+            score=result.presence,
+            detected=detected,
+        )
