@@ -23,6 +23,9 @@ from fapcodec.landmarks.mesh import (
     mesh_crop_from_points,
 )
 
+SETTLE_PASSES = 4
+SETTLED = 0.002  # of the crop's side (a few tenths of a pixel at CIF), or radians
+
 
 @dataclass(frozen=True)
 class Landmarks:
@@ -58,6 +61,13 @@ def face_crop(face: Face) -> Crop:
     keypoints = from_pixels(face.keypoints)
     box = from_pixels(face.box.reshape(2, 2)).reshape(4)
     return mesh_crop_from_face(box, keypoints[RIGHT_EYE], keypoints[LEFT_EYE])
+
+
+def _moved(before: Crop, after: Crop) -> float:
+    """How far a crop moved: the largest of its centre's shift and its side's change, as
+    fractions of its side, and its turn (radians)."""
+    shift = np.hypot(*np.subtract(after.centre, before.centre)) / before.side
+    return max(shift, abs(after.side / before.side - 1.0), abs(after.angle - before.angle))
 
 
 class FaceLandmarker:
@@ -100,13 +110,18 @@ class FaceLandmarker:
         faces = self.detector(rgb)
         if len(faces) <= self.face:
             return None
-        first = self.mesh(rgb, face_crop(faces[self.face]))
-        if first.presence < MIN_PRESENCE:
-            return None
-        # once more from its own points: a detected frame is framed as a tracked one is,
-        # so the points do not jump between it and the next
-        again = self.mesh(rgb, mesh_crop_from_points(first.points))
-        return again if again.presence >= MIN_PRESENCE else first
+        window = face_crop(faces[self.face])
+        result = self.mesh(rgb, window)
+        # re-run from its own points until the crop settles: a detected frame is framed
+        # as the tracked frames after it are, so the points do not jump between them
+        for _ in range(SETTLE_PASSES):
+            if result.presence < MIN_PRESENCE:
+                return None
+            following = mesh_crop_from_points(result.points)
+            if _moved(window, following) < SETTLED:
+                break
+            window, result = following, self.mesh(rgb, following)
+        return result if result.presence >= MIN_PRESENCE else None
 
     def _landmarks(self, rgb: np.ndarray, result: MeshResult, detected: bool) -> Landmarks:
         right = self.iris(rgb, eye_crop(result.points, RIGHT_EYE_CORNERS), mirrored=False)
