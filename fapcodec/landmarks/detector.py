@@ -34,6 +34,12 @@ class Face:
         return float(np.prod(np.maximum(self.box[2:] - self.box[:2], 0.0)))
 
 
+def check_rgb(rgb: np.ndarray) -> None:
+    """The networks take 8-bit RGB pictures."""
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+        raise ValueError(f"expected an (H, W, 3) uint8 RGB picture, got {rgb.shape} {rgb.dtype}")
+
+
 @cache
 def anchors() -> np.ndarray:
     """The 896 anchor centres (x, y) in [0, 1]: a 16x16 grid with 2 anchors a cell (stride
@@ -110,6 +116,7 @@ class FaceDetector:
 
     def __call__(self, rgb: np.ndarray) -> list[Face]:
         """Every face in ``rgb`` (H, W, 3 uint8), the largest first."""
+        check_rgb(rgb)
         window = letterbox(rgb.shape)
         self.net.setInput(input_blob(rgb, window))
         results = dict(zip(self.outputs, self.net.forward(self.outputs), strict=True))

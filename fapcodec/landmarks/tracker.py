@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from fapcodec.landmarks.crop import Crop, from_pixels, to_pixels
-from fapcodec.landmarks.detector import LEFT_EYE, RIGHT_EYE, Face, FaceDetector
+from fapcodec.landmarks.detector import LEFT_EYE, RIGHT_EYE, Face, FaceDetector, check_rgb
 from fapcodec.landmarks.measures import eye_opening, mouth_opening
 from fapcodec.landmarks.mesh import (
     LEFT_EYE_CORNERS,
@@ -67,7 +67,8 @@ def _moved(before: Crop, after: Crop) -> float:
     """How far a crop moved: the largest of its centre's shift and its side's change, as
     fractions of its side, and its turn (radians)."""
     shift = np.hypot(*np.subtract(after.centre, before.centre)) / before.side
-    return max(shift, abs(after.side / before.side - 1.0), abs(after.angle - before.angle))
+    turn = abs(np.angle(np.exp(1j * (after.angle - before.angle))))  # across +-pi too
+    return max(shift, abs(after.side / before.side - 1.0), turn)
 
 
 class FaceLandmarker:
@@ -91,6 +92,7 @@ class FaceLandmarker:
 
     def __call__(self, rgb: np.ndarray) -> Landmarks | None:
         """The face's landmarks in ``rgb`` (H, W, 3 uint8), None where there is none."""
+        check_rgb(rgb)
         detected = self._window is None
         result = None if detected else self._tracked(rgb)
         if result is None:
