@@ -20,6 +20,7 @@ from fapcodec.landmarks import (
     detect_faces,
     missing_models,
     models_directory,
+    opening_tracks,
 )
 from fapcodec.landmarks.crop import Crop
 from fapcodec.landmarks.detector import LEFT_EYE, NOSE_TIP, RIGHT_EYE, anchors, weighted_nms
@@ -239,6 +240,16 @@ def test_openings_follow_the_jaw_and_the_lids(gl, landmark_models, renderer, sce
     assert min(neutral.eye_openings) > 0.25
     assert max(closing.eye_openings) < 0.6 * min(neutral.eye_openings)
     assert abs(closing.mouth_opening - neutral.mouth_opening) < 0.02
+
+
+def test_opening_tracks_are_a_row_a_frame(gl, landmark_models, renderer, scene, head):
+    blank = np.broadcast_to(head[0][0, 0], head[0].shape).copy()
+    frames = [head[0], rendered(renderer, scene, fap3=0.4), blank, head[0]]
+    tracks = opening_tracks(frames, landmark_models)
+    assert tracks.shape == (4, 3)
+    assert np.isnan(tracks[2]).all() and not np.isnan(tracks[[0, 1, 3]]).any()
+    assert tracks[1, 0] > tracks[0, 0] + 0.2
+    np.testing.assert_allclose(tracks[3], tracks[0], atol=0.01)
 
 
 def test_a_face_off_centre_is_found(gl, landmark_models, head):

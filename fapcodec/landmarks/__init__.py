@@ -10,7 +10,7 @@ from fapcodec.landmarks.models import (
     models_directory,
 )
 from fapcodec.landmarks.mpeg4 import MESH_FEATURE_POINTS
-from fapcodec.landmarks.tracker import FaceLandmarker, Landmarks
+from fapcodec.landmarks.tracker import FaceLandmarker, Landmarks, opening_tracks
 
 __all__ = [
     "MESH_FEATURE_POINTS",
@@ -25,4 +25,5 @@ __all__ = [
     "missing_models",
     "models_directory",
     "mouth_opening",
+    "opening_tracks",
 ]

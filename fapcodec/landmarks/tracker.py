@@ -3,6 +3,7 @@ to frame, the iris network on both eyes."""
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -137,3 +138,16 @@ class FaceLandmarker:
             score=result.presence,
             detected=detected,
         )
+
+
+def opening_tracks(
+    frames: Iterable[np.ndarray], directory: Path | None = None, face: int = 0
+) -> np.ndarray:
+    """(frames, 3): mouth opening, right and left eye opening of each frame (NaN where
+    the face is not found), the ``face``-th largest face followed through ``frames``."""
+    landmarker = FaceLandmarker(directory, face)
+    rows = []
+    for rgb in frames:
+        found = landmarker(rgb)
+        rows.append((np.nan,) * 3 if found is None else (found.mouth_opening, *found.eye_openings))
+    return np.array(rows, np.float64).reshape(-1, 3)
