@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
-.PHONY: help setup demo test bench bench-real lint format bitstreams model
+.PHONY: help setup demo test bench bench-real docs-figures lint format bitstreams model
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
 
@@ -34,8 +34,11 @@ test: $(STAMP) ## run the test suite
 bench: $(STAMP) ## benchmark tables, fapcodec next to x264/x265/AV1; CLIP=video [CLIP_FRAMES=100] adds a clip
 	$(BIN)/python -m benchmarks.run $(if $(CLIP),--clip '$(CLIP)') $(if $(CLIP_FRAMES),--clip-frames $(CLIP_FRAMES))
 
-bench-real: $(STAMP) ## every clip of ../shared/clips (or CLIPS=dir) through encode and report --reference
+bench-real: $(STAMP) ## every clip of ../shared/clips (or CLIPS=dir): fapcodec, the floor, x265, AV1 on one yardstick
 	$(BIN)/python -m benchmarks.real_video $(if $(CLIPS),--clips '$(CLIPS)')
+
+docs-figures: $(STAMP) ## rewrite README.md's real-video tables from benchmarks/results/real_video.json
+	$(BIN)/python -m benchmarks.docs_figures
 
 lint: $(STAMP) ## ruff check and format check
 	$(BIN)/ruff check .

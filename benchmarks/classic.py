@@ -128,18 +128,27 @@ def code_clip(codec: ClassicCodec, frames: Sequence[Planes], fps: Fraction, crf:
     return CodedClip([p.size for p in packets], luma, encode_seconds)
 
 
+def rates(coded: CodedClip, fps: Fraction) -> dict:
+    """The intra picture's bytes, the inter-frame rate (every packet but the first, intra
+    one, over the frames after it) and the total rate (all packets over the clip)."""
+    frames = len(coded.decoded_luma)
+    bits = 8 * np.asarray(coded.packet_bytes, dtype=np.int64)
+    return {
+        "intra_bytes": int(coded.packet_bytes[0]),
+        "inter_kbit_per_s": float(bits[1:].sum()) * float(fps) / max(frames - 1, 1) / 1000,
+        "total_kbit_per_s": float(bits.sum()) * float(fps) / frames / 1000,
+    }
+
+
 def measure(
     coded: CodedClip, reference_luma: Sequence[np.ndarray], fps: Fraction, face: np.ndarray
 ) -> dict:
     """Rates and mean luma PSNR (full frame, facial area) of one coded clip."""
     frames = len(reference_luma)
-    bits = 8 * np.asarray(coded.packet_bytes, dtype=np.int64)
     full = [psnr(r, d) for r, d in zip(reference_luma, coded.decoded_luma, strict=True)]
     facial = [psnr(r, d, face) for r, d in zip(reference_luma, coded.decoded_luma, strict=True)]
     return {
-        "intra_bytes": int(coded.packet_bytes[0]),
-        "inter_kbit_per_s": float(bits[1:].sum()) * float(fps) / max(frames - 1, 1) / 1000,
-        "total_kbit_per_s": float(bits.sum()) * float(fps) / frames / 1000,
+        **rates(coded, fps),
         "psnr_db": mean_psnr(full),
         "facial_psnr_db": mean_psnr(facial),
         "encode_frames_per_second": frames / coded.encode_seconds,

@@ -1,25 +1,87 @@
-"""``make bench-real``: a clip through encode and report --reference, and its table."""
+"""``make bench-real``: a clip through encode, the yardstick and the classic codecs, its
+tables, its contact sheet and the README region made from its JSON."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 
+import pytest
+
 from benchmarks.clip import FAPCODEC
+from benchmarks.docs_figures import BEGIN, END, markdown_tables, replace_region, update_readme
 from benchmarks.real_video import clip_results, print_table
+from benchmarks.sheet import sheet_size
 
 
-def test_a_clip_goes_through_encode_and_report(gl, tmp_path, capsys):
-    clip = tmp_path / "head.y4m"
+@pytest.fixture(scope="module")
+def bench(tmp_path_factory):
+    """The bench's results on a 4-frame synthetic head and on a missing clip."""
+    tmp = tmp_path_factory.mktemp("bench")
+    clip = tmp / "head.y4m"
     synth = ["synth", "--script", "talking", "--frames", "4", "--size", "176x144"]
     subprocess.run([str(FAPCODEC), *synth, "-o", str(clip), "--quiet"], check=True)
-    work = tmp_path / "work"
+    work = tmp / "work"
     work.mkdir()
-    results = {"head": clip_results(clip, work), "broken": clip_results(tmp_path / "no.y4m", work)}
+    results = {
+        "head": clip_results(clip, work, sheets=tmp),
+        "broken": clip_results(tmp / "no.y4m", work, sheets=tmp),
+    }
+    return tmp, results
+
+
+def test_a_clip_goes_through_encode_and_the_yardstick(gl, bench, capsys):
+    _, results = bench
     head = results["head"]
     assert head["frames"] == 4 and head["held_frames"] == 0
     assert 0 < head["payload_kbit_per_s"] < head["total_kbit_per_s"]
-    assert head["facial_psnr_mean_db"] > 30.0  # the model coding itself
+    fapcodec, floor = head["fapcodec"], head["floor"]
+    assert fapcodec["facial_psnr_db"] > 30.0  # the model coding itself
+    assert fapcodec["silhouette_psnr_db"] > 30.0 and fapcodec["psnr_db"] > 30.0
+    assert floor["identical_frames"] == 1  # frame 0 is the reference's own
+    for codec, crf in (("x265", 51), ("AV1", 63)):
+        assert head[codec]["crf"] == crf
+        assert 0 < head[codec]["inter_kbit_per_s"] < head[codec]["total_kbit_per_s"]
+        assert 10 < head[codec]["facial_psnr_db"] < 99
+    x0, y0, x1, y1 = head["face_box"]
+    assert 0 <= x0 < x1 <= 352 and 0 <= y0 < y1 <= 288
     assert results["broken"]["failure"].startswith("encode: exit 2")
     print_table(results)
     table = capsys.readouterr().out
     assert "head" in table and "broken" in table and "failed" in table
+
+
+def test_the_contact_sheet_has_every_row_and_frame(gl, bench):
+    import cv2
+
+    tmp, results = bench
+    head = results["head"]
+    assert head["sheet_frames"] == [0, 1, 2, 3]
+    sheet = cv2.imread(str(tmp / head["sheet"]))
+    width, height = sheet_size(3, 4, 352, 288)  # reference, fapcodec, AV1
+    assert sheet.shape == (height, width, 3)
+
+
+def test_the_readme_region_is_rewritten_from_the_json(gl, bench, tmp_path):
+    _, results = bench
+    path = tmp_path / "real_video.json"
+    path.write_text(json.dumps(results))
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# title\n\nbefore\n{BEGIN}\n| old | table |\n{END}\nafter\n")
+    assert update_readme(path, readme)
+    text = readme.read_text()
+    assert text.startswith("# title\n\nbefore\n" + BEGIN + "\n| clip |")
+    assert text.endswith(END + "\nafter\n") and "| old |" not in text
+    assert markdown_tables(results) in text
+    head = results["head"]
+    assert f"**{head['fapcodec']['facial_psnr_db']:.1f}**" in text
+    assert "| broken | failed: encode: exit 2" in text
+    assert not update_readme(path, readme)  # a second run changes nothing
+
+
+def test_the_region_needs_its_markers_once_and_in_order():
+    text = f"a\n{BEGIN}\nold\n{END}\nb\n"
+    assert replace_region(text, "new\n") == f"a\n{BEGIN}\nnew\n{END}\nb\n"
+    for broken in (f"a\n{BEGIN}\nold\n", f"{END}\n{BEGIN}\n", f"{BEGIN}\n{BEGIN}\n{END}\n"):
+        with pytest.raises(ValueError, match="marker"):
+            replace_region(broken, "new")
