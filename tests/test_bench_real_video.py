@@ -85,3 +85,10 @@ def test_the_region_needs_its_markers_once_and_in_order():
     for broken in (f"a\n{BEGIN}\nold\n", f"{END}\n{BEGIN}\n", f"{BEGIN}\n{BEGIN}\n{END}\n"):
         with pytest.raises(ValueError, match="marker"):
             replace_region(broken, "new")
+
+
+def test_the_readme_has_the_region():
+    from benchmarks.docs_figures import README
+
+    text = README.read_text()
+    assert replace_region(text, "new").count("new") == text.count("new") + 1
