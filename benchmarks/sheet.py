@@ -70,5 +70,8 @@ def write_contact_sheet(
     """:func:`contact_sheet` written to ``path`` as a PNG."""
     import cv2
 
-    if not cv2.imwrite(str(path), contact_sheet(rows, frames, box)):
+    # the sheets are kept in the repository: the smallest lossless file
+    if not cv2.imwrite(
+        str(path), contact_sheet(rows, frames, box), [cv2.IMWRITE_PNG_COMPRESSION, 9]
+    ):
         raise OSError(f"cannot write {path}")
