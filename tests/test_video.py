@@ -704,7 +704,8 @@ def readme_clips() -> list[tuple[str, Fraction, int]]:
 def test_development_clips_conform_to_cif_at_12_5_hz() -> None:
     require_clips()
     clips = readme_clips()
-    assert len(clips) == 4
+    # the table names every clip of the directory: a row the parse missed would go untested
+    assert sorted(c[0] for c in clips) == sorted(p.name for p in CLIPS.glob("*.mp4"))
     for name, fps, frames in clips:
         video = open_video(CLIPS / name, fps=Fraction(25, 2), size=CIF)
         # as long as the source, rounded up to whole 12.5 Hz frames
