@@ -12,9 +12,11 @@ the figures exist only where a landmark detector has supplied both tracks.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 
 import numpy as np
+
+from fapcodec.landmarks import opening_tracks
 
 OPENINGS = ("mouth_opening", "eye_opening")
 
@@ -41,6 +43,13 @@ def expression_fidelity(reference, decoded) -> dict:
         "correlation": correlation,
         "mean_abs_difference": float(np.mean(np.abs(a - b))) if len(a) else None,
     }
+
+
+def opening_tracks_of_luma(lumas: Iterable[np.ndarray]) -> dict[str, np.ndarray]:
+    """The mouth and eye (both eyes' mean) opening tracks of a video given as 8-bit luma
+    pictures, from facial landmarks (NaN where no face is found)."""
+    tracks = opening_tracks(np.repeat(np.asarray(y)[..., None], 3, axis=2) for y in lumas)
+    return {"mouth_opening": tracks[:, 0], "eye_opening": tracks[:, 1:].mean(axis=1)}
 
 
 def expression_figures(

@@ -27,10 +27,14 @@ import numpy as np
 
 from benchmarks.classic import CODECS, code_clip, rates
 from benchmarks.clip import CLI_TIMEOUT_SECONDS, FAPCODEC, FPS, run_measured
+from benchmarks.expression import expression_figures, opening_tracks_of_luma
 from benchmarks.sheet import write_contact_sheet
 from benchmarks.yardstick import FLOOR, finite, measure_videos, sheet_frames
+from fapcodec.coding.statistics import stream_statistics
 from fapcodec.errors import FapcodecError, InputError
 from fapcodec.facial_area import face_box
+from fapcodec.model import load_model
+from fapcodec.pipeline.decoder import decoded_pictures, open_stream
 from fapcodec.quality import mean_psnr, psnr
 from fapcodec.video import CIF, open_video, rgb_to_yuv420
 
@@ -75,15 +79,10 @@ def clip_results(clip: Path, workdir: Path, sheets: Path = RESULTS) -> dict:
 
 def measure_clip(clip: Path, stream_path: Path, sheet: Path) -> dict:
     """The yardstick's figures of fapcodec's stream, the floor, x265 and AV1 on ``clip``."""
-    from fapcodec.decoder import decoded_pictures, read_stream_file
-
-    from fapcodec.coding.statistics import stream_statistics
-    from fapcodec.model import load_model
-
     reference = list(open_video(clip, fps=FPS, size=CIF).frames_yuv())
     lumas = [Y for Y, _, _ in reference]
     model = load_model()
-    stream = read_stream_file(stream_path, model)
+    stream = open_stream(stream_path, model)
     if stream.header.frame_count != len(lumas):
         raise InputError(
             f"the stream has {stream.header.frame_count} frames, the conformed clip {len(lumas)}"
@@ -114,11 +113,13 @@ def measure_clip(clip: Path, stream_path: Path, sheet: Path) -> dict:
     shown = sheet_frames(len(lumas))
     kept: dict[str, list[np.ndarray]] = {FAPCODEC_ROW: [], "AV1": []}
     silhouette: list[float] = []
+    fapcodec_lumas: list[np.ndarray] = []
 
     def decoded():
         pictures = decoded_pictures(stream, model)
         for t, (luma, picture) in enumerate(zip(lumas, pictures, strict=True)):
             fapcodec = rgb_to_yuv420(picture.rgb)[0]  # the luma a decoded 8-bit video carries
+            fapcodec_lumas.append(fapcodec)
             silhouette.append(psnr(luma, fapcodec, picture.face))
             videos = {FAPCODEC_ROW: fapcodec, **{k: v[t] for k, v in classic_luma.items()}}
             if t in shown:
@@ -128,6 +129,13 @@ def measure_clip(clip: Path, stream_path: Path, sheet: Path) -> dict:
 
     figures = measure_videos(lumas, decoded(), mask)
     videos = figures["videos"]
+    # every video's landmarks on its luma: the classic codecs' decoded pictures are luma only
+    reference_tracks = opening_tracks_of_luma(lumas)
+    decoded_lumas = {FAPCODEC_ROW: fapcodec_lumas, **classic_luma}
+    for name, decoded_luma in decoded_lumas.items():
+        videos[name]["expression"] = expression_figures(
+            reference_tracks, opening_tracks_of_luma(decoded_luma)
+        )
     stats = stream_statistics(stream)
     av1 = classic["AV1"]
     rate = (
@@ -236,6 +244,37 @@ def print_table(results: dict[str, dict]) -> None:
         "changed: their share of the pixels of frames >= 1; gain over floor: "
         + " / ".join(v for v in VIDEOS if v != FLOOR)
     )
+    print()
+    print_expression_table(results)
+
+
+def expression_cell(video: dict, opening: str) -> str:
+    """'correlation / mean absolute difference' of one opening track, '-' where undefined."""
+    figures = video.get("expression", {}).get(opening)
+    if figures is None:
+        return "-"
+    corr, mad = figures["correlation"], figures["mean_abs_difference"]
+    return f"{'-' if corr is None else f'{corr:.2f}'} / {'-' if mad is None else f'{mad:.3f}'}"
+
+
+def print_expression_table(results: dict[str, dict]) -> None:
+    coded = [v for v in VIDEOS if v != FLOOR]
+    print(
+        "Expression fidelity: the mouth opening (inner-lip gap over mouth width) and the eye "
+        "opening (lid gap over eye width) from face-mesh landmarks of the reference and of each "
+        "decoded video; correlation / mean absolute difference"
+    )
+    header = " ".join(f"{v + ' mouth':>15} {v + ' eyes':>15}" for v in coded)
+    print(f"{'clip':18} {header}")
+    for name, r in results.items():
+        if "failure" in r:
+            continue
+        cells = " ".join(
+            f"{expression_cell(r[v], opening):>15}"
+            for v in coded
+            for opening in ("mouth_opening", "eye_opening")
+        )
+        print(f"{name[:18]:18} {cells}")
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -46,10 +46,15 @@ def test_a_clip_goes_through_encode_and_the_yardstick(gl, bench, capsys):
         assert 10 < head[codec]["facial_psnr_db"] < 99
     x0, y0, x1, y1 = head["face_box"]
     assert 0 <= x0 < x1 <= 352 and 0 <= y0 < y1 <= 288
+    # the landmarks find the head in every frame of the reference and of each decoded video
+    for video in ("fapcodec", "x265", "AV1"):
+        expression = head[video]["expression"]
+        assert expression["mouth_opening"]["frames"] == expression["eye_opening"]["frames"] == 4
     assert results["broken"]["failure"].startswith("encode: exit 2")
     print_table(results)
     table = capsys.readouterr().out
     assert "head" in table and "broken" in table and "failed" in table
+    assert "Expression fidelity" in table
 
 
 @pytest.mark.slow
