@@ -11,9 +11,10 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(BIN)/fapcodec fetch-models
 	touch $(STAMP)
 
-.PHONY: help setup demo test bench bench-real docs-figures lint format bitstreams model
+.PHONY: help setup demo test test-fast bench bench-real docs-figures lint format bitstreams model
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
 
@@ -28,8 +29,11 @@ demo: $(STAMP) ## synthesise the talking head, encode it (a few minutes), decode
 	@echo "demo: input $(OUT)/talking.y4m (parameters $(OUT)/talking.csv), stream $(OUT)/talking.fapc,"
 	@echo "      decoded video $(OUT)/decoded.mp4 (parameters $(OUT)/decoded.csv; estimates $(OUT)/estimated.csv)"
 
-test: $(STAMP) ## run the test suite
+test: $(STAMP) ## run every test (the product's and the benchmarks')
 	$(BIN)/python -m pytest -q
+
+test-fast: $(STAMP) ## the tests not marked slow (a couple of minutes)
+	$(BIN)/python -m pytest -q -m "not slow"
 
 bench: $(STAMP) ## benchmark tables, fapcodec next to x264/x265/AV1; CLIP=video [CLIP_FRAMES=100] adds a clip
 	$(BIN)/python -m benchmarks.run $(if $(CLIP),--clip '$(CLIP)') $(if $(CLIP_FRAMES),--clip-frames $(CLIP_FRAMES))
@@ -38,7 +42,7 @@ bench: $(STAMP) ## benchmark tables, fapcodec next to x264/x265/AV1; CLIP=video 
 docs-figures: $(STAMP) ## rewrite the figure tables of README.md and docs/*.md from benchmarks/results/*.json
 	$(BIN)/python -m benchmarks.docs_figures
 
-bench-real: $(STAMP) ## every clip of ../shared/clips (or CLIPS=dir) through encode and report --reference
+bench-real: $(STAMP) ## every clip of ../shared/clips (or CLIPS=dir): fapcodec, the floor, x265, AV1 on one yardstick
 	$(BIN)/python -m benchmarks.real_video $(if $(CLIPS),--clips '$(CLIPS)')
 
 lint: $(STAMP) ## ruff check and format check

@@ -24,6 +24,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from benchmarks.real_video import FAPCODEC_ROW, FLOOR, LOWEST_RATE
 from fapcodec.synthesis import TABLE1
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -345,12 +346,85 @@ def render_speed(results: Results) -> str:
     return table(["talking head, CIF", "speed"], rows)
 
 
+# --- make bench-real's clips (real_video.json)
+
+
+def _db(value: float | None) -> str:
+    return "-" if value is None else f"{value:.1f}"
+
+
+def _gain(value: float | None) -> str:
+    return "-" if value is None else f"{value:+.1f}"
+
+
+def _clip_cell(name: str, r: dict) -> str:
+    notes = []
+    if r["held_frames"]:
+        notes.append(f"{r['held_frames']} held")
+    if r["reacquired_frames"]:
+        notes.append(f"found again in {r['reacquired_frames']}")
+    return name + (f" ({', '.join(notes)})" if notes else "")
+
+
+def real_video_tables(results: dict[str, dict]) -> str:
+    """Two markdown tables of ``real_video.json``'s figures: rates and face-box PSNR, then
+    full-frame and changed-pixel PSNR; a failed clip is one row saying why."""
+    x265, av1 = (f"{name} crf {_crf(results, name)}" for name in LOWEST_RATE)
+    first = [
+        f"| clip | frames | fapcodec payload / total kbit/s | facial dB (face box) | floor dB "
+        f"| {x265}: dB @ inter / total kbit/s | {av1}: dB @ inter / total kbit/s "
+        "| silhouette dB |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    second = [
+        "| clip | full frame dB: fapcodec / floor / x265 / AV1 | changed pixels "
+        "| at them, dB: fapcodec / floor / x265 / AV1 | gain over floor: fapcodec / x265 / AV1 |",
+        "|---|---|---|---|---|",
+    ]
+    videos = (FAPCODEC_ROW, FLOOR, *LOWEST_RATE)
+    for name, r in results.items():
+        if "failure" in r:
+            first.append(f"| {name} | failed: {r['failure']} | | | | | | |")
+            continue
+        f = r[FAPCODEC_ROW]
+        classic = [
+            f"{_db(r[c]['facial_psnr_db'])} @ {r[c]['inter_kbit_per_s']:.2f} / "
+            f"{r[c]['total_kbit_per_s']:.2f}"
+            for c in LOWEST_RATE
+        ]
+        first.append(
+            f"| {_clip_cell(name, r)} | {r['frames']} | {r['payload_kbit_per_s']:.3f} / "
+            f"{r['total_kbit_per_s']:.2f} | **{_db(f['facial_psnr_db'])}** | "
+            f"{_db(r[FLOOR]['facial_psnr_db'])} | {classic[0]} | {classic[1]} | "
+            f"{_db(f['silhouette_psnr_db'])} |"
+        )
+        share = r["changed_pixel_share"]
+        second.append(
+            f"| {name} | {' / '.join(_db(r[v]['psnr_db']) for v in videos)} | "
+            f"{'-' if share is None else f'{100 * share:.1f} %'} | "
+            f"{' / '.join(_db(r[v]['changed_psnr_db']) for v in videos)} | "
+            + " / ".join(_gain(r[v]["changed_gain_over_floor_db"]) for v in videos if v != FLOOR)
+            + " |"
+        )
+    return "\n".join([*first, "", *second]) + "\n"
+
+
+def _crf(results: dict[str, dict], name: str) -> str:
+    crfs = sorted({r[name]["crf"] for r in results.values() if "failure" not in r})
+    return "/".join(str(c) for c in crfs) or "?"
+
+
+def render_real_video(results: Results) -> str:
+    return real_video_tables(results["real_video.json"])
+
+
 RENDERERS: dict[str, Renderer] = {
     "summary": render_summary,
     "comparison": render_comparison,
     "speed": render_speed,
     "analysis": render_analysis,
     "coding": render_coding,
+    "real_video": render_real_video,
 }
 
 

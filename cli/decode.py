@@ -12,7 +12,7 @@ from fapcodec.errors import InputError
 from fapcodec.fileio import atomic_output, check_outputs
 from fapcodec.model import load_model
 from fapcodec.params import parameter_csv_text
-from fapcodec.pipeline.decoder import read_stream_file, render_decoded
+from fapcodec.pipeline.decoder import open_stream, render_decoded
 
 from .common import OutputPath, echo_damage, frames_phrase, model_option, progress_bar, quiet_option
 
@@ -51,7 +51,7 @@ def decode(stream_path: Path, output, faps_path, model_path, quiet):
         raise InputError("nothing to write: give -o VIDEO and/or --faps CSV")
     check_outputs([output, faps_path], [stream_path])
     model = load_model(model_path)
-    stream = read_stream_file(stream_path, model)
+    stream = open_stream(stream_path, model)
     echo_damage(stream)
     header = stream.header
     with contextlib.ExitStack() as outputs:

@@ -8,7 +8,6 @@ from pathlib import Path
 
 import click
 
-from fapcodec.coding import read_stream
 from fapcodec.coding.statistics import stream_statistics
 from fapcodec.errors import InputError
 from fapcodec.fapfile import read_parameter_sequence
@@ -176,7 +175,7 @@ def encode(
         stream_tmp.write_bytes(result.stream.data)
         if faps_tmp is not None:
             faps_tmp.write_text(parameter_csv_text(model.layout, result.values))
-    stats = stream_statistics(read_stream(result.stream.data))
+    stats = stream_statistics(result.stream)
     if result.over_cap:
         click.echo(
             f"fapcodec: warning: the FAP payload {stats['payload_kbit_per_s']:.3f} kbit/s is "

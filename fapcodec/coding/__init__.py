@@ -5,6 +5,8 @@ codec, so parsing a stream never needs GL. docs/FORMAT.md is the normative descr
 what is written here.
 """
 
+from fapcodec.coding.accounting import StreamStatistics
+from fapcodec.coding.header import StreamHeader
 from fapcodec.coding.quantiser import (
     PREDICT_LINEAR,
     PREDICT_PREVIOUS,
@@ -15,12 +17,12 @@ from fapcodec.coding.quantiser import (
     step_micro,
     to_micro,
 )
+from fapcodec.coding.segments import Damage
 from fapcodec.coding.stream import (
-    Damage,
     DecodedStream,
     EncodedStream,
-    StreamHeader,
     read_stream,
+    read_stream_file,
     write_stream,
 )
 
@@ -33,9 +35,11 @@ __all__ = [
     "DecodedStream",
     "EncodedStream",
     "StreamHeader",
+    "StreamStatistics",
     "from_micro",
     "parameter_id",
     "read_stream",
+    "read_stream_file",
     "step_micro",
     "to_micro",
     "write_stream",

@@ -14,10 +14,10 @@ import dataclasses
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import TYPE_CHECKING
 
 import numpy as np
 
+from fapcodec.analysis.estimator import FrameEstimator, FrameReport
 from fapcodec.analysis.first_frame import (
     INIT_POINTS_HINT,
     FacePoints,
@@ -27,36 +27,31 @@ from fapcodec.analysis.first_frame import (
 )
 from fapcodec.analysis.pyramid import check_analysable, levels_for_face
 from fapcodec.analysis.reacquire import Reacquirer
+from fapcodec.analysis.sequence import track
+from fapcodec.analysis.settings import REAL_VIDEO_SETTINGS, AnalysisSettings
 from fapcodec.camera import Camera
-from fapcodec.coding import (
-    EncodedStream,
-    StreamHeader,
-    from_micro,
-    read_stream,
-    to_micro,
-    write_stream,
-)
+from fapcodec.coding import EncodedStream, StreamHeader, to_micro, write_stream
 from fapcodec.coding.allocation import allocate, target_mse
+from fapcodec.coding.header import MAX_REFRESH_INTERVAL, check_header
 from fapcodec.coding.integrity import DEFAULT_CHECK_BITS
-from fapcodec.coding.intra import IntraPicture
-from fapcodec.coding.quantiser import layout_columns
-from fapcodec.coding.stream import MAX_REFRESH_INTERVAL, check_header
+from fapcodec.coding.intra import IntraPicture, mapping_offsets
+from fapcodec.coding.quantiser import layout_columns, parameter_id
+from fapcodec.coding.statistics import stream_statistics
 from fapcodec.errors import InputError
 from fapcodec.model import HeadModel
 from fapcodec.model.shape import Shape
+from fapcodec.pipeline.sensitivity import image_sensitivity
 from fapcodec.quality import psnr
 from fapcodec.render.appearance import Photo, photographed_scene
+from fapcodec.render.renderer import Renderer
 from fapcodec.scene import Scene
 from fapcodec.video import Video
 from fapcodec.video.colour import rgb_to_luma
 from fapcodec.video.still import DEFAULT_INTRA_CRF, decode_picture, encode_picture
 
-if TYPE_CHECKING:  # the tracker imports GL, loaded only once there is work
-    from fapcodec.analysis.tracker import AnalysisSettings, FrameReport
-
-# Its rate and decoded PSNR on the talking head: docs/FORMAT.md, "Rate and quality". The
-# same for a real face, although the analysis matches it far less closely: its error does
-# not hide the quantiser's, and a coarser setting costs facial PSNR (`make bench-real`)
+# The PSNR the quantisation error alone may leave (docs/FORMAT.md, "Rate and quality",
+# gives the rate it costs). The same for a real face, although the analysis matches it far
+# less closely: the analysis' error adds to the quantiser's rather than hiding it
 DEFAULT_QUALITY_DB = 44.0
 DEFAULT_REFRESH_SECONDS = 2.0
 # A real video's FAP payload is capped at this (the paper's 0.57 kbit/s, rounded down)
@@ -95,8 +90,6 @@ class AnalysisStart:
     @property
     def settings(self) -> AnalysisSettings:
         """The analysis settings that suit the video: tuned for real faces with a photo."""
-        from fapcodec.analysis.tracker import REAL_VIDEO_SETTINGS, AnalysisSettings
-
         if self.photo is None:
             return AnalysisSettings()
         if self.fit is None:
@@ -158,9 +151,8 @@ def start_analysis(
 
 def shows_model(scene: Scene, params: np.ndarray, rgb: np.ndarray) -> bool:
     """Whether ``rgb`` shows the generic head itself at ``params`` (a synthetic video)."""
-    from fapcodec.render.renderer import Renderer
-
-    frame = Renderer(scene.model, scene.camera).render(scene.vertices(params))
+    with Renderer(scene.model, scene.camera) as renderer:
+        frame = renderer.render(scene.vertices(params))
     similarity = psnr(rgb_to_luma(frame.colour_uint8()), rgb_to_luma(rgb), frame.silhouette)
     return bool(similarity >= SHOWS_MODEL_DB)
 
@@ -177,9 +169,7 @@ def analyse(
     In a real video frame 0 is the intra picture itself, mapped onto the model at
     ``start.initial``: it is not estimated (the estimate could only move away from the
     mapping it defines)."""
-    from fapcodec.analysis.tracker import FrameReport, Tracker, track
-
-    tracker = Tracker(start.scene, settings or start.settings, start.photo, start.backdrop)
+    tracker = FrameEstimator(start.scene, settings or start.settings, start.photo, start.backdrop)
     frames = iter(frames_luma)
     if start.photo is None:
         return track(tracker, frames, start.initial, progress=progress)
@@ -219,8 +209,6 @@ def encode_parameters(
     _check_codable(scene, values)
     header = stream_header(scene, fps, len(values), settings)  # refuse before the work
     if sensitivity is None:
-        from fapcodec.pipeline.sensitivity import image_sensitivity
-
         sensitivity = image_sensitivity(scene, values)
     layout = scene.layout
     if light is not None:
@@ -230,11 +218,8 @@ def encode_parameters(
         layout = layout.with_light()
         values = np.hstack([values, light])
         sensitivity = np.concatenate([sensitivity, _light_sensitivity(scene, values, intra)])
-    # with an intra picture, what is coded is the offset from its mapping (docs/FORMAT.md)
     micro = to_micro(values)
-    if intra is not None:
-        micro -= intra.mapping_micro(layout)
-    offsets = from_micro(micro)
+    offsets = mapping_offsets(micro, [parameter_id(c) for c in layout.columns], intra)
     quality = settings.quality_db
     while True:
         mse = target_mse(quality)
@@ -255,20 +240,15 @@ def _light_sensitivity(scene: Scene, values: np.ndarray, intra: IntraPicture | N
     if intra is not None:
         rgb = decode_picture(intra.picture, camera.width, camera.height)
     else:
-        from fapcodec.render.renderer import Renderer
-
-        rgb = Renderer(scene.model, camera).render_colour(
-            scene.vertices(values[0, : len(scene.layout)])
-        )
+        with Renderer(scene.model, camera) as renderer:
+            rgb = renderer.render_colour(scene.vertices(values[0, : len(scene.layout)]))
     luma = rgb_to_luma(rgb).astype(np.float64)
     return np.array([float(np.mean(luma**2)), 1.0])
 
 
 def payload_kbit_per_s(stream: EncodedStream) -> float:
     """The FAP payload of a stream written by this encoder (as ``fapcodec info`` counts it)."""
-    from fapcodec.coding.statistics import stream_statistics
-
-    return stream_statistics(read_stream(stream.data))["payload_kbit_per_s"]
+    return stream_statistics(stream)["payload_kbit_per_s"]
 
 
 def stream_header(

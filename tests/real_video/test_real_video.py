@@ -212,7 +212,7 @@ def test_the_intra_chunk_travels_in_the_stream(model):
     micro = np.zeros((3, 0), np.int64)
     stream = write_stream(header((), 3, model=model), micro, intra)
     decoded = read_stream(stream.data)
-    assert decoded.minor_version == 1 and decoded.intra == intra
+    assert decoded.statistics.minor_version == 1 and decoded.intra == intra
     assert Shape(decoded.intra.shape_values()) == shape
     assert np.array_equal(decoded.intra.mapping_values(model.layout), mapping)
     assert read_stream(write_stream(header((), 3, model=model), micro).data).intra is None
@@ -259,10 +259,14 @@ def test_the_photo_reproduces_frame_0_and_shows_what_covered_the_unseen(gl, mode
 # --- tracking that survives real video -----------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_brightness_ramp_is_not_read_as_motion(gl, model):
     """Luma gains 12 % and 6 levels over 5 frames of a still head: with the illumination
     unknowns the FAPs stay put; without them the same frames move them."""
-    from fapcodec.analysis.tracker import AnalysisSettings, Tracker, synthetic_luma, track
+    from fapcodec.analysis.estimator import FrameEstimator
+    from fapcodec.analysis.sequence import track
+    from fapcodec.analysis.settings import AnalysisSettings
+    from fapcodec.analysis.synthetic import synthetic_luma
     from fapcodec.render.renderer import Renderer
 
     scene = Scene(model, Camera.for_size(*SMALL))
@@ -271,13 +275,14 @@ def test_a_brightness_ramp_is_not_read_as_motion(gl, model):
     )
     frames = [np.clip(still * (1 + 0.03 * k) + 1.5 * k, 0, 255) for k in range(5)]
     start = model.layout.zeros()
-    compensated, reports = track(Tracker(scene), frames, start)
+    compensated, reports = track(FrameEstimator(scene), frames, start)
     assert reports[-1].gain == pytest.approx(1.12, abs=0.01)
     assert np.max(np.abs(compensated[:, 3:])) < 0.01
-    fooled, _ = track(Tracker(scene, AnalysisSettings(illumination=False)), frames, start)
+    fooled, _ = track(FrameEstimator(scene, AnalysisSettings(illumination=False)), frames, start)
     assert np.max(np.abs(fooled[:, 3:])) > 5 * max(np.max(np.abs(compensated[:, 3:])), 0.002)
 
 
+@pytest.mark.slow
 def test_a_brightness_ramp_is_coded_and_decoded(gl, cif_render, model, tmp_path):
     """A still head whose light fades by 20 % over 6 frames: the stream carries the light
     (version 1.2) and the decoded video fades with it, where without the light every frame
@@ -291,7 +296,7 @@ def test_a_brightness_ramp_is_coded_and_decoded(gl, cif_render, model, tmp_path)
     _write_clip(clip, [lit(still, g, 0.0) for g in gains])
     assert_ok(run("encode", clip, "-o", stream, "-q"))
     coded = read_stream(stream.read_bytes())
-    assert coded.minor_version == 2
+    assert coded.statistics.minor_version == 2
     np.testing.assert_allclose(coded.light()[:, 0], gains, atol=0.01)
     csv_path = tmp_path / "out.csv"
     assert_ok(run("decode", stream, "-o", decoded, "--faps", csv_path, "-q"))
@@ -305,8 +310,11 @@ def test_a_brightness_ramp_is_coded_and_decoded(gl, cif_render, model, tmp_path)
     assert psnr(rgb_to_luma(lit(still, gains[-1], 0.0)), unlit) < 25.0  # what it would be
 
 
+@pytest.mark.slow
 def test_a_frame_hidden_by_an_occluder_is_held_and_tracking_recovers(gl, model):
-    from fapcodec.analysis.tracker import Tracker, synthetic_luma, track
+    from fapcodec.analysis.estimator import FrameEstimator
+    from fapcodec.analysis.sequence import track
+    from fapcodec.analysis.synthetic import synthetic_luma
     from fapcodec.render.renderer import Renderer
 
     scene = Scene(model, Camera.for_size(*SMALL))
@@ -317,7 +325,7 @@ def test_a_frame_hidden_by_an_occluder_is_held_and_tracking_recovers(gl, model):
     occluded = frames[3].copy()
     occluded[30:110, 50:130] = np.random.default_rng(3).uniform(16, 235, (80, 80))  # a "hand"
     frames[3] = occluded
-    values, reports = track(Tracker(scene), frames, truth[0])
+    values, reports = track(FrameEstimator(scene), frames, truth[0])
     assert [bool(r.gave_up) for r in reports] == [False, False, False, True, False, False]
     assert np.array_equal(values[3], values[2])
     # two frames later: within 0.1 mm and 2.5 % of each FAP's range (measured: 0.09 mm
@@ -343,11 +351,14 @@ def test_the_head_placed_on_detected_points_takes_their_pose(model):
     assert reacquirer.lost(points, reference) and not reacquirer.lost(points, placed)
 
 
+@pytest.mark.slow
 def test_a_lost_track_is_found_again_by_the_face_detector(gl, model):
     """The estimate starts a head's width off the face, which the coarse-to-fine steps do
     not bridge; with the face detector's restart the frame's estimate is the truth."""
+    from fapcodec.analysis.estimator import FrameEstimator
     from fapcodec.analysis.reacquire import Reacquirer
-    from fapcodec.analysis.tracker import Tracker, synthetic_luma, track
+    from fapcodec.analysis.sequence import track
+    from fapcodec.analysis.synthetic import synthetic_luma
     from fapcodec.render.renderer import Renderer
 
     layout = model.layout
@@ -356,10 +367,10 @@ def test_a_lost_track_is_found_again_by_the_face_detector(gl, model):
     truth = params_with(layout, tx=15.0, ty=5.0, fap3=0.05)
     frames = [synthetic_luma(renderer.render(scene.vertices(truth)))] * 2
     lost = params_with(layout, tx=-85.0)
-    values, _ = track(Tracker(scene), frames, lost)
+    values, _ = track(FrameEstimator(scene), frames, lost)
     assert np.abs(values[-1, 0] - truth[0]) > 20.0  # what the restart is for
     reacquirer = Reacquirer(scene, layout.zeros())
-    values, reports = track(Tracker(scene), frames, lost, reacquirer=reacquirer)
+    values, reports = track(FrameEstimator(scene), frames, lost, reacquirer=reacquirer)
     assert reports[0].reacquired and not reports[1].reacquired
     assert not any(r.gave_up for r in reports)
     # measured: 0.011 mm, 0.8 % of a FAP's range at worst (without the restart: 95 mm off)
@@ -367,10 +378,13 @@ def test_a_lost_track_is_found_again_by_the_face_detector(gl, model):
     assert error[:, :3].max() < 0.2 and error[:, 3:].max() < 0.03, error
 
 
+@pytest.mark.slow
 def test_a_restart_that_fits_no_better_leaves_the_track_as_it_was(gl, model):
     """A detector that always disagrees, with a pose far off: every frame is estimated
     twice, and the first estimates, their light and their reports stay."""
-    from fapcodec.analysis.tracker import Tracker, synthetic_luma, track
+    from fapcodec.analysis.estimator import FrameEstimator
+    from fapcodec.analysis.sequence import track
+    from fapcodec.analysis.synthetic import synthetic_luma
     from fapcodec.render.renderer import Renderer
 
     layout = model.layout
@@ -386,13 +400,13 @@ def test_a_restart_that_fits_no_better_leaves_the_track_as_it_was(gl, model):
             self.restarts += 1
             return params_with(layout, tx=60.0, ty=-40.0)
 
-    plain_tracker, tracker = Tracker(scene), Tracker(scene)
-    plain, _ = track(plain_tracker, frames, truth[0])
+    plain_tracker, tracker = FrameEstimator(scene), FrameEstimator(scene)
+    plain, plain_reports = track(plain_tracker, frames, truth[0])
     far_off = FarOff()
     values, reports = track(tracker, frames, truth[0], reacquirer=far_off)
     assert far_off.restarts == 3 and not any(r.reacquired or r.gave_up for r in reports)
     assert np.array_equal(values, plain)
-    assert np.array_equal(tracker.light, plain_tracker.light)
+    assert [(r.gain, r.offset) for r in reports] == [(r.gain, r.offset) for r in plain_reports]
 
 
 def test_eyes_placed_by_the_face_box_do_not_restart_a_track(gl, model, cif_render):
@@ -409,10 +423,13 @@ def test_eyes_placed_by_the_face_box_do_not_restart_a_track(gl, model, cif_rende
     assert reacquirer.restart(closed, far_off) is None
 
 
+@pytest.mark.slow
 def test_a_head_that_partly_leaves_the_picture_is_tracked_out_and_back(gl, model):
     """The head slides until only 36 % of it is in view, then comes back, the jaw moving:
     no frame is given up and the estimates stay on the truth."""
-    from fapcodec.analysis.tracker import Tracker, synthetic_luma, track
+    from fapcodec.analysis.estimator import FrameEstimator
+    from fapcodec.analysis.sequence import track
+    from fapcodec.analysis.synthetic import synthetic_luma
     from fapcodec.render.renderer import Renderer
 
     centred = Camera.for_size(*SMALL)
@@ -431,7 +448,7 @@ def test_a_head_that_partly_leaves_the_picture_is_tracked_out_and_back(gl, model
         for f, p in zip(rendered, truth, strict=True)
     ]
     assert min(in_view) < 0.4 and max(in_view) > 0.9
-    values, reports = track(Tracker(scene), [synthetic_luma(f) for f in rendered], truth[0])
+    values, reports = track(FrameEstimator(scene), [synthetic_luma(f) for f in rendered], truth[0])
     assert not any(r.gave_up for r in reports)
     # measured: 0.09 mm (depth), 5.1 % of a FAP's range at worst
     error = np.abs(values - np.array(truth))
@@ -448,6 +465,7 @@ def _write_clip(path, frames, fps=Fraction(25, 2)):
             writer.write(frame)
 
 
+@pytest.mark.slow
 def test_a_face_is_fitted_coded_once_and_decoded(gl, model, cif_render, tmp_path):
     """Encoding the generic head as if it were a person (--texture video): frame 0 is the
     intra picture, the decoded video reproduces it, and a one-frame clip codes just it."""
@@ -485,6 +503,7 @@ def test_no_face_found_names_the_option_that_helps(gl, tmp_path):
     assert not (tmp_path / "x.fapc").exists()
 
 
+@pytest.mark.slow
 def test_a_development_clip_codes_at_a_low_rate(gl, tmp_path):
     """The first 0.4 s of a real talking head at CIF 12.5 Hz: the person is found, coded
     and decoded; the facial area (inside the model's silhouette) keeps its likeness."""
@@ -506,13 +525,14 @@ def test_a_development_clip_codes_at_a_low_rate(gl, tmp_path):
 def test_the_person_conformance_stream_carries_the_person():
     from pathlib import Path
 
-    stream = read_stream((Path(__file__).parents[1] / "bitstreams" / "person.fapc").read_bytes())
-    assert stream.minor_version == 1 and stream.intra is not None
+    stream = read_stream((Path(__file__).parents[2] / "bitstreams" / "person.fapc").read_bytes())
+    assert stream.statistics.minor_version == 1 and stream.intra is not None
     camera = stream.header.camera
     picture = decode_picture(stream.intra.picture, camera.width, camera.height)
     assert picture.shape == (camera.height, camera.width, 3) and picture.std() > 10
 
 
+@pytest.mark.slow
 def test_a_payload_cap_lowers_the_quality_until_the_stream_fits(gl, model):
     from fapcodec.pipeline.encoder import EncoderSettings, encode_parameters, payload_kbit_per_s
     from fapcodec.synthesis import talking
