@@ -121,3 +121,13 @@ def test_the_stages_form_no_cycle():
 
     for stage in BUILDS_ON:
         visit(stage, ())
+
+
+def test_the_structure_document_names_every_module():
+    root = PACKAGE.parent
+    text = (root / "docs" / "STRUCTURE.md").read_text()
+    sources = [*PACKAGE.rglob("*.py"), *(root / "cli").glob("*.py")]
+    sources += (root / "benchmarks").glob("*.py")
+    named = {str(p.relative_to(root)) for p in sources if p.name != "__init__.py"}
+    missing = sorted(n for n in named if f"`{n}`" not in text)
+    assert not missing, f"docs/STRUCTURE.md has no line for {missing}"
