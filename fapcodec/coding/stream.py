@@ -16,7 +16,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from fapcodec.coding.accounting import StreamStatistics, tally
+from fapcodec.coding.accounting import PacketRecord, StreamStatistics, tally
 from fapcodec.coding.container import (
     INTRA_MINOR_VERSION,
     LIGHT_MINOR_VERSION,
@@ -133,17 +133,10 @@ def write_stream(
         None if intra is None else pack_intra(intra),
         packets,
     )
-    statistics = tally(
-        records,
-        header.frame_count,
-        len(header.coded),
-        code.lengths,
-        file_bytes=len(data),
-        packet_bytes=len(packets),
-        minor_version=minor,
+    micro, statistics = _values_and_statistics(
+        header, code, indices, records, len(data), len(packets), minor
     )
-    steps = np.array([c.step for c in header.coded], dtype=np.int64)
-    return EncodedStream(header, indices * steps, statistics, intra, data)
+    return EncodedStream(header, micro, statistics, intra, data)
 
 
 def read_stream_file(path: Path | str) -> DecodedStream:
@@ -168,18 +161,43 @@ def read_stream(data: bytes) -> DecodedStream:
     intra = None if container.intra is None else unpack_intra(container.intra)
     header, code, first, table = parse_head(container.head, len(container.packets), container.minor)
     indices, damage, records = decode_packets(header, code, first, table, container.packets)
+    micro, statistics = _values_and_statistics(
+        header,
+        code,
+        indices,
+        records,
+        len(data),
+        len(container.packets),
+        container.minor,
+        container.skipped,
+    )
+    return DecodedStream(header, micro, statistics, intra, damage)
+
+
+def _values_and_statistics(
+    header: StreamHeader,
+    code: HuffmanCode,
+    indices: np.ndarray,
+    records: Sequence[PacketRecord],
+    file_bytes: int,
+    packet_bytes: int,
+    minor_version: int,
+    skipped_chunks: Sequence[str] = (),
+) -> tuple[np.ndarray, StreamStatistics]:
+    """The values (micro-units) of the quantiser ``indices`` and the statistics of the
+    packets' ``records``."""
     statistics = tally(
         records,
         header.frame_count,
         len(header.coded),
         code.lengths,
-        file_bytes=len(data),
-        packet_bytes=len(container.packets),
-        minor_version=container.minor,
-        skipped_chunks=container.skipped,
+        file_bytes=file_bytes,
+        packet_bytes=packet_bytes,
+        minor_version=minor_version,
+        skipped_chunks=skipped_chunks,
     )
     steps = np.array([c.step for c in header.coded], dtype=np.int64)
-    return DecodedStream(header, indices * steps, statistics, intra, damage)
+    return indices * steps, statistics
 
 
 def _codes_light(coded: Sequence[CodedParameter]) -> bool:
