@@ -2,8 +2,8 @@
 decoded quality against a reference video, and the one-page plot.
 
 The figures themselves come from ``fapcodec.coding.statistics`` (no GL). Only
-:func:`reference_quality` renders (through ``fapcodec.pipeline.decoder.decoded_pictures``), and only
-:func:`write_plot` imports matplotlib, each when called.
+:func:`reference_quality` renders (through ``fapcodec.pipeline.decoder.decoded_pictures``),
+and only :func:`write_plot` needs matplotlib, imported when it is called.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from fapcodec.errors import InputError
 from fapcodec.facial_area import face_box
 from fapcodec.model import HeadModel
 from fapcodec.params import PARAMETER_TABLE
+from fapcodec.pipeline.decoder import decoded_pictures
 from fapcodec.quality import differing, identical_count, mean_psnr, psnr
 from fapcodec.video import Video, rgb_to_yuv420
 
@@ -56,8 +57,6 @@ def reference_quality(
     head model's silhouette (a region the decoder chose, so not for comparisons), with
     their means over the frames (a frame without silhouette has none and is left out of
     that mean). JSON-ready."""
-    # here, not at the top: ``info`` shows a stream without loading the renderer's code
-    from fapcodec.pipeline.decoder import decoded_pictures
 
     check_reference(stream, reference)
     full, face, boxed = [], [], []
@@ -264,6 +263,7 @@ def _db(value: float | None) -> str:
 def write_plot(path: Path | str, report: dict, title: str) -> None:
     """One PNG: bits per frame, PSNR per frame with lines at the means (when ``report`` has
     a ``quality``), and the decoded tracks of the most active FAPs."""
+    # here, not at the top: matplotlib loads when a plot is drawn, not for every command
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 

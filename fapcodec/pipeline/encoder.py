@@ -59,7 +59,9 @@ REAL_VIDEO_MAX_PAYLOAD = 0.5
 QUALITY_STEP_DB, MIN_QUALITY_DB = 1.0, 20.0
 TEXTURES = ("auto", "model", "video")
 # frame 0 this close to the generic head's render (luma PSNR inside its silhouette) is a
-# synthetic video of the model itself; a real face scores below 20 dB
+# synthetic video of the model itself: such a frame differs from the render only by the
+# fit's small error, while any real face's shape, skin and light differ from the generic
+# head's across the whole silhouette
 SHOWS_MODEL_DB = 30.0
 
 

@@ -12,7 +12,7 @@ INSTALL_HINT = "install EGL and Mesa (on Debian: apt install libegl1 libgl1-mesa
 @functools.lru_cache(maxsize=1)
 def gl_context():
     """A standalone OpenGL 3.3 context, created once per process."""
-    try:
+    try:  # here, not at the top: a missing moderngl is a RenderError, not a traceback
         import moderngl
     except ImportError as exc:
         raise RenderError(f"moderngl is not importable ({exc}); reinstall fapcodec") from None

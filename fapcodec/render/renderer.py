@@ -98,8 +98,6 @@ class Renderer:
         photo: Photo | None = None,
         backdrop: np.ndarray | None = None,
     ):
-        import moderngl
-
         self.model = model
         self.camera = camera
         self.background = tuple(background)
@@ -110,6 +108,10 @@ class Renderer:
             self._backdrop = np.asarray(backdrop, np.float32)
         self.triangles = model.basis.triangles
         ctx = gl_context()
+        # here, not at the top: every command imports this module, and gl_context() has
+        # turned a missing moderngl into a one-line RenderError by now
+        import moderngl
+
         self._ctx = ctx
         # The photo carries the camera's own antialiasing; multisampling it again blurs the
         # person's texture, so only the model's own colour is antialiased
@@ -268,7 +270,7 @@ class Renderer:
         self._positions.write(v[self.triangles.reshape(-1)].tobytes())
 
     def _draw(self, framebuffer, view: str, clear=(0.0, 0.0, 0.0)) -> None:
-        import moderngl
+        import moderngl  # loaded by __init__ already; local for the reason given there
 
         ctx = self._ctx
         intrinsics, size = self._views[view]
@@ -298,9 +300,9 @@ class Renderer:
         w, h, k = self.camera.width, self.camera.height, self._supersampling
         if self._samples:
             self._ctx.copy_framebuffer(self._colour_resolved, self._colour_drawn)
-            # 8 bits a sample: read as such and summed exactly over each k x k block, by
-            # slices (read as floats and summed in floats, the colour took 24.6 instead of
-            # 22.8 ms at CIF, `python -m benchmarks.draws`)
+            # 8 bits a sample: read as such and summed exactly in 16 bits over each k x k
+            # block, by slices; a quarter of the bytes of a float read, and the sum is exact
+            # (`python -m benchmarks.draws` times it)
             drawn = np.frombuffer(self._colour_resolved.read(components=4, dtype="f1"), np.uint8)
             drawn = drawn.reshape(h * k, w * k, 4)[::-1]
             total = drawn[::k, ::k].astype(np.uint16)
