@@ -2,14 +2,14 @@
 
 ``python -m benchmarks.sweep --frames 30 gradient_smoothing=0.6 gradient_smoothing=0.8``:
 each argument is one run with those fields of ``AnalysisSettings`` changed (several
-separated by commas: ``luma_noise=1,max_iterations=8``; none: the defaults). The figures
-the code's comments quote for its settings come from here.
+separated by commas: ``luma_noise=1,max_iterations=8``; none: the defaults). The code's
+comments point here for the choice of its settings.
 
 Tracking a sequence is sensitive to rounding: two runs of the same code whose floating-
 point sums differ in the last bits (a different memory layout, another import order) part
-at some frame where a step is accepted in one and undone in the other, and 40 talking
-frames then measured 64.0 against 62.7 dB median and 0.61 against 1.15 % mean FAP error.
-The "from truth" columns therefore also estimate frames 1, 1 + ``--every``, ... of 100
+at some frame where a step is accepted in one and undone in the other, and their figures
+then differ by more than most settings change them. The "from truth" columns therefore
+also estimate frames 1, 1 + ``--every``, ... of 100
 alone, each from the previous frame's true parameters: without a trajectory to part,
 settings compare on what one frame's analysis does.
 """

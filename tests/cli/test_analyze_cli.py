@@ -54,7 +54,8 @@ def test_analyze_writes_one_row_per_frame(gl_checked, model, clip, truth, tmp_pa
     assert header == ["frame", *model.layout.columns]
     values = read_parameter_csv(out, model.layout)
     assert values.shape == (FRAMES, len(model.layout))
-    # the clip barely moves (0.2 mm, 0.004 of a FAP); measured errors 0.01 mm and 0.002
+    # the clip barely moves (0.2 mm, 0.004 of a FAP): the tolerances are tight enough to
+    # tell an estimate from the neutral start
     np.testing.assert_allclose(values[:, :3], truth[:, :3], atol=0.1)
     np.testing.assert_allclose(values[:, 3:], truth[:, 3:], atol=0.02)
 
@@ -88,7 +89,7 @@ def test_init_csv_gives_the_first_start(gl_checked, model, clip, truth, tmp_path
     assert_ok(run(clip, "--faps", out, "--init", init, "--levels", "2"))
     values = read_parameter_csv(out, model.layout)
     assert values.shape == (FRAMES, len(model.layout))
-    # frame 0 starts 1 mm off and still converges to the truth; measured 0.0004 mm
+    # frame 0 starts 1 mm off and still converges to the truth
     assert abs(values[0, 0] - truth[0, 0]) < 0.1
 
 
@@ -104,7 +105,7 @@ def test_init_row_is_where_the_estimate_starts(gl_checked, model, clip, truth, t
     assert np.all(values[:, layout.fap_index(31)] == 0.05)  # the second init row is unused
     others = [k for k, c in enumerate(layout.columns) if c not in (*GLOBAL_COLUMNS, "fap31")]
     assert not values[:, others].any()
-    assert abs(values[0, 0] - truth[0, 0]) < 0.1  # measured 0.012 mm despite the brow offset
+    assert abs(values[0, 0] - truth[0, 0]) < 0.1  # despite the brow offset
 
 
 def test_malformed_init_csv_is_a_user_error(gl_checked, clip, tmp_path):

@@ -285,8 +285,8 @@ def test_an_mpeg4_fap_file_is_coded_like_its_csv(gl_checked, model, csv_stream, 
     assert_ok(run("encode", fap, "--size", "176x144", "-o", from_fap))  # at the file's 25 Hz
     streams = [read_stream(p.read_bytes()) for p in (from_csv, from_fap)]
     assert streams[0].header.fps == streams[1].header.fps == 25
-    # the .fap file has no head translation; each stream quantises with its own steps
-    # (measured differences up to 0.04)
+    # the .fap file has no head translation; each stream quantises with its own steps,
+    # so the values differ by up to a step
     csv_values, fap_values = (s.values(model.layout)[:, 3:] for s in streams)
     np.testing.assert_allclose(fap_values, csv_values, atol=0.06)
 

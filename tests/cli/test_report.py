@@ -155,7 +155,7 @@ def test_the_report_is_consistent_with_the_stream(is_damaged):
         if f % refresh and not any(d.first <= f <= d.last for d in stream.damage)
     ]
     checks = stream.header.check_bits * len(intact)
-    assert bits[intact].sum() == codeword + escapes + checks  # measured against derived
+    assert bits[intact].sum() == codeword + escapes + checks  # counted against derived
 
     histogram = report["symbol_histogram"]
     assert sum(s["count"] for s in histogram) == report["symbols"]

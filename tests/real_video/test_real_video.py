@@ -145,7 +145,8 @@ def test_closed_eyes_in_frame_0_are_placed_from_the_face_box(gl, model, cif_rend
     points = detect_face_points(cif_render(truth))
     assert points is not None and points.source == "face box"
     true_eyes = np.array(_projected_points(model, Camera.for_size(352, 288), truth).eyes)
-    # measured: 4.8 px from the pupils; the fit's eyes 2.6 px (the box's edges pull too)
+    # a face box only roughly places the pupils; the fit's eyes come closer (the box's
+    # edges pull on them too)
     assert np.max(np.abs(np.array(points.eyes) - true_eyes)) < 6.0
     fit = fit_first_frame(model, 352, 288, points)
     fitted = _projected_points(adapt_model(model, fit.shape), fit.camera, fit.params)
@@ -155,8 +156,8 @@ def test_closed_eyes_in_frame_0_are_placed_from_the_face_box(gl, model, cif_rend
 @pytest.mark.parametrize("clip", ["woman_glasses_524", "man_webcam_844", "vtc1nw_320x262"])
 def test_detected_eyes_do_not_depend_on_the_face_being_mirrored(clip):
     """Frame 0 of a development clip and its mirror image: the mirror's eyes are the
-    original's, mirrored (the largest candidate of each half once took a glasses frame's
-    corner for the mirrored woman's eye, 46 pixels from the other instead of 74)."""
+    original's, mirrored: the choice among eye candidates does not depend on the side,
+    also where a glasses frame offers corners."""
     from fapcodec.video import open_video
 
     path = require_clips() / f"{clip}.mp4"
@@ -328,8 +329,8 @@ def test_a_frame_hidden_by_an_occluder_is_held_and_tracking_recovers(gl, model):
     values, reports = track(FrameEstimator(scene), frames, truth[0])
     assert [bool(r.gave_up) for r in reports] == [False, False, False, True, False, False]
     assert np.array_equal(values[3], values[2])
-    # two frames later: within 0.1 mm and 2.5 % of each FAP's range (measured: 0.09 mm
-    # depth, 2.2 % for the yaw of an eyeball, which 176x144 barely shows, the rest < 1 %)
+    # two frames later: within 0.1 mm and 2.5 % of each FAP's range (the yaw of an
+    # eyeball, which 176x144 barely shows, takes most of that)
     error = np.abs(values[5] - truth[5])
     assert error[:3].max() < 0.1 and error[3:].max() < 0.025, error
 
@@ -373,7 +374,7 @@ def test_a_lost_track_is_found_again_by_the_face_detector(gl, model):
     values, reports = track(FrameEstimator(scene), frames, lost, reacquirer=reacquirer)
     assert reports[0].reacquired and not reports[1].reacquired
     assert not any(r.gave_up for r in reports)
-    # measured: 0.011 mm, 0.8 % of a FAP's range at worst (without the restart: 95 mm off)
+    # the restart puts the head back on the face; without it the track stays lost
     error = np.abs(values - truth)
     assert error[:, :3].max() < 0.2 and error[:, 3:].max() < 0.03, error
 
@@ -450,7 +451,7 @@ def test_a_head_that_partly_leaves_the_picture_is_tracked_out_and_back(gl, model
     assert min(in_view) < 0.4 and max(in_view) > 0.9
     values, reports = track(FrameEstimator(scene), [synthetic_luma(f) for f in rendered], truth[0])
     assert not any(r.gave_up for r in reports)
-    # measured: 0.09 mm (depth), 5.1 % of a FAP's range at worst
+    # the head leaving the view costs accuracy, not the track
     error = np.abs(values - np.array(truth))
     assert error[:, :3].max() < 0.2 and error[:, 3:].max() < 0.1
 

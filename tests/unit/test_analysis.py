@@ -3,8 +3,8 @@ the pyramid, and the coarse-to-fine tracker recovering known parameters from ren
 
 Recovery tests render a "real" frame at known parameters exactly as a y4m of the render
 would hold it (integer luma) and estimate from the neutral start at 176x144, where the
-tracker uses two pyramid levels. The tolerances are a few times the errors measured on
-this model (given next to each), so they catch a regression without being trivial.
+tracker uses two pyramid levels. Each tolerance is a few times the error the estimate
+leaves on this model, so it catches a regression without being trivial.
 """
 
 from __future__ import annotations
@@ -123,8 +123,8 @@ def test_pixel_motion_of_eq_8_matches_finite_differences(
     gl_checked, model, small_scene, small_renderer, column
 ):
     """The image motion that eq. (9) assumes, ``-(f/z)(t_x + X_n t_z)`` per unit of a
-    parameter, is the derivative of the projection (2) of the visible surface point (6).
-    Measured: at most 2e-4 of the motion (the forward difference's own error)."""
+    parameter, is the derivative of the projection (2) of the visible surface point (6),
+    up to the forward difference's own error."""
     layout, camera = model.layout, small_scene.camera
     rng = np.random.default_rng(11)
     p = random_params(layout, rng, fap=0.1, translation=3.0)
@@ -195,8 +195,8 @@ def test_system_right_side_is_zero_at_the_truth(
     assert np.isfinite(system.A).all()
 
 
-# one linearised step, not the iterated estimate: measured at 176x144 (single-parameter
-# solve / truth) tx 1.029, ty 1.155, tz 1.107, fap48 1.040, fap49 0.990, fap50 1.127
+# one linearised step, not the iterated estimate: the single-parameter solve lands near
+# the truth, within what the first-order model of eq. (9) leaves
 @pytest.mark.parametrize(
     ("column", "change"),
     [("tx", 0.5), ("ty", 0.5), ("tz", 2.0), ("fap48", 0.01), ("fap49", 0.01), ("fap50", 0.01)],
@@ -251,7 +251,7 @@ def test_usable_pixels_leave_out_background_silhouette_band_and_eyeball_rim(
     rim = eyeball & next_to_skin
     assert rim.sum() >= 20  # the eyes are open: each eyeball shows, bordered by its lids
     assert not (mask & rim).any()
-    # measured: 92 % of all skin pixels (98 % away from the silhouette band) are kept
+    # only the band along the silhouette and the occlusion edges is left out of the skin
     kept = (mask & skin).sum() / skin.sum()
     assert kept > 0.85, kept
 
@@ -303,8 +303,8 @@ def errors(layout, estimate, truth):
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_recovers_a_small_pose_change(gl_checked, model, tracker, real_frame, seed):
-    """Measured over 5 seeds: translations <= 0.009 mm, rotations <= 0.0002, other FAPs
-    <= 0.004 (bounds 0.1 mm, 0.002 and 0.02)."""
+    """A random small change of the pose is recovered: translations within 0.1 mm, the
+    head rotations within 0.002, every other FAP (left at 0) within 0.02."""
     layout = model.layout
     rng = np.random.default_rng(seed)
     truth = layout.zeros()
@@ -323,34 +323,34 @@ def test_recovers_a_small_pose_change(gl_checked, model, tracker, real_frame, se
         else:
             assert abs(e) < 0.02, (column, e)
     assert len(report.iterations) == tracker.levels == 2
-    assert report.residual < 1.0  # luma levels; measured 0.02-0.05
+    assert report.residual < 1.0  # luma levels: the estimate explains the frame
 
 
 # fmt: off
 SINGLE_FAPS = {
-    # FAP: (xfail reason or None); measured estimates of 0.1 in the comments
-    3: None,  # 0.1000
-    19: None,  # 0.1149
-    20: None,  # 0.1026
-    31: None,  # 0.0989
-    32: None,  # 0.0985
-    35: None,  # 0.1024
-    36: None,  # 0.0993
-    37: None,  # 0.1003
-    38: None,  # 0.0998
-    41: None,  # 0.1028
-    42: None,  # 0.0904 (held below the observability threshold with 4 samples a pixel)
-    48: None,  # 0.1002
-    49: None,  # 0.1000
-    50: None,  # 0.1001
-    61: None,  # 0.0990
-    62: None,  # 0.1038
-    63: None,  # 0.0959
-    64: None,  # 0.1071
-    6: "mouth ambiguity: the lip-corner stretch is nearly unobserved (measured 0.003)",
-    7: "mouth ambiguity: the lip-corner stretch is nearly unobserved (measured 0.001)",
-    53: None,  # 0.0929
-    54: None,  # 0.0917
+    # FAP: xfail reason, or None where 0.1 of it is recovered alone
+    3: None,
+    19: None,
+    20: None,
+    31: None,
+    32: None,
+    35: None,
+    36: None,
+    37: None,
+    38: None,
+    41: None,
+    42: None,  # estimated a little low: near the observability threshold at 4 samples a pixel
+    48: None,
+    49: None,
+    50: None,
+    61: None,
+    62: None,
+    63: None,
+    64: None,
+    6: "mouth ambiguity: the lip-corner stretch is nearly unobserved",
+    7: "mouth ambiguity: the lip-corner stretch is nearly unobserved",
+    53: None,
+    54: None,
 }
 # fmt: on
 
@@ -366,13 +366,13 @@ SINGLE_FAPS = {
 def test_recovers_a_single_fap(gl_checked, model, small_scene, real_frame, fap):
     layout = model.layout
     truth = params_with(layout, **{f"fap{fap}": 0.1})
-    # a closing lid at this size needs more than the default 4 steps a level (measured for
-    # FAP 19: 0.134 after 4, 0.095 after 8; at CIF 0.099 after 4)
+    # a closing lid at this size moves few pixels a step, so it needs more than the
+    # default 4 steps a level
     tracker = FrameEstimator(small_scene, AnalysisSettings(max_iterations=8))
     estimate = tracker.estimate(real_frame(truth), AnalysisState(layout.zeros()))[0].params
     err = errors(layout, estimate, truth)
     assert abs(err[f"fap{fap}"]) < 0.02, (fap, estimate[layout.fap_index(fap)])
-    # measured: the head moves by at most 0.07 mm and 0.001 along
+    # the head moves little along with a single FAP
     for column in ("tx", "ty", "tz"):
         assert abs(err[column]) < 0.2, (column, err[column])
     for column in ("fap48", "fap49", "fap50"):
@@ -398,7 +398,7 @@ def several_faps(gl, model, tracker, real_frame):
 
 @pytest.mark.slow
 def test_recovers_several_faps_together(gl_checked, several_faps):
-    """Measured: brows <= 0.0025, head <= 0.0009, tx 0.0014 mm."""
+    """Brows, head rotations and a translation change together and are each recovered."""
     err = several_faps
     for fap in range(31, 37):
         assert abs(err[f"fap{fap}"]) < 0.03, (fap, err[f"fap{fap}"])
@@ -428,8 +428,8 @@ def _pose_errors(layout, tracker, real_frame, truth):
 
 @pytest.mark.slow
 def test_hierarchy_converges_from_a_pose_offset(gl_checked, model, tracker, real_frame):
-    """Yaw 0.25 (4.3 degrees), pitch -0.2, ty 4 mm: measured 0.0008 and 0.025 mm. (Without
-    the hierarchy this offset converges as well: measured 0.0002 and 0.007 mm.)"""
+    """Yaw 0.25 (4.3 degrees), pitch -0.2, ty 4 mm: recovered within 0.005 rad and 0.2 mm
+    (an offset this small converges without the hierarchy as well)."""
     truth = params_with(model.layout, fap49=0.25, fap48=-0.2, ty=4.0)
     rotation, translation = _pose_errors(model.layout, tracker, real_frame, truth)
     assert rotation < 0.005 and translation < 0.2, (rotation, translation)
@@ -438,11 +438,10 @@ def test_hierarchy_converges_from_a_pose_offset(gl_checked, model, tracker, real
 @pytest.mark.slow
 def test_hierarchy_matters_for_a_larger_pose_offset(gl_checked, model, small_scene, real_frame):
     """Yaw 0.8 (14 degrees), pitch -0.4, 8 mm up and sideways. With the default two levels
-    the coarse one takes the offset and the finest needs few steps (measured: 14 coarse
-    steps, 8 fine, 4 of them the closing steps on the plain rows; errors 0.00007 and 0.008
-    mm). The finest level alone gets there too, as a level keeps stepping while the fit
-    still improves, but with 21 steps at full size. Without the illumination unknowns, so
-    that the hierarchy is what is compared."""
+    the coarse one takes the offset and the finest needs few steps. The finest level alone
+    gets there too, as a level keeps stepping while the fit still improves, but with more
+    steps at full size. Without the illumination unknowns, so that the hierarchy is what
+    is compared."""
     layout = model.layout
     truth = params_with(layout, fap49=0.8, fap48=-0.4, ty=8.0, tx=8.0)
     real = real_frame(truth)
@@ -462,7 +461,7 @@ def test_hierarchy_matters_for_a_larger_pose_offset(gl_checked, model, small_sce
 @pytest.mark.slow
 def test_hidden_eyeballs_stay_put(gl_checked, model, tracker, real_frame):
     """Closed lids hide the eyeballs: their FAPs have (almost) empty columns and the prior
-    keeps them at the start while the head turns. Measured: exactly 0."""
+    keeps them at the start while the head turns."""
     layout = model.layout
     start = params_with(layout, fap19=1.0, fap20=1.0)
     truth = start + params_with(layout, fap49=0.03)
@@ -477,8 +476,8 @@ def test_eyeballs_the_closing_lids_hide_stay_where_the_frame_started(
     gl_checked, model, scene, renderer
 ):
     """The Table 1 pair closes the lids to 0.9 and 0.7 within one frame: the eyeballs still
-    show in the early steps, where the lids' mismatch pushes them (by up to 0.19 of the
-    range, measured at CIF), and once hidden nothing pulls them back; what the finest level
+    show in the early steps, where the lids' mismatch pushes them, and once hidden nothing
+    pulls them back; what the finest level
     does not show at the estimate therefore keeps its start value."""
     layout = model.layout
     truth = table1(layout)
@@ -538,11 +537,9 @@ def test_track_runs_every_frame_from_the_previous_estimate(
 @pytest.mark.slow
 def test_a_nearly_closed_mouth_shows_an_upper_lip_left_too_low(gl_checked, model, scene, renderer):
     """The talking head's frame 24: the mouth nearly closed (the inner lips 1.8 mm apart,
-    under a pixel). Started with the upper inner lip a fifth of its range too low (where a
-    tracked run once ended up), the pixels along the slit, the only ones that show it is
-    open, bring it back (measured: FAPs 4, 8, 9, 11 within 0.03, 0.04, 0.04, 0.03 of the
-    truth; with the lips' contact left out like any occlusion edge 4 and 9 stayed 0.18 and
-    0.21 too low)."""
+    under a pixel). Started with the upper inner lip a fifth of its range too low, the
+    pixels along the slit, the only ones that show it is open, bring it back; they must
+    not be left out as an occlusion edge."""
     layout = model.layout
     truth = talking(layout, 25, 12.5)[24]
     start = truth + params_with(layout, fap4=0.2, fap8=0.1, fap9=0.23, fap11=-0.11)
@@ -560,9 +557,8 @@ def test_a_slightly_open_mouth_is_fitted_beyond_the_two_layer_rows(
     """The talking head's frame 17, from frame 16's truth: the mouth slightly open, the
     lower teeth a thin strip under the cavity. Where teeth, cavity and lip meet in one
     smoothing kernel the two-layer rows' first-order model is off by a few levels, and
-    near the estimate the steps they set made the fit worse; the closing steps on the
-    plain rows get past that (measured: re-rendered 66.0 dB against the frame; stopping
-    after the steps with the two-layer rows, 56.6 dB)."""
+    near the estimate the steps they set make the fit worse; the closing steps on the
+    plain rows get past that."""
     script = talking(model.layout, 18, 12.5)
     real = synthetic_luma(renderer.render(scene.vertices(script[17])))
     estimate = FrameEstimator(scene).estimate(real, AnalysisState(script[16]))[0].params
@@ -572,8 +568,8 @@ def test_a_slightly_open_mouth_is_fitted_beyond_the_two_layer_rows(
 def test_two_layer_rows_follow_the_mouths_edge(gl_checked, model, scene, renderer, patch_corners):
     """At the Table 1 pair's open mouth nearly all of an inner-lip FAP's picture change
     lies along the mouth's opening (benchmarks.edges); there the rows built from the
-    render of what the lips hide explain most of it, measured against central differences
-    of real renders (FAP 12: 0.76 of the change on those pixels, the jaw 0.83)."""
+    render of what the lips hide explain most of it, against central differences of real
+    renders."""
     layout = model.layout
     tracker = FrameEstimator(scene)
     params = table1(layout)[1]

@@ -87,8 +87,8 @@ def test_colour_is_antialiased_an_edge_moving_a_tenth_of_a_pixel_moves_a_fractio
 ):
     """A pixel on the silhouette changes with the part of it the head covers, not all at
     once: a tenth of a pixel of motion changes no pixel by a quarter of the contrast
-    across the edges (it crosses about 2 of the 16 samples, 4 where edges meet; measured
-    0.11 of it), where an aliased render flips whole pixels."""
+    across the edges (it crosses about 2 of the 16 samples, 4 where edges meet), where an
+    aliased render flips whole pixels."""
     camera = renderer.camera
     depth = float(np.median(neutral_vertices[:, 2]))
     shift = np.array([0.1 * depth / camera.fx, 0.0, 0.0])  # mm for 0.1 px across
