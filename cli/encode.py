@@ -41,7 +41,7 @@ from .common import (
 from .verbose import echo_analysis_statistics, tracking_note
 
 # what only the analysis of a video uses: refused for a parameter file, not ignored
-VIDEO_ONLY_OPTIONS = ("faps_path", "input_size", "texture", "init_points", "intra_crf")
+VIDEO_ONLY_OPTIONS = ("faps_path", "input_size", "texture", "init_points", "intra_crf", "face")
 
 
 @click.command()
@@ -106,6 +106,14 @@ VIDEO_ONLY_OPTIONS = ("faps_path", "input_size", "texture", "init_points", "intr
     show_default=True,
     help="AV1 quality of the intra picture (frame 0) of a real video; higher is smaller.",
 )
+@click.option(
+    "--face",
+    type=click.IntRange(0, 31),
+    default=0,
+    show_default=True,
+    help="Of several faces in the first frame, the one to code and follow: 0 the largest, "
+    "1 the next largest, ...",
+)
 @model_option
 @quiet_option
 @click.option(
@@ -124,6 +132,7 @@ def encode(
     texture,
     init_points,
     intra_crf,
+    face,
     model_path,
     quiet,
     verbose,
@@ -157,6 +166,7 @@ def encode(
         texture=texture,
         init_points=init_points,
         intra_crf=intra_crf,
+        face=face,
     )
     with contextlib.ExitStack() as outputs:
         # claimed before the slow analysis, so a bad output path fails at once
@@ -188,8 +198,17 @@ def encode(
         f"encoded {frames_phrase(len(result.values))} {camera.width}x{camera.height} at "
         f"{float(result.fps):g} Hz: FAP payload {stats['payload_kbit_per_s']:.3f} kbit/s, total "
         f"{stats['total_kbit_per_s']:.3f} kbit/s ({len(result.stream.data)} bytes) in "
-        f"{time.perf_counter() - started:.1f} s{tracking_note(result.reports)} -> {output}"
+        f"{time.perf_counter() - started:.1f} s{tracking_note(result.reports)}"
+        f"{faces_note(result.faces, result.face)} -> {output}"
     )
+
+
+def faces_note(faces: int, face: int) -> str:
+    """'' for one face; else which of them was coded and how to choose another."""
+    if faces < 2:
+        return ""
+    which = "the largest" if face == 0 else f"face {face} (0 is the largest)"
+    return f"; frame 0 shows {faces} faces, coded {which} (--face chooses another)"
 
 
 def refuse_video_only_options(context: click.Context) -> None:

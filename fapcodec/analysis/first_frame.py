@@ -1,21 +1,23 @@
 """Fitting the generic head to the person in the first frame (real video).
 
-The paper starts from a laser scan placed by hand; we start from the picture. OpenCV's
-bundled Haar cascades find the face box and the eyes (where they find no eye pair, closed
-eyes or a small face, the eyes go where they are in a face box on average); the mouth line
-is the darkest row of the lower face where the anthropometric proportions put it. Given
-those points (or eye centres and mouth corners from the user, ``--init-points``), a small
-Gauss-Newton fit finds the head translation, its roll and the shape parameters of
-``fapcodec.model.shape`` (face width and height, eye separation, eye, nose and mouth
-heights) that project the model's feature points (FDP 3.5/3.6 pupils, 8.3/8.4 lip corners)
-onto them. The face box enters through where the detector puts it on the generic head
-itself (rendered at the neutral placement), so no box-to-face convention is assumed.
+The paper starts from a laser scan placed by hand; we start from the picture. The face
+points come from dense landmarks (``fapcodec.analysis.landmark_points``: pupils, lip
+corners, eye corners, lips, nose tip and chin), from the user (eye centres and mouth
+corners, the ``init_points``), or, where the face mesh finds no face, from OpenCV's Haar
+cascades here: the face box and the eyes (where they find no eye pair, the eyes go where
+they are in a face box on average), the mouth line the darkest row of the lower face. A
+small Gauss-Newton fit finds the camera (its focal length and principal point put the
+neutral head on the face, wherever it is in the picture), the head translation and roll
+(with the landmarks, pitch and yaw too) and the shape parameters of
+``fapcodec.model.shape`` that project the model's feature points onto them. A Haar face
+box enters through where the detector puts it on the generic head itself (rendered at the
+neutral placement), so no box-to-face convention is assumed.
 """
 
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -30,6 +32,7 @@ from fapcodec.scene import Scene
 
 EYES, LIP_CORNERS = ("3.5", "3.6"), ("8.3", "8.4")  # the face's left first
 ROLL_FAP = 50
+TURN_FAPS = (48, 49)  # head pitch and yaw
 # Measurement noise of each kind of point, in pixels at CIF, or as a fraction of the face
 # box for its edges (a Haar box is placed to about a tenth of its size)
 EYE_SIGMA, MOUTH_SIGMA, USER_SIGMA, BOX_SIGMA = 2.0, 3.0, 1.0, 0.08
@@ -37,6 +40,11 @@ EYE_SIGMA, MOUTH_SIGMA, USER_SIGMA, BOX_SIGMA = 2.0, 3.0, 1.0, 0.08
 # has no measurement and follows the eyes and the mouth, between which it sits.
 SHAPE_PRIOR = {"face_width": 0.08, "face_height": 0.08, "eye_separation": 4.0}
 SHAPE_PRIOR |= {"eye_height": 4.0, "mouth_height": 4.0}
+# Landmarks' spread as a part of the eye distance: the networks see every face scaled to
+# one crop, so their error scales with the face; the pupils (iris network) are the surest,
+# the chin (an outline without a shading edge on many faces) the least
+LANDMARK_PUPIL_SIGMA, LANDMARK_SIGMA, LANDMARK_CHIN_SIGMA = 0.02, 0.04, 0.1
+NOSE_HEIGHT_PRIOR = 4.0  # mm, where the nose tip is seen
 GAUSS_NEWTON_STEPS = 12
 # finite-difference steps of the fitted pose: tx, ty, tz (mm), roll (range units)
 POSE_DIFFERENCES = (0.1, 0.1, 1.0, 1e-4)
@@ -64,7 +72,16 @@ class FacePoints:
     eyes: tuple[tuple[float, float], tuple[float, float]]
     mouth: tuple[tuple[float, float], ...]  # the two lip corners, or the mouth centre alone
     box: tuple[float, float, float, float] | None = None  # x, y, width, height (Haar)
-    source: str = "detected"  # or "given" (--init-points), "face box" (eyes from the box)
+    # "landmarks" (the face mesh), "detected" (Haar), "given" (by the user), "face box"
+    # (Haar's box alone, the eyes where they sit in it on average)
+    source: str = "detected"
+    # more of the model's feature points (MPEG-4 names) where the landmarks put them
+    features: dict[str, tuple[float, float]] = field(default_factory=dict)
+
+    @property
+    def eye_distance(self) -> float:
+        (lx, ly), (rx, ry) = self.eyes
+        return float(np.hypot(rx - lx, ry - ly))
 
 
 @dataclass(frozen=True)
@@ -223,50 +240,69 @@ def _mouth_centre(gray, eyes) -> tuple[float, float]:
 
 def fit_first_frame(model: HeadModel, width: int, height: int, points: FacePoints) -> FirstFrameFit:
     """Camera, translation, roll and shape that put the model's feature points on
-    ``points`` in a picture of ``width`` x ``height``."""
+    ``points`` in a picture of ``width`` x ``height``; with the landmarks' feature points
+    (nose, chin, eye corners), the head's pitch and yaw too."""
     camera = fitted_camera(model, width, height, points)
     layout = model.layout
     params = layout.zeros()
     roll = layout.fap_index(ROLL_FAP)
-    prior_sigma = np.array([SHAPE_PRIOR.get(name, np.inf) for name in SHAPE_NAMES])
+    # roll first; pitch and yaw only where points off the eyes' and mouth's line show them
+    rotations = [roll, *(layout.fap_index(f) for f in TURN_FAPS if points.features)]
+    pose = len(TRANSLATIONS) + len(rotations)
+    priors = dict(SHAPE_PRIOR)
+    sees_nose = "9.3" in points.features
+    if sees_nose:
+        priors["nose_height"] = NOSE_HEIGHT_PRIOR
+    prior_sigma = np.array([priors.get(name, np.inf) for name in SHAPE_NAMES])
     fitted = [k for k, s in enumerate(prior_sigma) if np.isfinite(s)]
+    feature_sigma = {
+        name: (LANDMARK_CHIN_SIGMA if name == "2.1" else LANDMARK_SIGMA) * points.eye_distance
+        for name in points.features
+    }
     box_reference = _box_on_generic_head(model, camera) if points.box is not None else None
 
     def unknowns_to(x):
         p = params.copy()
-        p[: len(TRANSLATIONS)] = x[:3]
-        p[roll] = x[3]
+        p[: len(TRANSLATIONS)] = x[: len(TRANSLATIONS)]
+        p[rotations] = x[len(TRANSLATIONS) : pose]
         shape_values = np.zeros(len(SHAPE_NAMES))
-        shape_values[fitted] = x[4:]
+        shape_values[fitted] = x[pose:]
         index = {n: k for k, n in enumerate(SHAPE_NAMES)}
-        shape_values[index["nose_height"]] = 0.5 * (
-            shape_values[index["eye_height"]] + shape_values[index["mouth_height"]]
-        )
+        if not sees_nose:  # it sits between the eyes and the mouth
+            shape_values[index["nose_height"]] = 0.5 * (
+                shape_values[index["eye_height"]] + shape_values[index["mouth_height"]]
+            )
         return p, Shape.clipped(shape_values)
 
     def residuals(x):
         p, shape = unknowns_to(x)
-        predicted = _project_features(model, camera, shape, p, box_reference)
+        predicted = _project_features(model, camera, shape, p, box_reference, points.features)
         r = [(predicted["eyes"] - np.array(points.eyes)).ravel() / _eye_sigma(points)]
         if len(points.mouth) == 2:
-            r.append((predicted["corners"] - np.array(points.mouth)).ravel() / USER_SIGMA)
+            corner_sigma = (
+                LANDMARK_SIGMA * points.eye_distance if points.source == "landmarks" else USER_SIGMA
+            )
+            r.append((predicted["corners"] - np.array(points.mouth)).ravel() / corner_sigma)
         else:
             r.append((predicted["mouth"] - np.array(points.mouth[0])) / MOUTH_SIGMA)
         if points.box is not None:
             bx, by, bw, bh = points.box
             edges = np.array([bx, bx + bw, by, by + bh], float)
             r.append((predicted["box"] - edges) / (BOX_SIGMA * np.array([bw, bw, bh, bh])))
-        r.append(x[4:] / prior_sigma[fitted])
+        for name, seen in points.features.items():
+            r.append((predicted["features"][name] - np.array(seen)) / feature_sigma[name])
+        r.append(x[pose:] / prior_sigma[fitted])
         return np.concatenate(r)
 
-    x = np.concatenate([params[:3], [params[roll]], np.zeros(len(fitted))])
-    differences = np.concatenate([POSE_DIFFERENCES, np.full(len(fitted), 1e-3)])
+    x = np.concatenate([params[: len(TRANSLATIONS)], params[rotations], np.zeros(len(fitted))])
+    turns = np.full(len(rotations) - 1, POSE_DIFFERENCES[-1])
+    differences = np.concatenate([POSE_DIFFERENCES, turns, np.full(len(fitted), 1e-3)])
     p, shape = unknowns_to(gauss_newton(residuals, x, differences))
-    predicted = _project_features(model, camera, shape, p, None)
+    predicted = _project_features(model, camera, shape, p, None, {})
     observed = np.array(points.eyes)
     error = np.sqrt(np.mean(np.sum((predicted["eyes"] - observed) ** 2, axis=1)))
     limits = np.array([s.range for s in TRANSLATIONS])
-    if np.any(np.abs(p[:3]) > limits) or abs(p[roll]) > 1.0:
+    if np.any(np.abs(p[:3]) > limits) or np.any(np.abs(p[rotations]) > 1.0):
         if points.source == "given":
             raise InputError(
                 "the face points place the face too far from the camera's centre or too "
@@ -289,6 +325,8 @@ def _eye_sigma(points: FacePoints) -> float:
         return USER_SIGMA
     if points.source == "face box":
         return BOX_EYE_SIGMA * points.box[2]
+    if points.source == "landmarks":
+        return LANDMARK_PUPIL_SIGMA * points.eye_distance
     return EYE_SIGMA
 
 
@@ -297,16 +335,26 @@ def _neutral_eye_depth(model: HeadModel) -> float:
 
 
 def fitted_camera(model: HeadModel, width: int, height: int, points: FacePoints) -> Camera:
-    """The camera whose focal length shows the generic head at its neutral distance with
-    the observed eye distance: a real face may be nearer or farther than the neutral
-    placement, and a focal length absorbs that (which the stream's header carries), so
-    the head translation stays small and within its coded range."""
+    """The camera that shows the generic head at its neutral placement where the face is:
+    its focal length gives the observed eye distance (a real face may be nearer or farther
+    than the neutral placement), and its principal point puts the neutral eyes on the
+    observed ones (a face may sit anywhere in the picture, as in a crop of a wider view).
+    Both go into the stream's header, so the head translation stays small and within its
+    coded range however the face is framed."""
     features = model.feature_positions()
     eye_mm = float(np.linalg.norm(features[EYES[0]] - features[EYES[1]]))
-    (lx, ly), (rx, ry) = points.eyes
-    eye_pixels = max(float(np.hypot(rx - lx, ry - ly)), 4.0)
+    eye_pixels = max(points.eye_distance, 4.0)
     focal = eye_pixels * _neutral_eye_depth(model) / eye_mm
-    return Camera(width, height, focal, focal, (width - 1) / 2.0, (height - 1) / 2.0)
+    centred = Camera(width, height, focal, focal, (width - 1) / 2.0, (height - 1) / 2.0)
+    placement = Placement.neutral()
+    neutral_eyes = centred.project(
+        np.stack([placement.to_camera(features[name]) for name in EYES])
+    ).mean(axis=0)
+    shift = np.mean(points.eyes, axis=0) - neutral_eyes
+    # within what a stream's header may carry
+    x0 = float(np.clip(centred.X0 + shift[0], -width + 1, 2 * width - 1))
+    y0 = float(np.clip(centred.Y0 + shift[1], -height + 1, 2 * height - 1))
+    return Camera(width, height, focal, focal, x0, y0)
 
 
 def gauss_newton(residuals, x: np.ndarray, differences) -> np.ndarray:
@@ -337,12 +385,17 @@ def feature_pixels(scene: Scene, params: np.ndarray) -> np.ndarray:
     return np.vstack([eyes[np.argsort(eyes[:, 0])], corners[np.argsort(corners[:, 0])]])
 
 
-def _project_features(model, camera, shape, params, box_reference) -> dict[str, np.ndarray]:
-    """Image positions of the eyes, lip corners, mouth centre and face-box edges."""
+def _project_features(model, camera, shape, params, box_reference, names) -> dict[str, np.ndarray]:
+    """Image positions of the eyes, lip corners, mouth centre, face-box edges and the
+    feature points ``names``."""
     scene = Scene(adapt_model(model, shape), camera)
     pixels = feature_pixels(scene, params)
     eyes, corners = pixels[:2], pixels[2:]
     result = {"eyes": eyes, "corners": corners, "mouth": corners.mean(axis=0)}
+    if names:
+        rows = [scene.model.feature_points[name] for name in names]
+        seen = camera.project(scene.model.basis.N[rows] @ scene.control_points(params))
+        result["features"] = dict(zip(names, seen, strict=True))
     if box_reference is not None:
         # the box edges as points on the face plane, carried by the pose and the scales
         # (the roll of a few degrees that the fit allows moves them little)

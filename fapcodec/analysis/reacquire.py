@@ -12,6 +12,8 @@ detection costs one more estimate, not a frame.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from fapcodec.analysis.first_frame import (
@@ -39,17 +41,23 @@ class Reacquirer:
     found: translation and roll fitted to its eyes and mouth, the rest as in
     ``reference`` (the parameters of frame 0, whose photo the head shows)."""
 
-    def __init__(self, scene: Scene, reference: np.ndarray):
+    def __init__(
+        self,
+        scene: Scene,
+        reference: np.ndarray,
+        locate: Callable[[np.ndarray], FacePoints | None] = detect_face_points,
+    ):
         self.scene = scene
+        self.locate = locate  # a frame's face points (frames given in order), or None
         self.reference = np.asarray(reference, dtype=float)
         self.roll = scene.layout.fap_index(ROLL_FAP)
 
     def restart(self, luma: np.ndarray, estimate: np.ndarray) -> np.ndarray | None:
         """The parameters to estimate frame ``luma`` (16..235) again from, or None when no
         eyes are found or the found ones are where ``estimate`` puts them."""
-        points = detect_face_points(luma)
+        points = self.locate(luma)
         # eyes placed by the box alone (a blink) are too rough to overrule a track
-        if points is None or points.source != "detected" or not self.lost(points, estimate):
+        if points is None or points.source == "face box" or not self.lost(points, estimate):
             return None
         return self.placed_on(points)
 

@@ -25,6 +25,7 @@ from fapcodec.analysis.first_frame import (
     detect_face_points,
     fit_first_frame,
 )
+from fapcodec.analysis.landmark_points import LandmarkLocator, count_faces
 from fapcodec.analysis.pyramid import check_analysable, levels_for_face
 from fapcodec.analysis.reacquire import Reacquirer
 from fapcodec.analysis.sequence import track
@@ -86,6 +87,8 @@ class AnalysisStart:
     backdrop: np.ndarray | None = None
     intra: IntraPicture | None = None
     fit: FirstFrameFit | None = None  # how frame 0 was fitted, when it was
+    face: int = 0  # which face is coded: the face-th largest at frame 0
+    faces: int = 0  # how many faces the detector found in frame 0 (fitted videos)
 
     @property
     def settings(self) -> AnalysisSettings:
@@ -110,6 +113,7 @@ def start_analysis(
     initial: np.ndarray | None = None,
     init_points: FacePoints | None = None,
     intra_crf: int = DEFAULT_INTRA_CRF,
+    face: int = 0,
 ) -> AnalysisStart:
     """Prepare the analysis of a video whose first frame is ``first_rgb``.
 
@@ -117,7 +121,8 @@ def start_analysis(
     of the model, started from ``initial`` or neutral); "video" fits the head to the
     person (from ``init_points`` or detected, unless ``initial`` is given) and maps frame
     0 onto it; "auto" takes "model" when frame 0 shows the generic head itself at the
-    start parameters, else "video".
+    start parameters, else "video". Of several faces, the ``face``-th largest (0: the
+    largest) is fitted and followed.
     """
     height, width = first_rgb.shape[:2]
     start = model.layout.zeros() if initial is None else np.asarray(initial, dtype=float)
@@ -130,10 +135,20 @@ def start_analysis(
         return AnalysisStart(scene, start)
     if texture != "video":
         raise InputError(f"texture '{texture}' is not one of {', '.join(TEXTURES)}")
-    fit = None
+    fit, faces = None, 0
     camera, shape = scene.camera, Shape()
     if initial is None:
-        points = init_points or detect_face_points(first_rgb)
+        faces = count_faces(first_rgb)
+        if init_points is None and face and face >= faces:
+            raise InputError(
+                f"the first frame shows {faces} faces, so there is no face {face} "
+                "(0 is the largest)",
+                options=("face",),
+            )
+        # the face mesh first; Haar's cascades where it finds no face
+        points = init_points or LandmarkLocator(face)(first_rgb)
+        if points is None and face == 0:
+            points = detect_face_points(first_rgb)
         if points is None:
             raise InputError(
                 f"no face found in the first frame; {INIT_POINTS_HINT}", options=("init_points",)
@@ -146,7 +161,7 @@ def start_analysis(
     decoded = decode_picture(picture, width, height)
     mapping = intra.mapping_values(model.layout)
     scene, photo = photographed_scene(model, camera, Shape(intra.shape_values()), mapping, decoded)
-    return AnalysisStart(scene, mapping, photo, decoded, intra, fit)
+    return AnalysisStart(scene, mapping, photo, decoded, intra, fit, face, faces)
 
 
 def shows_model(scene: Scene, params: np.ndarray, rgb: np.ndarray) -> bool:
@@ -177,7 +192,7 @@ def analyse(
         raise InputError("the video holds no frames")
     if progress:
         progress(1)
-    reacquirer = Reacquirer(start.scene, start.initial)
+    reacquirer = Reacquirer(start.scene, start.initial, LandmarkLocator(start.face))
     values, reports = track(tracker, frames, start.initial, progress, reacquirer)
     values = np.vstack([start.initial[None], values.reshape(-1, len(start.initial))])
     return values, [FrameReport(estimated=False), *reports]
@@ -295,6 +310,7 @@ class EncodeOptions:
     texture: str = "auto"
     init_points: FacePoints | None = None
     intra_crf: int = DEFAULT_INTRA_CRF
+    face: int = 0  # of several faces in frame 0, the face-th largest (0: the largest)
 
     def encoder_settings(self, real_video: bool) -> EncoderSettings:
         cap = self.max_payload_kbit_per_s
@@ -318,6 +334,8 @@ class EncodedVideo:
     scene: Scene
     fps: Fraction
     settings: EncoderSettings
+    faces: int = 0  # how many faces frame 0 shows (a fitted real video)
+    face: int = 0  # which of them was coded (0: the largest)
 
     @property
     def payload_kbit_per_s(self) -> float:
@@ -348,13 +366,16 @@ def encode_video(
         options.texture,
         init_points=options.init_points,
         intra_crf=options.intra_crf,
+        face=options.face,
     )
     settings = options.encoder_settings(real_video=start.photo is not None)
     values, reports = analyse(start, video.frames_luma(), progress=progress)
     stream = encode_parameters(
         start.scene, values, video.fps, settings, intra=start.intra, light=light_of(reports)
     )
-    return EncodedVideo(stream, values, reports, start.scene, video.fps, settings)
+    return EncodedVideo(
+        stream, values, reports, start.scene, video.fps, settings, start.faces, start.face
+    )
 
 
 def encode_parameter_sequence(
