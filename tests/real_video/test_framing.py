@@ -6,7 +6,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-from cli_assertions import assert_ok, run_quiet
+from cli_assertions import assert_ok, assert_user_error, run_quiet
 
 from fapcodec.analysis.first_frame import fit_first_frame
 from fapcodec.analysis.landmark_points import LandmarkLocator, count_faces
@@ -126,3 +126,16 @@ def test_encode_says_which_of_several_faces_it_codes(gl, model, tmp_path):
     result = run_quiet("encode", clip, "-o", tmp_path / "two.fapc", "--face", 1)
     assert_ok(result)
     assert "frame 0 shows 2 faces, coded face 1 (0 is the largest)" in result.output
+
+
+def test_encode_without_the_landmark_networks_says_how_to_fetch_them(
+    gl, model, tmp_path, monkeypatch
+):
+    head, _ = render(model)
+    clip = tmp_path / "head.y4m"
+    with Y4MWriter(clip, *CIF, 12.5) as writer:
+        writer.write(pasted(canvas_of(head), head, 100, 60, 0.5))  # not the model itself
+    monkeypatch.setenv("FAPCODEC_LANDMARK_MODELS", str(tmp_path / "empty"))
+    result = run_quiet("encode", clip, "-o", tmp_path / "x.fapc")
+    assert_user_error(result, "fapcodec fetch-models")
+    assert not (tmp_path / "x.fapc").exists()
