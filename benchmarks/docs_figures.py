@@ -24,7 +24,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from benchmarks.real_video import FAPCODEC_ROW, FLOOR, LOWEST_RATE
+from benchmarks.real_video import FAPCODEC_ROW, FLOOR, LOWEST_RATE, expression_cell
 from fapcodec.synthesis import TABLE1
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -406,7 +406,29 @@ def real_video_tables(results: dict[str, dict]) -> str:
             + " / ".join(_gain(r[v]["changed_gain_over_floor_db"]) for v in videos if v != FLOOR)
             + " |"
         )
-    return "\n".join([*first, "", *second]) + "\n"
+    third = expression_table(results)
+    return "\n".join([*first, "", *second, *(["", *third] if third else [])]) + "\n"
+
+
+def expression_table(results: dict[str, dict]) -> list[str]:
+    """The expression-fidelity rows (mouth and eye opening: correlation / mean absolute
+    difference per codec), or nothing where the results hold none."""
+    coded = (FAPCODEC_ROW, *LOWEST_RATE)
+    clips = {
+        n: r for n, r in results.items() if "failure" not in r and "expression" in r[FAPCODEC_ROW]
+    }
+    if not clips:
+        return []
+    header = " | ".join(f"{c} mouth | {c} eyes" for c in coded)
+    rows = [f"| clip | {header} |", "|---" * (1 + 2 * len(coded)) + "|"]
+    for name, r in clips.items():
+        cells = " | ".join(
+            expression_cell(r[c], opening)
+            for c in coded
+            for opening in ("mouth_opening", "eye_opening")
+        )
+        rows.append(f"| {name} | {cells} |")
+    return rows
 
 
 def _crf(results: dict[str, dict], name: str) -> str:

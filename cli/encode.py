@@ -17,6 +17,7 @@ from fapcodec.params import parameter_csv_text
 from fapcodec.pipeline.encoder import (
     DEFAULT_QUALITY_DB,
     DEFAULT_REFRESH_SECONDS,
+    FACE_POINTS,
     MIN_QUALITY_DB,
     REAL_VIDEO_MAX_PAYLOAD,
     EncodeOptions,
@@ -42,6 +43,7 @@ from .verbose import echo_analysis_statistics, tracking_note
 
 # what only the analysis of a video uses: refused for a parameter file, not ignored
 VIDEO_ONLY_OPTIONS = ("faps_path", "input_size", "texture", "init_points", "intra_crf", "face")
+VIDEO_ONLY_OPTIONS += ("face_points",)
 
 
 @click.command()
@@ -107,12 +109,21 @@ VIDEO_ONLY_OPTIONS = ("faps_path", "input_size", "texture", "init_points", "intr
     help="AV1 quality of the intra picture (frame 0) of a real video; higher is smaller.",
 )
 @click.option(
+    "--face-points",
+    type=click.Choice(FACE_POINTS),
+    default="haar",
+    show_default=True,
+    help="What finds the face in a real video: OpenCV's Haar cascades, or the face mesh "
+    "(fetch-models), which fits pitch and yaw too, fits a face anywhere in the picture "
+    "and chooses among several faces (--face).",
+)
+@click.option(
     "--face",
     type=click.IntRange(0, 31),
     default=0,
     show_default=True,
-    help="Of several faces in the first frame, the one to code and follow: 0 the largest, "
-    "1 the next largest, ...",
+    help="With --face-points mesh, of several faces in the first frame the one to code "
+    "and follow: 0 the largest, 1 the next largest, ...",
 )
 @model_option
 @quiet_option
@@ -132,6 +143,7 @@ def encode(
     texture,
     init_points,
     intra_crf,
+    face_points,
     face,
     model_path,
     quiet,
@@ -167,6 +179,7 @@ def encode(
         init_points=init_points,
         intra_crf=intra_crf,
         face=face,
+        face_points=face_points,
     )
     with contextlib.ExitStack() as outputs:
         # claimed before the slow analysis, so a bad output path fails at once

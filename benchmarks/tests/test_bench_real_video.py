@@ -83,6 +83,7 @@ def test_the_readme_region_is_rewritten_from_the_json(gl, bench, tmp_path):
     head = results["head"]
     assert f"**{head['fapcodec']['facial_psnr_db']:.1f}**" in new
     assert "| broken | failed: encode: exit 2" in new
+    assert "| clip | fapcodec mouth | fapcodec eyes |" in new  # the expression rows
     assert rewrite(new, Results(tmp_path))[0] == new  # a second run changes nothing
 
 

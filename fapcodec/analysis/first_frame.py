@@ -312,8 +312,9 @@ def fit_first_frame(model: HeadModel, width: int, height: int, points: FacePoint
             )
         raise InputError(
             "the face found in the first frame is too far from the camera's centre or too "
-            f"close/far to be fitted; {INIT_POINTS_HINT}",
-            options=("init_points",),
+            f"close/far to be fitted; {INIT_POINTS_HINT}, or find it with the face mesh, "
+            "which fits a face anywhere in the picture",
+            options=("init_points", "face_points"),
         )
     return FirstFrameFit(shape, p, camera, points, float(error))
 
@@ -337,15 +338,17 @@ def _neutral_eye_depth(model: HeadModel) -> float:
 def fitted_camera(model: HeadModel, width: int, height: int, points: FacePoints) -> Camera:
     """The camera that shows the generic head at its neutral placement where the face is:
     its focal length gives the observed eye distance (a real face may be nearer or farther
-    than the neutral placement), and its principal point puts the neutral eyes on the
-    observed ones (a face may sit anywhere in the picture, as in a crop of a wider view).
-    Both go into the stream's header, so the head translation stays small and within its
-    coded range however the face is framed."""
+    than the neutral placement); with landmarks, its principal point puts the neutral eyes
+    on the observed ones (a face may sit anywhere in the picture, as in a crop of a wider
+    view), else it is the picture's centre. Both go into the stream's header, so the head
+    translation stays small and within its coded range."""
     features = model.feature_positions()
     eye_mm = float(np.linalg.norm(features[EYES[0]] - features[EYES[1]]))
     eye_pixels = max(points.eye_distance, 4.0)
     focal = eye_pixels * _neutral_eye_depth(model) / eye_mm
     centred = Camera(width, height, focal, focal, (width - 1) / 2.0, (height - 1) / 2.0)
+    if points.source != "landmarks":
+        return centred
     placement = Placement.neutral()
     neutral_eyes = centred.project(
         np.stack([placement.to_camera(features[name]) for name in EYES])

@@ -59,6 +59,9 @@ DEFAULT_REFRESH_SECONDS = 2.0
 REAL_VIDEO_MAX_PAYLOAD = 0.5
 QUALITY_STEP_DB, MIN_QUALITY_DB = 1.0, 20.0
 TEXTURES = ("auto", "model", "video")
+# what finds the face: the default measures better on the clips of ../shared/clips
+# (docs/ANALYSIS.md, "Real video")
+FACE_POINTS = ("haar", "mesh")
 # frame 0 this close to the generic head's render (luma PSNR inside its silhouette) is a
 # synthetic video of the model itself; a real face scores below 20 dB
 SHOWS_MODEL_DB = 30.0
@@ -88,7 +91,8 @@ class AnalysisStart:
     intra: IntraPicture | None = None
     fit: FirstFrameFit | None = None  # how frame 0 was fitted, when it was
     face: int = 0  # which face is coded: the face-th largest at frame 0
-    faces: int = 0  # how many faces the detector found in frame 0 (fitted videos)
+    faces: int = 0  # how many faces the face mesh's detector found in frame 0
+    face_points: str = "haar"  # what finds the face in frame 0 and again later
 
     @property
     def settings(self) -> AnalysisSettings:
@@ -114,6 +118,7 @@ def start_analysis(
     init_points: FacePoints | None = None,
     intra_crf: int = DEFAULT_INTRA_CRF,
     face: int = 0,
+    face_points: str = "haar",
 ) -> AnalysisStart:
     """Prepare the analysis of a video whose first frame is ``first_rgb``.
 
@@ -121,8 +126,10 @@ def start_analysis(
     of the model, started from ``initial`` or neutral); "video" fits the head to the
     person (from ``init_points`` or detected, unless ``initial`` is given) and maps frame
     0 onto it; "auto" takes "model" when frame 0 shows the generic head itself at the
-    start parameters, else "video". Of several faces, the ``face``-th largest (0: the
-    largest) is fitted and followed.
+    start parameters, else "video". ``face_points``: "haar" finds the face with OpenCV's
+    Haar cascades (the largest face), "mesh" with the face mesh (``fapcodec.landmarks``),
+    which also fits the head's pitch and yaw, centres the camera on the face and, of
+    several faces, fits and follows the ``face``-th largest (0: the largest).
     """
     height, width = first_rgb.shape[:2]
     start = model.layout.zeros() if initial is None else np.asarray(initial, dtype=float)
@@ -135,18 +142,30 @@ def start_analysis(
         return AnalysisStart(scene, start)
     if texture != "video":
         raise InputError(f"texture '{texture}' is not one of {', '.join(TEXTURES)}")
+    if face_points not in FACE_POINTS:
+        raise InputError(
+            f"face points '{face_points}' are not one of {', '.join(FACE_POINTS)}",
+            options=("face_points",),
+        )
+    if face and face_points != "mesh":
+        raise InputError(
+            "a face other than the largest is chosen by the face mesh",
+            options=("face", "face_points"),
+        )
     fit, faces = None, 0
     camera, shape = scene.camera, Shape()
     if initial is None:
-        faces = count_faces(first_rgb)
-        if init_points is None and face and face >= faces:
-            raise InputError(
-                f"the first frame shows {faces} faces, so there is no face {face} "
-                "(0 is the largest)",
-                options=("face",),
-            )
-        # the face mesh first; Haar's cascades where it finds no face
-        points = init_points or LandmarkLocator(face)(first_rgb)
+        points = init_points
+        if face_points == "mesh":
+            faces = count_faces(first_rgb)
+            if init_points is None and face and face >= faces:
+                raise InputError(
+                    f"the first frame shows {faces} faces, so there is no face {face} "
+                    "(0 is the largest)",
+                    options=("face",),
+                )
+            # Haar's cascades where the mesh finds no face
+            points = points or LandmarkLocator(face)(first_rgb)
         if points is None and face == 0:
             points = detect_face_points(first_rgb)
         if points is None:
@@ -161,7 +180,7 @@ def start_analysis(
     decoded = decode_picture(picture, width, height)
     mapping = intra.mapping_values(model.layout)
     scene, photo = photographed_scene(model, camera, Shape(intra.shape_values()), mapping, decoded)
-    return AnalysisStart(scene, mapping, photo, decoded, intra, fit, face, faces)
+    return AnalysisStart(scene, mapping, photo, decoded, intra, fit, face, faces, face_points)
 
 
 def shows_model(scene: Scene, params: np.ndarray, rgb: np.ndarray) -> bool:
@@ -192,7 +211,8 @@ def analyse(
         raise InputError("the video holds no frames")
     if progress:
         progress(1)
-    reacquirer = Reacquirer(start.scene, start.initial, LandmarkLocator(start.face))
+    locate = LandmarkLocator(start.face) if start.face_points == "mesh" else detect_face_points
+    reacquirer = Reacquirer(start.scene, start.initial, locate)
     values, reports = track(tracker, frames, start.initial, progress, reacquirer)
     values = np.vstack([start.initial[None], values.reshape(-1, len(start.initial))])
     return values, [FrameReport(estimated=False), *reports]
@@ -311,6 +331,7 @@ class EncodeOptions:
     init_points: FacePoints | None = None
     intra_crf: int = DEFAULT_INTRA_CRF
     face: int = 0  # of several faces in frame 0, the face-th largest (0: the largest)
+    face_points: str = "haar"  # or "mesh" (start_analysis)
 
     def encoder_settings(self, real_video: bool) -> EncoderSettings:
         cap = self.max_payload_kbit_per_s
@@ -367,6 +388,7 @@ def encode_video(
         init_points=options.init_points,
         intra_crf=options.intra_crf,
         face=options.face,
+        face_points=options.face_points,
     )
     settings = options.encoder_settings(real_video=start.photo is not None)
     values, reports = analyse(start, video.frames_luma(), progress=progress)

@@ -94,8 +94,8 @@ def test_a_small_face_in_a_corner_is_fitted(gl, model):
     head, eyes = render(model)
     x, y, scale = 200, 150, 0.4
     picture = pasted(canvas_of(head), head, x, y, scale)
-    start = start_analysis(model, picture, texture="video")
-    assert start.faces == 1
+    start = start_analysis(model, picture, texture="video", face_points="mesh")
+    assert start.faces == 1 and start.face_points == "mesh"
     assert np.max(np.abs(fitted_eyes(model, start) - moved(eyes, x, y, scale))) < 1.5
     assert CIF[0] / 2 + 50 < start.scene.camera.X0  # the camera is centred on the face
 
@@ -105,13 +105,16 @@ def test_of_two_faces_the_largest_or_the_chosen_is_coded(gl, model):
     picture = pasted(canvas_of(head), head, 0, 30, 0.55)
     picture = pasted(picture, head, 200, 100, 0.4)
     assert count_faces(picture) == 2
-    largest = start_analysis(model, picture, texture="video")
+    largest = start_analysis(model, picture, texture="video", face_points="mesh")
     assert largest.faces == 2 and largest.face == 0
     assert np.max(np.abs(fitted_eyes(model, largest) - moved(eyes, 0, 30, 0.55))) < 1.5
-    chosen = start_analysis(model, picture, texture="video", face=1)
+    chosen = start_analysis(model, picture, texture="video", face=1, face_points="mesh")
     assert np.max(np.abs(fitted_eyes(model, chosen) - moved(eyes, 200, 100, 0.4))) < 1.5
+    with pytest.raises(InputError, match="by the face mesh") as error:
+        start_analysis(model, picture, texture="video", face=1)
+    assert error.value.options == ("face", "face_points")
     with pytest.raises(InputError, match="shows 2 faces") as error:
-        start_analysis(model, picture, texture="video", face=2)
+        start_analysis(model, picture, texture="video", face=2, face_points="mesh")
     assert error.value.options == ("face",)
 
 
@@ -123,7 +126,9 @@ def test_encode_says_which_of_several_faces_it_codes(gl, model, tmp_path):
     with Y4MWriter(clip, *CIF, 12.5) as writer:
         for _ in range(2):
             writer.write(picture)
-    result = run_quiet("encode", clip, "-o", tmp_path / "two.fapc", "--face", 1)
+    result = run_quiet(
+        "encode", clip, "-o", tmp_path / "two.fapc", "--face-points", "mesh", "--face", 1
+    )
     assert_ok(result)
     assert "frame 0 shows 2 faces, coded face 1 (0 is the largest)" in result.output
 
@@ -136,6 +141,6 @@ def test_encode_without_the_landmark_networks_says_how_to_fetch_them(
     with Y4MWriter(clip, *CIF, 12.5) as writer:
         writer.write(pasted(canvas_of(head), head, 100, 60, 0.5))  # not the model itself
     monkeypatch.setenv("FAPCODEC_LANDMARK_MODELS", str(tmp_path / "empty"))
-    result = run_quiet("encode", clip, "-o", tmp_path / "x.fapc")
+    result = run_quiet("encode", clip, "-o", tmp_path / "x.fapc", "--face-points", "mesh")
     assert_user_error(result, "fapcodec fetch-models")
     assert not (tmp_path / "x.fapc").exists()
