@@ -42,8 +42,8 @@ bench: $(STAMP) ## benchmark tables, fapcodec next to x264/x265/AV1; CLIP=video 
 docs-figures: $(STAMP) ## rewrite the figure tables of README.md and docs/*.md from benchmarks/results/*.json
 	$(BIN)/python -m benchmarks.docs_figures
 
-bench-real: $(STAMP) ## every clip of ../shared/clips (or CLIPS=dir): fapcodec, the floor, x265, AV1 on one yardstick
-	$(BIN)/python -m benchmarks.real_video $(if $(CLIPS),--clips '$(CLIPS)')
+bench-real: $(STAMP) ## every clip of ../shared/clips (or CLIPS=dir; FACE_POINTS=mesh): fapcodec, the floor, x265, AV1 on one yardstick
+	$(BIN)/python -m benchmarks.real_video $(if $(CLIPS),--clips '$(CLIPS)') $(if $(FACE_POINTS),--face-points $(FACE_POINTS))
 
 lint: $(STAMP) ## ruff check and format check
 	$(BIN)/ruff check .

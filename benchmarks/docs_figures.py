@@ -440,6 +440,23 @@ def render_real_video(results: Results) -> str:
     return real_video_tables(results["real_video.json"])
 
 
+def render_face_points(results: Results) -> str:
+    """Facial PSNR (face box) and held frames with Haar's and with the mesh's face points."""
+    haar, mesh = results["real_video.json"], results["real_video_mesh.json"]
+    rows = []
+    for name in haar:
+        a, b = haar[name], mesh.get(name, {"failure": "not run"})
+        cells = []
+        for r in (a, b):
+            if "failure" in r:
+                cells += ["failed", "-"]
+            else:
+                cells += [_db(r[FAPCODEC_ROW]["facial_psnr_db"]), str(r["held_frames"])]
+        rows.append([name, *cells])
+    header = ["clip", "Haar: facial dB", "held", "mesh: facial dB", "held"]
+    return table(header, rows)
+
+
 RENDERERS: dict[str, Renderer] = {
     "summary": render_summary,
     "comparison": render_comparison,
@@ -447,6 +464,7 @@ RENDERERS: dict[str, Renderer] = {
     "analysis": render_analysis,
     "coding": render_coding,
     "real_video": render_real_video,
+    "face_points": render_face_points,
 }
 
 

@@ -49,11 +49,14 @@ FAPCODEC_ROW = "fapcodec"
 VIDEOS = (FAPCODEC_ROW, FLOOR, *LOWEST_RATE)
 
 
-def clip_results(clip: Path, workdir: Path, sheets: Path = RESULTS) -> dict:
-    """Encode ``clip`` with the CLI and measure it and the classic codecs on it: the
-    figures, or ``{"failure": reason}``; the contact sheet goes to ``sheets``."""
+def clip_results(
+    clip: Path, workdir: Path, sheets: Path = RESULTS, face_points: str = "haar"
+) -> dict:
+    """Encode ``clip`` with the CLI (``--face-points``) and measure it and the classic codecs
+    on it: the figures, or ``{"failure": reason}``; the contact sheet goes to ``sheets``."""
     stream = workdir / f"{clip.stem}.fapc"
     command = ["encode", str(clip), "--fps", "12.5", "-o", str(stream), "--quiet"]
+    command += ["--face-points", face_points]
     start = time.perf_counter()
     run = run_measured([str(FAPCODEC), *command], workdir / "encode.log")
     seconds = time.perf_counter() - start
@@ -280,7 +283,14 @@ def print_expression_table(results: dict[str, dict]) -> None:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.real_video", description=__doc__)
     parser.add_argument("--clips", type=Path, default=DEFAULT_CLIPS, help="directory of clips")
+    parser.add_argument(
+        "--face-points",
+        choices=("haar", "mesh"),
+        default="haar",
+        help="encode's --face-points; mesh writes real_video_mesh.json and sheet_mesh_*.png",
+    )
     args = parser.parse_args(argv)
+    suffix = "" if args.face_points == "haar" else f"_{args.face_points}"
     clips = sorted(p for p in args.clips.glob("*") if p.suffix.lower() in VIDEO_SUFFIXES)
     if not clips:
         raise SystemExit(f"no video clips in {args.clips}")
@@ -289,11 +299,13 @@ def main(argv: list[str] | None = None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for clip in clips:
             start = time.perf_counter()
-            results[clip.stem] = clip_results(clip, Path(tmp))
+            sheets = RESULTS if not suffix else RESULTS / args.face_points
+            sheets.mkdir(exist_ok=True)
+            results[clip.stem] = clip_results(clip, Path(tmp), sheets, args.face_points)
             print(f"{clip.stem}: {time.perf_counter() - start:.0f} s", flush=True)
     print()
     print_table(results)
-    path = RESULTS / "real_video.json"
+    path = RESULTS / f"real_video{suffix}.json"
     path.write_text(json.dumps(results, indent=2) + "\n")
     print(f"(results in {path}, contact sheets {RESULTS}/sheet_*.png; make docs-figures")
     print(" rewrites the README's table from them)")
