@@ -17,6 +17,7 @@ from fapcodec.params import parameter_csv_text
 from fapcodec.pipeline.encoder import (
     DEFAULT_QUALITY_DB,
     DEFAULT_REFRESH_SECONDS,
+    FACE_POINTS,
     MIN_QUALITY_DB,
     REAL_VIDEO_MAX_PAYLOAD,
     EncodeOptions,
@@ -41,7 +42,8 @@ from .common import (
 from .verbose import echo_analysis_statistics, tracking_note
 
 # what only the analysis of a video uses: refused for a parameter file, not ignored
-VIDEO_ONLY_OPTIONS = ("faps_path", "input_size", "texture", "init_points", "intra_crf")
+VIDEO_ONLY_OPTIONS = ("faps_path", "input_size", "texture", "init_points", "intra_crf", "face")
+VIDEO_ONLY_OPTIONS += ("face_points",)
 
 
 @click.command()
@@ -106,6 +108,23 @@ VIDEO_ONLY_OPTIONS = ("faps_path", "input_size", "texture", "init_points", "intr
     show_default=True,
     help="AV1 quality of the intra picture (frame 0) of a real video; higher is smaller.",
 )
+@click.option(
+    "--face-points",
+    type=click.Choice(FACE_POINTS),
+    default="haar",
+    show_default=True,
+    help="What finds the face in a real video: OpenCV's Haar cascades, or the face mesh "
+    "(fetch-models), which fits pitch and yaw too, fits a face anywhere in the picture "
+    "and chooses among several faces (--face).",
+)
+@click.option(
+    "--face",
+    type=click.IntRange(0, 31),
+    default=0,
+    show_default=True,
+    help="With --face-points mesh, of several faces in the first frame the one to code "
+    "and follow: 0 the largest, 1 the next largest, ...",
+)
 @model_option
 @quiet_option
 @click.option(
@@ -124,6 +143,8 @@ def encode(
     texture,
     init_points,
     intra_crf,
+    face_points,
+    face,
     model_path,
     quiet,
     verbose,
@@ -157,6 +178,8 @@ def encode(
         texture=texture,
         init_points=init_points,
         intra_crf=intra_crf,
+        face=face,
+        face_points=face_points,
     )
     with contextlib.ExitStack() as outputs:
         # claimed before the slow analysis, so a bad output path fails at once
@@ -188,8 +211,17 @@ def encode(
         f"encoded {frames_phrase(len(result.values))} {camera.width}x{camera.height} at "
         f"{float(result.fps):g} Hz: FAP payload {stats['payload_kbit_per_s']:.3f} kbit/s, total "
         f"{stats['total_kbit_per_s']:.3f} kbit/s ({len(result.stream.data)} bytes) in "
-        f"{time.perf_counter() - started:.1f} s{tracking_note(result.reports)} -> {output}"
+        f"{time.perf_counter() - started:.1f} s{tracking_note(result.reports)}"
+        f"{faces_note(result.faces, result.face)} -> {output}"
     )
+
+
+def faces_note(faces: int, face: int) -> str:
+    """'' for one face; else which of them was coded and how to choose another."""
+    if faces < 2:
+        return ""
+    which = "the largest" if face == 0 else f"face {face} (0 is the largest)"
+    return f"; frame 0 shows {faces} faces, coded {which} (--face chooses another)"
 
 
 def refuse_video_only_options(context: click.Context) -> None:

@@ -25,6 +25,7 @@ from fapcodec.analysis.first_frame import (
     detect_face_points,
     fit_first_frame,
 )
+from fapcodec.analysis.landmark_points import LandmarkLocator, count_faces
 from fapcodec.analysis.pyramid import check_analysable, levels_for_face
 from fapcodec.analysis.reacquire import Reacquirer
 from fapcodec.analysis.sequence import track
@@ -58,6 +59,9 @@ DEFAULT_REFRESH_SECONDS = 2.0
 REAL_VIDEO_MAX_PAYLOAD = 0.5
 QUALITY_STEP_DB, MIN_QUALITY_DB = 1.0, 20.0
 TEXTURES = ("auto", "model", "video")
+# what finds the face: the default measures better on the clips of ../shared/clips
+# (docs/ANALYSIS.md, "Real video")
+FACE_POINTS = ("haar", "mesh")
 # frame 0 this close to the generic head's render (luma PSNR inside its silhouette) is a
 # synthetic video of the model itself: such a frame differs from the render only by the
 # fit's small error, while any real face's shape, skin and light differ from the generic
@@ -88,6 +92,9 @@ class AnalysisStart:
     backdrop: np.ndarray | None = None
     intra: IntraPicture | None = None
     fit: FirstFrameFit | None = None  # how frame 0 was fitted, when it was
+    face: int = 0  # which face is coded: the face-th largest at frame 0
+    faces: int = 0  # how many faces the face mesh's detector found in frame 0
+    face_points: str = "haar"  # what finds the face in frame 0 and again later
 
     @property
     def settings(self) -> AnalysisSettings:
@@ -112,6 +119,8 @@ def start_analysis(
     initial: np.ndarray | None = None,
     init_points: FacePoints | None = None,
     intra_crf: int = DEFAULT_INTRA_CRF,
+    face: int = 0,
+    face_points: str = "haar",
 ) -> AnalysisStart:
     """Prepare the analysis of a video whose first frame is ``first_rgb``.
 
@@ -119,7 +128,10 @@ def start_analysis(
     of the model, started from ``initial`` or neutral); "video" fits the head to the
     person (from ``init_points`` or detected, unless ``initial`` is given) and maps frame
     0 onto it; "auto" takes "model" when frame 0 shows the generic head itself at the
-    start parameters, else "video".
+    start parameters, else "video". ``face_points``: "haar" finds the face with OpenCV's
+    Haar cascades (the largest face), "mesh" with the face mesh (``fapcodec.landmarks``),
+    which also fits the head's pitch and yaw, centres the camera on the face and, of
+    several faces, fits and follows the ``face``-th largest (0: the largest).
     """
     height, width = first_rgb.shape[:2]
     start = model.layout.zeros() if initial is None else np.asarray(initial, dtype=float)
@@ -132,10 +144,32 @@ def start_analysis(
         return AnalysisStart(scene, start)
     if texture != "video":
         raise InputError(f"texture '{texture}' is not one of {', '.join(TEXTURES)}")
-    fit = None
+    if face_points not in FACE_POINTS:
+        raise InputError(
+            f"face points '{face_points}' are not one of {', '.join(FACE_POINTS)}",
+            options=("face_points",),
+        )
+    if face and face_points != "mesh":
+        raise InputError(
+            "a face other than the largest is chosen by the face mesh",
+            options=("face", "face_points"),
+        )
+    fit, faces = None, 0
     camera, shape = scene.camera, Shape()
     if initial is None:
-        points = init_points or detect_face_points(first_rgb)
+        points = init_points
+        if face_points == "mesh":
+            faces = count_faces(first_rgb)
+            if init_points is None and face and face >= faces:
+                raise InputError(
+                    f"the first frame shows {faces} faces, so there is no face {face} "
+                    "(0 is the largest)",
+                    options=("face",),
+                )
+            # Haar's cascades where the mesh finds no face
+            points = points or LandmarkLocator(face)(first_rgb)
+        if points is None and face == 0:
+            points = detect_face_points(first_rgb)
         if points is None:
             raise InputError(
                 f"no face found in the first frame; {INIT_POINTS_HINT}", options=("init_points",)
@@ -148,7 +182,7 @@ def start_analysis(
     decoded = decode_picture(picture, width, height)
     mapping = intra.mapping_values(model.layout)
     scene, photo = photographed_scene(model, camera, Shape(intra.shape_values()), mapping, decoded)
-    return AnalysisStart(scene, mapping, photo, decoded, intra, fit)
+    return AnalysisStart(scene, mapping, photo, decoded, intra, fit, face, faces, face_points)
 
 
 def shows_model(scene: Scene, params: np.ndarray, rgb: np.ndarray) -> bool:
@@ -179,7 +213,8 @@ def analyse(
         raise InputError("the video holds no frames")
     if progress:
         progress(1)
-    reacquirer = Reacquirer(start.scene, start.initial)
+    locate = LandmarkLocator(start.face) if start.face_points == "mesh" else detect_face_points
+    reacquirer = Reacquirer(start.scene, start.initial, locate)
     values, reports = track(tracker, frames, start.initial, progress, reacquirer)
     values = np.vstack([start.initial[None], values.reshape(-1, len(start.initial))])
     return values, [FrameReport(estimated=False), *reports]
@@ -297,6 +332,8 @@ class EncodeOptions:
     texture: str = "auto"
     init_points: FacePoints | None = None
     intra_crf: int = DEFAULT_INTRA_CRF
+    face: int = 0  # of several faces in frame 0, the face-th largest (0: the largest)
+    face_points: str = "haar"  # or "mesh" (start_analysis)
 
     def encoder_settings(self, real_video: bool) -> EncoderSettings:
         cap = self.max_payload_kbit_per_s
@@ -320,6 +357,8 @@ class EncodedVideo:
     scene: Scene
     fps: Fraction
     settings: EncoderSettings
+    faces: int = 0  # how many faces frame 0 shows (a fitted real video)
+    face: int = 0  # which of them was coded (0: the largest)
 
     @property
     def payload_kbit_per_s(self) -> float:
@@ -350,13 +389,17 @@ def encode_video(
         options.texture,
         init_points=options.init_points,
         intra_crf=options.intra_crf,
+        face=options.face,
+        face_points=options.face_points,
     )
     settings = options.encoder_settings(real_video=start.photo is not None)
     values, reports = analyse(start, video.frames_luma(), progress=progress)
     stream = encode_parameters(
         start.scene, values, video.fps, settings, intra=start.intra, light=light_of(reports)
     )
-    return EncodedVideo(stream, values, reports, start.scene, video.fps, settings)
+    return EncodedVideo(
+        stream, values, reports, start.scene, video.fps, settings, start.faces, start.face
+    )
 
 
 def encode_parameter_sequence(
