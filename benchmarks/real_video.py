@@ -296,18 +296,18 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(f"no video clips in {args.clips}")
     RESULTS.mkdir(exist_ok=True)
     results = {}
+    sheets = RESULTS if not suffix else RESULTS / args.face_points
+    sheets.mkdir(exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         for clip in clips:
             start = time.perf_counter()
-            sheets = RESULTS if not suffix else RESULTS / args.face_points
-            sheets.mkdir(exist_ok=True)
             results[clip.stem] = clip_results(clip, Path(tmp), sheets, args.face_points)
             print(f"{clip.stem}: {time.perf_counter() - start:.0f} s", flush=True)
     print()
     print_table(results)
     path = RESULTS / f"real_video{suffix}.json"
     path.write_text(json.dumps(results, indent=2) + "\n")
-    print(f"(results in {path}, contact sheets {RESULTS}/sheet_*.png; make docs-figures")
+    print(f"(results in {path}, contact sheets {sheets}/sheet_*.png; make docs-figures")
     print(" rewrites the README's table from them)")
 
 
