@@ -289,14 +289,20 @@ def main(argv: list[str] | None = None) -> None:
         default="haar",
         help="encode's --face-points; mesh writes real_video_mesh.json and sheet_mesh_*.png",
     )
+    parser.add_argument(
+        "--results",
+        type=Path,
+        default=RESULTS,
+        help="where the JSON and the contact sheets go (default: benchmarks/results)",
+    )
     args = parser.parse_args(argv)
     suffix = "" if args.face_points == "haar" else f"_{args.face_points}"
     clips = sorted(p for p in args.clips.glob("*") if p.suffix.lower() in VIDEO_SUFFIXES)
     if not clips:
         raise SystemExit(f"no video clips in {args.clips}")
-    RESULTS.mkdir(exist_ok=True)
+    args.results.mkdir(parents=True, exist_ok=True)
     results = {}
-    sheets = RESULTS if not suffix else RESULTS / args.face_points
+    sheets = args.results if not suffix else args.results / args.face_points
     sheets.mkdir(exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         for clip in clips:
@@ -305,7 +311,7 @@ def main(argv: list[str] | None = None) -> None:
             print(f"{clip.stem}: {time.perf_counter() - start:.0f} s", flush=True)
     print()
     print_table(results)
-    path = RESULTS / f"real_video{suffix}.json"
+    path = args.results / f"real_video{suffix}.json"
     path.write_text(json.dumps(results, indent=2) + "\n")
     print(f"(results in {path}, contact sheets {sheets}/sheet_*.png; make docs-figures")
     print(" rewrites the README's table from them)")

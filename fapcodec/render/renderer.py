@@ -32,6 +32,7 @@ from fapcodec.camera import Camera
 from fapcodec.model.assets import HeadModel
 from fapcodec.render.appearance import Photo
 from fapcodec.render.context import gl_context
+from fapcodec.render.surround import Surround, rigid_vertices, seam_weight, skin_vertices
 
 NEAR, FAR = 100.0, 5000.0  # mm; the head sits about 1 m from the camera
 LIGHT_DIRECTION = np.array([-0.35, 0.45, 0.82])  # model frame: from the viewer's upper right
@@ -87,7 +88,9 @@ class Renderer:
     With a ``photo`` (a person's first frame mapped onto the model, see
     ``fapcodec.render.appearance``) the surface shows the photo instead of the model's own
     texture; ``backdrop`` (an (H, W, 3) uint8 picture of the camera's size)
-    fills what the model does not cover, else the flat ``background`` colour.
+    fills what the model does not cover, else the flat ``background`` colour. With both,
+    the backdrop is frame 0 and moves with the head, blended into the render at the
+    silhouette (``fapcodec.render.surround``).
     """
 
     def __init__(
@@ -106,6 +109,14 @@ class Renderer:
             if backdrop.shape != (camera.height, camera.width, 3):
                 raise ValueError(f"a backdrop of shape {backdrop.shape} does not fit {camera}")
             self._backdrop = np.asarray(backdrop, np.float32)
+        self._surround = None
+        if backdrop is not None and photo is not None:
+            anchors = rigid_vertices(model)
+            at_frame0 = photo.vertex_uv * np.array([camera.width, camera.height]) - 0.5
+            self._surround = Surround(
+                backdrop, anchors, at_frame0[anchors], at_frame0[skin_vertices(model)]
+            )
+        self._anchors_now = None  # where the surround's anchors are in the picture drawn
         self.triangles = model.basis.triangles
         ctx = gl_context()
         # here, not at the top: every command imports this module, and gl_context() has
@@ -236,6 +247,7 @@ class Renderer:
         skips the colour pass when only the geometry is needed. ``hidden`` (indices of
         rendered vertices) leaves out every triangle on them: they go behind the camera,
         where the clipper drops them."""
+        self._place_surround(vertices_camera)
         if hidden is not None:
             vertices_camera = np.array(vertices_camera, dtype=np.float32)
             vertices_camera[hidden, 2] = -FAR
@@ -262,8 +274,15 @@ class Renderer:
     def render_colour(self, vertices_camera: np.ndarray) -> np.ndarray:
         """Only the 8-bit colour image (what a decoder shows), without reading back the
         geometry; equal to ``render(...).colour_uint8()``."""
+        self._place_surround(vertices_camera)
         self._upload(vertices_camera)
         return np.clip(np.rint(self._read_colour()), 0, 255).astype(np.uint8)
+
+    def _place_surround(self, vertices_camera: np.ndarray) -> None:
+        # from the vertices as given: hiding a surface must not move the surround
+        if self._surround is not None:
+            anchors = np.asarray(vertices_camera, np.float64)[self._surround.anchors]
+            self._anchors_now = self.camera.project(anchors)
 
     def _upload(self, vertices_camera: np.ndarray) -> None:
         v = np.asarray(vertices_camera, dtype=np.float32)
@@ -314,7 +333,11 @@ class Renderer:
             rgba = np.frombuffer(self._colour_resolved.read(components=4, dtype="f4"), "f4")
             rgba = rgba.reshape(h, w, 4)[::-1]
             colour, alpha = rgba[..., :3] * np.float32(255.0), rgba[..., 3]
-        if self._backdrop is not None:
+        if self._surround is not None:
+            surround = self._surround.picture(self._anchors_now)
+            weight = seam_weight(alpha > 0)[..., None]
+            colour = surround + weight * (colour - surround)
+        elif self._backdrop is not None:
             uncovered = alpha == 0
             colour[uncovered] = self._backdrop[uncovered]
         return colour

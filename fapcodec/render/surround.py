@@ -1,0 +1,135 @@
+"""What a real video's decoder shows around the rendered face: frame 0's picture moved
+with the head, and the seam between the two blended.
+
+Frame 0 shows the person as well as the room. Shown still behind a head that moves, it
+shows the person's face a second time where the head was, with hair, ears and neck left
+behind. So frame 0 is warped by a smooth motion field that the model drives: the affine
+motion of the head's rigid part (its skin above the nose tip, which only the brows' FAPs
+move, and little) between frame 0's projection and the current one. That motion is
+followed fully on and near the head (hair, ears), and less and less farther out, so the
+far background stays put and the shoulders follow the head damped. Frame 0's face moves
+under the rendered one, so no pixel of it shows where the head no longer is.
+
+The field is a function of the rendered vertices alone, so the encoder's analysis, which
+renders with the same ``Renderer``, sees exactly the picture the decoder shows.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from fapcodec.model.assets import HeadModel
+
+# Radii in units of the ellipse that holds the head's projected skin in frame 0 (2 standard
+# deviations of its vertices along each principal axis: a projected sphere's outline lies
+# at 1.7 of them). Hair, ears and the
+# top of the head lie within about a third of a radius beyond the face model's outline on
+# a head-and-shoulders picture, so the motion is followed fully out to FOLLOWED_RADIUS;
+# beyond it the following falls smoothly (a smoothstep) to nothing over FALLOFF_WIDTH, so
+# the surround stretches over a head's radius and the background farther out stays put.
+FOLLOWED_RADIUS = 1.35
+FALLOFF_WIDTH = 1.0
+# below this many pixels of motion anywhere in the picture, frame 0 is shown as decoded
+STILL_PIXELS = 0.01
+# the following falls off over FALLOFF_WIDTH of a head (tens of pixels or more): sampled on
+# a grid this coarse and interpolated, it is as smooth as computed at every pixel
+FIELD_STRIDE = 8
+# covered pixels nearer than this to the silhouette are blended with the warped surround,
+# weighted by their distance; pixels this far or farther inside are the render alone (the
+# analysis trusts only pixels at least EDGE_MARGIN + 1 inside: fapcodec.analysis.system)
+SEAM_BLEND_PIXELS = 3.0
+
+
+def skin_vertices(model: HeadModel) -> np.ndarray:
+    """Rendered vertices of the head's skin: where it is in frame 0 is the head's region."""
+    skin = model.object_names.index("skin")
+    return np.unique(model.basis.triangles[model.rendered_object == skin])
+
+
+def rigid_vertices(model: HeadModel) -> np.ndarray:
+    """Rendered vertices of the head's rigid part: the skin above the nose tip."""
+    skin = skin_vertices(model)
+    nose_tip_height = model.control_points[model.feature_points["9.3"], 1]
+    return skin[model.neutral_vertices[skin, 1] > nose_tip_height]
+
+
+class Surround:
+    """Frame 0 (``backdrop``) moved with the head: ``anchors`` are the rigid part's
+    rendered vertices and ``anchors_at_frame0`` their pixel positions in frame 0;
+    ``head_at_frame0`` are the pixels of the whole head's skin in frame 0."""
+
+    def __init__(
+        self,
+        backdrop: np.ndarray,
+        anchors: np.ndarray,
+        anchors_at_frame0: np.ndarray,
+        head_at_frame0: np.ndarray,
+    ):
+        self.backdrop = np.asarray(backdrop, np.float32)
+        self.anchors = anchors
+        self.frame0 = np.asarray(anchors_at_frame0, np.float64)
+        height, width = backdrop.shape[:2]
+        head = np.asarray(head_at_frame0, np.float64)
+        centre = head.mean(axis=0)
+        values, vectors = np.linalg.eigh(np.cov((head - centre).T))
+        # x -> coordinates in which the head's ellipse is the unit circle
+        self._centre = centre
+        self._to_unit = (vectors / (2.0 * np.sqrt(np.maximum(values, 1e-9)))).T
+        rows, columns = np.mgrid[0:height, 0:width].astype(np.float32)
+        self._x, self._y = columns, rows
+        # the following is smooth: evaluated on every FIELD_STRIDE-th pixel, interpolated
+        self._coarse = np.stack(
+            np.meshgrid(
+                np.linspace(0, width - 1, _coarse_count(width)),
+                np.linspace(0, height - 1, _coarse_count(height)),
+            ),
+            -1,
+        )
+        self._size = (width, height)
+        # the affine fit's design matrix: [x, y, 1] of the anchors in frame 0
+        self._design = np.column_stack([self.frame0, np.ones(len(self.frame0))])
+
+    def motion(self, anchors_now: np.ndarray) -> np.ndarray:
+        """The 2x3 affine that takes frame 0's anchor pixels to ``anchors_now`` (least
+        squares)."""
+        solution, *_ = np.linalg.lstsq(self._design, anchors_now, rcond=None)
+        return solution.T
+
+    def picture(self, anchors_now: np.ndarray) -> np.ndarray:
+        """Frame 0 warped to the head's current position, (H, W, 3) float32."""
+        inverse = cv2.invertAffineTransform(self.motion(anchors_now))
+        # how far each pixel moves if it follows the head fully: (A^-1 - I) x
+        shift = inverse - np.eye(2, 3)
+        width, height = self._size
+        corners = np.array([[0, 0, 1], [width, 0, 1], [0, height, 1], [width, height, 1]])
+        if np.max(np.abs(corners @ shift.T)) < STILL_PIXELS:  # affine: largest at a corner
+            return self.backdrop
+        # how fully a pixel follows the head: by where it was in frame 0
+        coarse = self._coarse
+        came_from = coarse @ inverse[:, :2].T + inverse[:, 2]
+        unit = (came_from - self._centre) @ self._to_unit.T
+        beyond = (np.linalg.norm(unit, axis=-1) - FOLLOWED_RADIUS) / FALLOFF_WIDTH
+        beyond = np.clip(beyond, 0.0, 1.0)
+        follows = (1.0 - beyond * beyond * (3.0 - 2.0 * beyond)).astype(np.float32)
+        follows = cv2.resize(follows, self._size, interpolation=cv2.INTER_LINEAR)
+        x, y = self._x, self._y
+        (a, b, c), (d, e, f) = shift.astype(np.float32)
+        return cv2.remap(
+            self.backdrop,
+            x + follows * (a * x + b * y + c),
+            y + follows * (d * x + e * y + f),
+            interpolation=cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_REPLICATE,
+        )
+
+
+def _coarse_count(pixels: int) -> int:
+    return max(2, -(-pixels // FIELD_STRIDE) + 1)
+
+
+def seam_weight(covered: np.ndarray) -> np.ndarray:
+    """Per pixel, how much of the render a composite shows: 0 off the model, rising with
+    the distance from the silhouette to 1 at SEAM_BLEND_PIXELS inside."""
+    inside = cv2.distanceTransform(covered.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return np.minimum(inside / np.float32(SEAM_BLEND_PIXELS), 1.0)

@@ -1,0 +1,169 @@
+"""The decoded picture around the face (issue 20): frame 0 moves with the head, the far
+background stays, no second face, a blended seam, the same picture in the encoder's
+analysis and in the decoder."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from fapcodec.camera import Camera
+from fapcodec.model.shape import Shape
+from fapcodec.render.surround import SEAM_BLEND_PIXELS, Surround, rigid_vertices, seam_weight
+from fapcodec.scene import Scene
+
+CIF = (352, 288)
+
+
+def textured(height: int, width: int, seed: int = 0) -> np.ndarray:
+    """A smooth random texture: phase correlation finds its shifts to a fraction of a pixel."""
+    noise = np.random.default_rng(seed).uniform(0, 255, (height // 4, width // 4, 3))
+    return cv2.resize(noise.astype(np.float32), (width, height), interpolation=cv2.INTER_CUBIC)
+
+
+def shifted(picture: np.ndarray, motion: np.ndarray) -> np.ndarray:
+    """``picture`` moved by ``motion`` (x, y) pixels."""
+    height, width = picture.shape[:2]
+    translation = np.array([[1.0, 0.0, motion[0]], [0.0, 1.0, motion[1]]])
+    return cv2.warpAffine(picture.astype(np.float32), translation, (width, height))
+
+
+# --- the warp on its own (no GL) -------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def head_ellipse():
+    """Anchor pixels filling an ellipse 60 x 80 pixels across in the picture's middle."""
+    rng = np.random.default_rng(1)
+    angle, radius = rng.uniform(0, 2 * np.pi, 4000), np.sqrt(rng.uniform(0, 1, 4000))
+    return np.column_stack([176 + 30 * radius * np.cos(angle), 140 + 40 * radius * np.sin(angle)])
+
+
+def test_the_surround_moves_with_the_head_and_the_far_background_stays(head_ellipse):
+    backdrop = textured(288, 352)
+    surround = Surround(backdrop, np.arange(len(head_ellipse)), head_ellipse, head_ellipse)
+    np.testing.assert_array_equal(surround.picture(head_ellipse), backdrop)
+    motion = np.array([6.0, -3.0])
+    moved = surround.picture(head_ellipse + motion)
+    # the head and what is next to it (hair: a third of the head's radius out) follow fully
+    np.testing.assert_allclose(moved[107:167, 162:202], backdrop[110:170, 156:196], atol=1.0)
+    # three head radii away nothing moves
+    for corner in (np.s_[:30, :30], np.s_[:30, -30:], np.s_[-30:, :30], np.s_[-30:, -30:]):
+        np.testing.assert_array_equal(moved[corner], backdrop[corner])
+    # in between, the following falls off smoothly: no pixel is torn from its neighbours
+    assert np.abs(np.diff(moved, axis=1)).max() <= np.abs(np.diff(backdrop, axis=1)).max() * 1.5
+
+
+def test_the_seam_blends_only_pixels_the_analysis_does_not_trust():
+    covered = np.zeros((60, 80), bool)
+    covered[10:50, 20:60] = True
+    weight = seam_weight(covered)
+    assert (weight[~covered] == 0).all()
+    assert 0 < weight[30, 20] < weight[30, 21] < 1
+    inner = covered.copy()
+    reach = int(SEAM_BLEND_PIXELS)
+    inner[:, :] = False
+    inner[10 + reach : 50 - reach, 20 + reach : 60 - reach] = True
+    assert (weight[inner] == 1).all()
+    # the analysis' core (fapcodec.analysis.system.EDGE_MARGIN) is never blended
+    from fapcodec.analysis.system import EDGE_MARGIN
+
+    core = cv2.erode(covered.astype(np.uint8), np.ones((2 * EDGE_MARGIN + 1,) * 2, np.uint8)) > 0
+    assert (weight[core] == 1).all()
+
+
+# --- on the head model (GL) -------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def person(gl, model):
+    """Frame 0 of a 'person': the generic head, tinted red, in front of a textured room,
+    mapped onto the model at the neutral parameters."""
+    from fapcodec.render.appearance import photographed_scene
+    from fapcodec.render.renderer import Renderer
+
+    camera = Camera.for_size(*CIF)
+    neutral = model.layout.zeros()
+    plain = Renderer(model, camera)
+    head = plain.render(Scene(model, camera).vertices(neutral))
+    picture = textured(288, 352) * np.float32(0.5)  # the room: red at most 128
+    picture[head.silhouette] = head.colour[head.silhouette]
+    picture[head.silhouette, 0] = 255.0  # the person's face: red 255
+    plain.release()
+    picture = np.rint(picture).astype(np.uint8)
+    scene, photo = photographed_scene(model, camera, Shape(), neutral, picture)
+    skin = np.nonzero(model.rendered_object == model.object_names.index("skin"))[0]
+    return scene, photo, picture, np.isin(head.triangle, skin)
+
+
+def moved_head(model, tx: float):
+    params = model.layout.zeros()
+    params[model.layout.index("tx")] = tx
+    return params
+
+
+def test_no_second_face_where_the_head_was(model, person):
+    from fapcodec.render.renderer import Renderer
+
+    scene, photo, picture, skin_at_0 = person
+    with Renderer(model, scene.camera, photo=photo, backdrop=picture) as renderer:
+        shown = renderer.render(scene.vertices(moved_head(model, 15.0)))
+    left = skin_at_0 & ~shown.silhouette
+    assert left.sum() > 300  # the head moved well off where it was
+    # frame 0's face (red 255) shows nowhere outside today's head, give or take the seam
+    outside = ~cv2.dilate(shown.silhouette.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    assert (shown.colour[outside & left, 0] > 200).mean() < 0.02
+
+
+def test_hair_follows_the_head_and_the_corners_stay(model, person):
+    from fapcodec.render.renderer import Renderer
+
+    scene, photo, picture, _ = person
+    params = moved_head(model, 10.0)
+    anchors = rigid_vertices(scene.model)
+    head_motion = np.mean(
+        scene.camera.project(scene.vertices(params)[anchors])
+        - scene.camera.project(scene.vertices(model.layout.zeros())[anchors]),
+        axis=0,
+    )
+    assert np.abs(head_motion[0]) > 5
+    with Renderer(model, scene.camera, photo=photo, backdrop=picture) as renderer:
+        shown = renderer.render(scene.vertices(params)).colour
+    # beside the temples, left of where the head was (it moves right): the hair's place
+    at_0 = scene_silhouette(model, scene, model.layout.zeros())
+    temple_rows = slice(60, 110)
+    left_edge = np.nonzero(at_0[temple_rows].any(axis=0))[0].min()
+    beside = np.s_[temple_rows, left_edge - 18 : left_edge - 2]
+    # the temples' surround is frame 0 moved as the head moved, not frame 0 where it was
+    moved = shifted(picture, head_motion)
+    assert np.abs(shown[beside] - moved[beside]).mean() < 3.0
+    assert np.abs(shown[beside] - picture[beside]).mean() > 20.0
+    # the room's top corners (the model's shoulders reach the bottom ones)
+    for corner in (np.s_[:20, :20], np.s_[:20, -20:]):
+        np.testing.assert_array_equal(shown[corner], picture[corner])
+
+
+def scene_silhouette(model, scene, params):
+    from fapcodec.render.renderer import Renderer
+
+    with Renderer(model, scene.camera) as renderer:
+        return renderer.render(scene.vertices(params)).silhouette
+
+
+def test_the_analysis_sees_what_the_decoder_shows(model, person):
+    from fapcodec.analysis.synthetic import SyntheticFrames
+    from fapcodec.analysis.timing import StageTimer
+    from fapcodec.pipeline.decoder import DecodedScene
+
+    scene, photo, picture, _ = person
+    params = moved_head(model, 12.0)
+    params[model.layout.index("fap3")] = 0.3
+    vertices = scene.vertices(params)
+    analysis = SyntheticFrames(scene, 3, photo, picture, False, StageTimer())
+    with DecodedScene(scene, photo, picture).renderer() as decoder:
+        shown = decoder.render(vertices).colour_uint8()
+    frame, _ = analysis.level(0, params, vertices)
+    np.testing.assert_array_equal(frame.colour_uint8(), shown)
+    for renderer in analysis.renderers:
+        renderer.release()
