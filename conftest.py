@@ -11,6 +11,7 @@ import pytest
 
 from fapcodec.camera import Camera
 from fapcodec.errors import RenderError
+from fapcodec.landmarks import missing_models, models_directory
 from fapcodec.model import load_model
 from fapcodec.scene import Scene
 
@@ -68,3 +69,16 @@ def rendered_vertex_object(model):
     for k in range(len(model.object_names)):
         owner[np.unique(triangles[model.rendered_object == k])] = k
     return owner
+
+
+@pytest.fixture(scope="session")
+def landmark_models():
+    """The face-mesh networks' directory; under CI=true missing files are a failure (make
+    setup fetches them)."""
+    missing = missing_models()
+    if missing:
+        message = f"{', '.join(m.name for m in missing)} not in {models_directory()}"
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"landmark models are required under CI: {message}")
+        pytest.skip(message)
+    return models_directory()

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fapcodec.analysis.jacobian import vertex_jacobian
+from fapcodec.analysis.landmark_rows import LandmarkTargets, landmark_rows
 from fapcodec.analysis.pyramid import auto_levels, pyramid
 from fapcodec.analysis.settings import AnalysisSettings
 from fapcodec.analysis.solve import ObservableSolver, huber_weights, prior_weights
@@ -120,6 +121,7 @@ class FrameEstimator:
             vec.params(self.pose_is_anchored)[:] = is_global
             vec.params(self.anchor)[is_global] = (noise / spread[is_global]) ** 2
         self.centre = np.zeros(len(vec))  # of the anchors, set per frame
+        self._landmarks: LandmarkTargets | None = None  # of the frame being estimated
         self.limits = vec.join(
             [s.range for s in TRANSLATIONS] + [1.0] * (n - len(TRANSLATIONS)),
             [GAIN_LIMIT, OFFSET_LIMIT],
@@ -130,10 +132,15 @@ class FrameEstimator:
         )
 
     def estimate(
-        self, real_luma: np.ndarray, start: AnalysisState
+        self,
+        real_luma: np.ndarray,
+        start: AnalysisState,
+        landmarks: LandmarkTargets | None = None,
     ) -> tuple[AnalysisState, FrameReport]:
         """The parameters and the light of the frame ``real_luma``, starting from
-        ``start``."""
+        ``start``; ``landmarks`` add their rows to every step's system
+        (fapcodec.analysis.landmark_rows)."""
+        self._landmarks = landmarks
         with self.timer("pyramid"):
             levels = pyramid(real_luma, self.levels)
         initial = self.state_layout.pack(start)
@@ -177,8 +184,9 @@ class FrameEstimator:
     def residual(self, real_luma: np.ndarray, state: AnalysisState) -> float:
         """The rms temporal difference on the finest level at ``state``."""
         real = pyramid(real_luma, 1)[0]
-        b = self._system(0, real, self.state_layout.pack(state), self.global_mask).b
-        return float(np.sqrt(np.mean(b**2))) if len(b) else np.inf
+        self._landmarks = None
+        system = self._system(0, real, self.state_layout.pack(state), self.global_mask)
+        return float(np.sqrt(system.pixel_cost)) if len(system.b) else np.inf
 
     def _refine(self, level, real, vector, active, two_layer_steps=True):
         """Gauss-Newton steps with Levenberg-Marquardt control on one pyramid level: a
@@ -186,27 +194,32 @@ class FrameEstimator:
         damped. Without ``two_layer_steps`` the two-layer rows' equations take no part in
         the steps; their temporal differences still count in whether a step helped.
 
+        With landmark rows a step must lower the sum of both rows' squares; the mean
+        squared difference returned is the pixels' alone.
+
         Returns the state vector, the steps taken, the mean squared difference and which
         of the active unknowns the last solved system shows (``ObservableSolver.shown``;
         None when nothing was solved)."""
         tolerance = (self.tolerance * 4.0**level)[active]
         prior = self.prior[active]
         mu, best, best_cost, solver = MU_START, vector, np.inf, None
+        best_pixels = np.inf
         limit, step = self.settings.max_iterations, 0
         while step < limit:
             step += 1
             candidate = self._system(level, real, vector, active)
-            cost = float(np.mean(candidate.b**2)) if len(candidate.b) else 0.0
-            if len(candidate.b) < MIN_PIXELS_PER_PARAMETER * int(active.sum()):
+            cost = candidate.cost
+            pixels = len(candidate.b) - candidate.observed
+            if pixels < MIN_PIXELS_PER_PARAMETER * int(active.sum()):
                 shown = solver.shown if solver else None
                 return (best if solver else vector), step, np.nan, shown  # the head is out of view
             if cost <= best_cost:
                 if cost > (1.0 - self.settings.stall) * best_cost:
                     # converged as far as the picture tells
-                    return vector, step, cost, solver.shown
+                    return vector, step, candidate.pixel_cost, solver.shown
                 if step == limit and cost < (1.0 - FAR_FROM_CONVERGED) * best_cost:
                     limit = min(limit + 1, EXTRA_ITERATIONS * self.settings.max_iterations)
-                best, best_cost = vector, cost
+                best, best_cost, best_pixels = vector, cost, candidate.pixel_cost
                 weights = huber_weights(candidate)
                 if not two_layer_steps:
                     weights[len(weights) - candidate.two_layer :] = 0.0
@@ -230,8 +243,8 @@ class FrameEstimator:
                 best[active] + update, -self.limits[active], self.limits[active]
             )
             if np.all(np.abs(update) <= tolerance):
-                return vector, step, best_cost, solver.shown
-        return best, step, best_cost, solver.shown
+                return vector, step, best_pixels, solver.shown
+        return best, step, best_pixels, solver.shown
 
     def _system(self, level: int, real, vector: np.ndarray, active: np.ndarray):
         state = self.state_layout.unpack(vector)
@@ -258,9 +271,22 @@ class FrameEstimator:
                 layers,
             )
             active_light = self.state_layout.light(active)
-            if not active_light.any():
+            if active_light.any():
+                # d(I_t)/d(gain) = I_synth and d(I_t)/d(offset) = 1, on the right of eq. (9)
+                smooth = smoothed(synthetic, self.settings.gradient_smoothing)
+                shown = smooth[system.rows, system.cols]
+                light = np.stack([shown, np.ones_like(shown)], axis=1)[:, active_light]
+                system = dataclasses.replace(system, A=np.hstack([system.A, light]))
+            if self._landmarks is None or not len(system.b):
                 return system
-            # d(I_t)/d(gain) = I_synth and d(I_t)/d(offset) = 1, on the right of eq. (9)
-            shown = smoothed(synthetic, self.settings.gradient_smoothing)[system.rows, system.cols]
-            light = np.stack([shown, np.ones_like(shown)], axis=1)[:, active_light]
-            return dataclasses.replace(system, A=np.hstack([system.A, light]))
+            # the landmarks' rows first, in the full picture's pixels on every level
+            A, b = landmark_rows(
+                self._landmarks, vertices, jacobian, self.scene.camera, self.settings.luma_noise
+            )
+            A = np.hstack([A, np.zeros((len(A), int(active_light.sum())))])
+            return dataclasses.replace(
+                system,
+                A=np.vstack([A, system.A]),
+                b=np.concatenate([b, system.b]),
+                observed=len(b),
+            )

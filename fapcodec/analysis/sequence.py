@@ -9,6 +9,7 @@ from collections.abc import Callable, Iterable
 import numpy as np
 
 from fapcodec.analysis.estimator import FrameEstimator, FrameReport
+from fapcodec.analysis.landmark_rows import LandmarkObserver
 from fapcodec.analysis.reacquire import Reacquirer
 from fapcodec.analysis.state import FRAME_0_LIGHT, AnalysisState
 
@@ -31,9 +32,11 @@ def track(
     initial: np.ndarray,
     progress: Callable[[int], None] | None = None,
     reacquirer: Reacquirer | None = None,
+    observer: LandmarkObserver | None = None,
 ) -> tuple[np.ndarray, list[FrameReport]]:
     """Estimate every frame from the previous estimate; the first from ``initial``, under
-    frame 0's light.
+    frame 0's light. With an ``observer`` every frame's landmarks join its estimate
+    (fapcodec.analysis.landmark_rows).
 
     Re-acquisition (with a ``reacquirer``): where the face detector finds the face away
     from the estimate, the frame is estimated again from the head placed on the detected
@@ -55,12 +58,13 @@ def track(
     recent: list[float] = []
     held = 0
     for frame in frames:
-        estimate, report = estimator.estimate(frame, state)
+        landmarks = observer(frame) if observer else None
+        estimate, report = estimator.estimate(frame, state, landmarks)
         restart = reacquirer.restart(frame, estimate.params) if reacquirer else None
         if restart is not None:
             # a lost track's light has absorbed the misplaced face, so the restart takes
             # frame 0's
-            second, second_report = estimator.estimate(frame, AnalysisState(restart))
+            second, second_report = estimator.estimate(frame, AnalysisState(restart), landmarks)
             if not second_report.gave_up and (
                 report.gave_up or second_report.residual < REACQUIRED_RESIDUAL * report.residual
             ):

@@ -34,6 +34,9 @@ class AnalysisSettings:
     # spreads (mm, range units) of the head pose's change from the previous frame: a head
     # holds still unless the picture clearly shows it move; None: no pull
     motion_anchor: tuple[float, float] | None = None
+    # every frame's face-mesh landmarks as observations beside the pixels (real video;
+    # fapcodec.analysis.landmark_rows)
+    landmark_rows: bool = False
 
 
 # Real video: the generic head with a photo matches a face only roughly, so the luma noise
@@ -47,4 +50,5 @@ REAL_VIDEO_SETTINGS = AnalysisSettings(
     motion_anchor=(3.0, 0.02),
     gradient_smoothing=0.8,
     layered_edges=False,
+    landmark_rows=True,
 )

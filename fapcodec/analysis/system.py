@@ -66,6 +66,19 @@ class LinearSystem:
     rows: np.ndarray  # (pixels,) image row and column of each equation
     cols: np.ndarray
     two_layer: int = 0  # the last rows are this many two-layer rows (Layers)
+    observed: int = 0  # the first rows are this many landmark rows (not pixels)
+
+    @property
+    def pixel_cost(self) -> float:
+        """The mean squared temporal difference over the pixels' rows."""
+        pixels = self.b[self.observed :]
+        return float(np.mean(pixels**2)) if len(pixels) else 0.0
+
+    @property
+    def cost(self) -> float:
+        """What a step must lower: the squared residuals of every row, per pixel."""
+        pixels = len(self.b) - self.observed
+        return float(np.sum(self.b**2) / pixels) if pixels else 0.0
 
 
 def smoothed(image: np.ndarray, sigma: float = GRADIENT_SMOOTHING) -> np.ndarray:

@@ -26,6 +26,7 @@ from fapcodec.analysis.first_frame import (
     fit_first_frame,
 )
 from fapcodec.analysis.landmark_points import LandmarkLocator, count_faces
+from fapcodec.analysis.landmark_rows import LandmarkObserver
 from fapcodec.analysis.pyramid import check_analysable, levels_for_face
 from fapcodec.analysis.reacquire import Reacquirer
 from fapcodec.analysis.sequence import track
@@ -205,17 +206,22 @@ def analyse(
     In a real video frame 0 is the intra picture itself, mapped onto the model at
     ``start.initial``: it is not estimated (the estimate could only move away from the
     mapping it defines)."""
-    tracker = FrameEstimator(start.scene, settings or start.settings, start.photo, start.backdrop)
+    settings = settings or start.settings
+    tracker = FrameEstimator(start.scene, settings, start.photo, start.backdrop)
     frames = iter(frames_luma)
     if start.photo is None:
         return track(tracker, frames, start.initial, progress=progress)
-    if next(frames, None) is None:
+    first = next(frames, None)
+    if first is None:
         raise InputError("the video holds no frames")
     if progress:
         progress(1)
     locate = LandmarkLocator(start.face) if start.face_points == "mesh" else detect_face_points
     reacquirer = Reacquirer(start.scene, start.initial, locate)
-    values, reports = track(tracker, frames, start.initial, progress, reacquirer)
+    observer = None
+    if settings.landmark_rows:
+        observer = LandmarkObserver(start.scene, start.initial, first, start.face)
+    values, reports = track(tracker, frames, start.initial, progress, reacquirer, observer)
     values = np.vstack([start.initial[None], values.reshape(-1, len(start.initial))])
     return values, [FrameReport(estimated=False), *reports]
 

@@ -517,9 +517,9 @@ def test_track_runs_every_frame_from_the_previous_estimate(
     starts = []
     estimate = tracker.estimate
 
-    def spy(real, start):
+    def spy(real, start, landmarks=None):
         starts.append(np.array(start.params))
-        return estimate(real, start)
+        return estimate(real, start, landmarks)
 
     tracker.estimate = spy
     calls = []

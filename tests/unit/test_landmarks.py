@@ -3,7 +3,6 @@ head, composites of it, the development clips, and the networks' files."""
 
 from __future__ import annotations
 
-import os
 import zipfile
 from fractions import Fraction
 
@@ -33,19 +32,6 @@ KEY_TOLERANCE = 3.5  # pixels, about 3 % of the rendered face's width
 # the generic head's chin and brows are painted, not shaped like a real face's, and its
 # chin has no shading edge against the neck: the rest of the table lands more loosely
 TABLE_TOLERANCE = 7.0
-
-
-@pytest.fixture(scope="session")
-def landmark_models():
-    """The networks' directory; under CI=true missing files are a failure (make setup
-    fetches them)."""
-    missing = missing_models()
-    if missing:
-        message = f"{', '.join(m.name for m in missing)} not in {models_directory()}"
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"landmark models are required under CI: {message}")
-        pytest.skip(message)
-    return models_directory()
 
 
 @pytest.fixture(scope="module")

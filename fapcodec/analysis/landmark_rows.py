@@ -1,0 +1,128 @@
+"""Landmark observations beside the optical-flow rows of eq. (9).
+
+Every frame's face mesh (``fapcodec.landmarks``) says where the person's jaw, lips, lids,
+brows, eye corners and nose have moved since frame 0. The head model's feature vertices
+are to move the same way: the observation of feature point ``i`` in frame ``t`` is
+
+    P(v_i(a)) = P(v_i(a_0)) + (L_i(t) - L_i(0))
+
+with ``P`` the camera's projection (eq. 2), ``a_0`` the parameters frame 0 was mapped at
+and ``L`` the landmark. The displacement, not the position, is observed: the generic head's
+feature vertices lie on the person's only to a pixel or two (the first-frame fit), and a
+fixed offset between the two would otherwise pull every frame. Each such equation enters
+the least squares as two rows (x and y), linear in the parameter change through the vertex
+Jacobian, weighted against the pixels' rows by the ratio of the luma noise to the
+landmark's spread. The rows are robust like the pixels' (Huber weights over all rows): a
+landmark that jumps is down-weighted. Pose, including pitch and yaw, the jaw, the lips and
+the lids get the points' say; the detail comes from the flow.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fapcodec.analysis.landmark_points import as_rgb
+from fapcodec.camera import Camera
+from fapcodec.landmarks import MESH_FEATURE_POINTS, FaceLandmarker, Landmarks
+from fapcodec.landmarks.measures import LID_PAIRS
+from fapcodec.scene import Scene
+
+# the feature points observed: the mesh's, but for the lids, whose mesh points barely move
+# (the iris network's lids do: LIDS)
+MESH_OBSERVED = tuple(name for name in MESH_FEATURE_POINTS if name[:2] != "3." or int(name[2:]) > 4)
+# MPEG-4 lid points from the iris network's contour, the middle pair across each eye:
+# (feature point, which eye, contour row)
+_UPPER, _LOWER = LID_PAIRS[len(LID_PAIRS) // 2]
+LIDS = (
+    ("3.1", "left", _UPPER),
+    ("3.2", "right", _UPPER),
+    ("3.3", "left", _LOWER),
+    ("3.4", "right", _LOWER),
+)
+# How far a landmark's motion strays from the motion of the surface point it marks, as a
+# part of the distance between the eyes' outer corners (the mesh's errors scale with the
+# face it sees): the rms difference per axis between the landmarks' and the model's
+# feature vertices' displacements on renders of the generic head through the talking
+# script, 0.0065-0.0096 by group of points (`python -m benchmarks.landmark_spread`),
+# rounded up: the mesh was trained on people, and a rendered head is no harder for it.
+LANDMARK_SPREAD = 0.01
+
+
+@dataclass(frozen=True)
+class LandmarkTargets:
+    """Where the model's feature vertices ``vertices`` should project in one frame
+    (``pixels``, (n, 2)), each with a spread in pixels."""
+
+    vertices: np.ndarray  # (n,) rendered-vertex indices
+    pixels: np.ndarray  # (n, 2)
+    spread: np.ndarray  # (n,)
+
+
+def observed_points(landmarks: Landmarks) -> dict[str, np.ndarray]:
+    """The observed feature points of one frame's landmarks, in frame pixels."""
+    points = {name: landmarks.points[MESH_FEATURE_POINTS[name], :2] for name in MESH_OBSERVED}
+    eyes = {"left": landmarks.left_eye, "right": landmarks.right_eye}
+    for name, eye, row in LIDS:
+        points[name] = eyes[eye][row, :2]
+    return points
+
+
+class LandmarkObserver:
+    """The landmark targets of each frame of one video: ``frame0`` (luma or RGB) shows the
+    face the head was mapped onto at ``mapping``; later frames are given in order."""
+
+    def __init__(self, scene: Scene, mapping: np.ndarray, frame0: np.ndarray, face: int = 0):
+        self.landmarker = FaceLandmarker(face=face)
+        model = scene.model
+        found = self.landmarker(as_rgb(frame0))
+        self.names = tuple(n for n in (*MESH_OBSERVED, *(n for n, *_ in LIDS)))
+        self.vertices = np.array([model.feature_points[n] for n in self.names])
+        self._at_frame0 = None
+        if found is not None:
+            points = observed_points(found)
+            self._at_frame0 = np.array([points[n] for n in self.names])
+            self._model_at_frame0 = scene.camera.project(scene.vertices(mapping)[self.vertices])
+            corners = [points["3.7"], points["3.8"]]
+            self.spread = LANDMARK_SPREAD * float(np.hypot(*np.subtract(*corners)))
+
+    def __call__(self, frame: np.ndarray) -> LandmarkTargets | None:
+        """The targets of the next frame; None when frame 0 or this frame shows no face."""
+        if self._at_frame0 is None:
+            return None
+        found = self.landmarker(as_rgb(frame))
+        if found is None:
+            return None
+        points = observed_points(found)
+        now = np.array([points[n] for n in self.names])
+        return LandmarkTargets(
+            vertices=self.vertices,
+            pixels=self._model_at_frame0 + (now - self._at_frame0),
+            spread=np.full(len(self.names), self.spread),
+        )
+
+
+def landmark_rows(
+    targets: LandmarkTargets,
+    vertices: np.ndarray,
+    vertex_jacobian: np.ndarray,
+    camera: Camera,
+    weight: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(A, b) of the targets' equations at the current estimate (``vertices`` (V, 3) in
+    the camera frame, ``vertex_jacobian`` (V, 3, P)), linearised: two rows per target, x
+    then y, each times ``weight`` / its spread."""
+    points = vertices[targets.vertices]
+    jacobian = vertex_jacobian[targets.vertices]  # (n, 3, P)
+    x, y, z = points.T
+    # eq. (2): X = X0 - fx x / z, Y = Y0 - fy y / z, differentiated
+    dX = np.stack([-camera.fx / z, np.zeros_like(z), camera.fx * x / z**2], -1)
+    dY = np.stack([np.zeros_like(z), -camera.fy / z, camera.fy * y / z**2], -1)
+    rows_x = np.einsum("nc,ncp->np", dX, jacobian)
+    rows_y = np.einsum("nc,ncp->np", dY, jacobian)
+    residual = targets.pixels - camera.project(points)
+    scale = (weight / targets.spread)[:, None]
+    A = np.vstack([rows_x * scale, rows_y * scale])
+    b = np.concatenate([residual[:, 0] * scale[:, 0], residual[:, 1] * scale[:, 0]])
+    return A, b

@@ -1,0 +1,99 @@
+"""Landmark observations beside the pixels' rows (issue 19): their linearisation, and a nod
+tracked with them."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fapcodec.analysis.jacobian import vertex_jacobian
+from fapcodec.analysis.landmark_rows import LandmarkTargets, landmark_rows
+from fapcodec.camera import Camera
+from fapcodec.scene import Scene
+
+CIF = (352, 288)
+
+
+def with_values(layout, **values):
+    params = layout.zeros()
+    for column, value in values.items():
+        params[layout.index(column)] = value
+    return params
+
+
+@pytest.fixture(scope="module")
+def cif_scene(model):
+    return Scene(model, Camera.for_size(*CIF))
+
+
+def test_one_step_on_the_landmark_rows_alone_finds_the_pose_and_the_jaw(model, cif_scene):
+    layout = model.layout
+    truth = with_values(layout, tx=4.0, ty=-3.0, fap48=0.06, fap49=-0.05, fap3=0.2)
+    names = ("2.1", "2.2", "2.3", "8.3", "8.4", "3.7", "3.8", "3.11", "3.12", "9.3", "4.3", "4.4")
+    vertices = np.array([model.feature_points[n] for n in names])
+    camera = cif_scene.camera
+    targets = LandmarkTargets(
+        vertices=vertices,
+        pixels=camera.project(cif_scene.vertices(truth)[vertices]),
+        spread=np.full(len(names), 0.5),
+    )
+    active = np.zeros(len(layout), bool)
+    for column in ("tx", "ty", "fap48", "fap49", "fap3"):
+        active[layout.index(column)] = True
+    estimate = layout.zeros()
+    for _ in range(3):  # Gauss-Newton: the rows are the residual's linearisation
+        points, jacobian = vertex_jacobian(cif_scene, estimate, active, compact=True)
+        A, b = landmark_rows(targets, points, jacobian, camera, weight=2.0)
+        assert A.shape == (2 * len(names), active.sum())
+        estimate[active] += np.linalg.lstsq(A, b, rcond=None)[0]
+    np.testing.assert_allclose(estimate[active], truth[active], atol=1e-3)
+    # weighted by weight / spread: the same rows at another weight scale alike
+    A2, b2 = landmark_rows(targets, points, jacobian, camera, weight=4.0)
+    np.testing.assert_allclose(A2, 2.0 * A)
+    np.testing.assert_allclose(b2, 2.0 * b)
+
+
+@pytest.fixture(scope="module")
+def fast_move(gl, model, cif_scene):
+    """The generic head nodding 15 degrees down, turning 12 degrees, moving 25 mm
+    sideways, 15 mm down and opening the jaw between two frames (head pitch and yaw: 0.3
+    rad a unit), rendered at CIF."""
+    from fapcodec.render.renderer import Renderer
+
+    layout = model.layout
+    truth = np.zeros((2, len(layout)))
+    truth[1] = with_values(
+        layout,
+        fap48=np.radians(15.0) / 0.3,
+        fap49=np.radians(12.0) / 0.3,
+        tx=25.0,
+        ty=-15.0,
+        fap3=0.3,
+    )
+    with Renderer(model, cif_scene.camera) as renderer:
+        return truth, [renderer.render_colour(cif_scene.vertices(p)) for p in truth]
+
+
+def test_a_move_too_fast_for_the_flow_is_found_with_the_landmark_rows(
+    model, cif_scene, fast_move, landmark_models
+):
+    from fapcodec.analysis.estimator import FrameEstimator
+    from fapcodec.analysis.landmark_rows import LandmarkObserver
+    from fapcodec.analysis.state import AnalysisState
+    from fapcodec.video.colour import rgb_to_luma
+
+    truth, pictures = fast_move
+    layout = model.layout
+    pose = [layout.index(c) for c in ("fap48", "fap49", "tx", "ty")]
+    errors = {}
+    for with_rows in (False, True):
+        observer = LandmarkObserver(cif_scene, truth[0], pictures[0]) if with_rows else None
+        targets = observer(pictures[1]) if observer else None
+        estimate, _ = FrameEstimator(cif_scene).estimate(
+            rgb_to_luma(pictures[1]), AnalysisState(truth[0].copy()), targets
+        )
+        errors[with_rows] = np.abs(estimate.params - truth[1])[pose]
+    # the flow alone ends in a local minimum, degrees and millimetres off
+    assert errors[False].max() > 3.0 / 17.2
+    # the landmarks take it to the truth: a tenth of a degree, a few tenths of a mm
+    np.testing.assert_array_less(errors[True], [0.1 / 17.2, 0.1 / 17.2, 0.3, 0.3])
