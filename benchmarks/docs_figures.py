@@ -340,6 +340,13 @@ def render_speed(results: Results) -> str:
         for label, fps in speed["classic_encode_frames_per_second"].items()
     ]
     rows.append(["peak memory of the bench process", f"{speed['peak_rss_mib']:.0f} MiB"])
+    if "landmark_milliseconds_per_frame" in speed:
+        rows.append(
+            [
+                "landmarks of a frame (face mesh, both irises; target 10 ms)",
+                f"{speed['landmark_milliseconds_per_frame']:.1f} ms",
+            ]
+        )
     parts = speed.get("bench_seconds_by_part", {})
     if parts:
         rows.append(["`make bench` itself", f"{sum(parts.values()) / 60:.1f} minutes"])

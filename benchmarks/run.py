@@ -219,6 +219,10 @@ def run(talking_frames: int, clip: Path | None, clip_frames: int) -> None:
         }
     with clock.part("analysis: Table 1 pair, Cramer-Rao bound"):
         results["table1"]["cramer_rao"] = bound_figures(bounds(model, (352, 288)))
+    with clock.part("landmarks: the talking head's face mesh, spread and cost"):
+        from benchmarks.landmark_spread import measure
+
+        landmarks = measure(talking_frames)
     with clock.part("fapcodec: code and decode the estimates, 6 qualities"):
         coding = coding_results(estimate, frames, face)
     with clock.part("classic codecs: talking head"):
@@ -250,6 +254,8 @@ def run(talking_frames: int, clip: Path | None, clip_frames: int) -> None:
         comparisons[clip.stem] = clip_result
 
     speed = speed_figures(talking_results, coding, classic)
+    speed["landmark_milliseconds_per_frame"] = landmarks["milliseconds_per_frame"]
+    write_json("landmark_spread.json", landmarks)
     write_json("analysis.json", results)
     write_json("coding.json", coding)
     plot_figure4(results["talking"], RESULTS / "figure4.png")
@@ -322,6 +328,8 @@ def print_speed_table(speed: dict, clip_comparisons: list[dict]) -> None:
         print(f"  {name:<{width}}  {fps:8.2f} frames/s")
     memory = "peak memory, whole bench process (ru_maxrss)"
     print(f"  {memory:<{width}}  {speed['peak_rss_mib']:8.0f} MiB")
+    landmark = "landmarks of a frame (face mesh and both irises)"
+    print(f"  {landmark:<{width}}  {speed['landmark_milliseconds_per_frame']:8.1f} ms")
     for result in clip_comparisons:
         for step in ("encode", "decode"):
             if f"{step}_peak_rss_mib" in result["fapcodec_cli"]:
