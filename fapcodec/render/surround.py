@@ -120,7 +120,7 @@ class Surround:
             x + follows * (a * x + b * y + c),
             y + follows * (d * x + e * y + f),
             interpolation=cv2.INTER_LINEAR,
-            borderMode=cv2.BORDER_REPLICATE,
+            borderMode=cv2.BORDER_REFLECT_101,  # hair and walls continue; an edge repeated streaks
         )
 
 
