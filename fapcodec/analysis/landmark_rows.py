@@ -19,11 +19,13 @@ the lids get the points' say; the detail comes from the flow.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from fapcodec.analysis.landmark_points import as_rgb
+from fapcodec.analysis.first_frame import FacePoints
+from fapcodec.analysis.landmark_points import as_rgb, face_points
 from fapcodec.camera import Camera
 from fapcodec.landmarks import MESH_FEATURE_POINTS, FaceLandmarker, Landmarks
 from fapcodec.landmarks.measures import LID_PAIRS
@@ -80,6 +82,7 @@ class LandmarkObserver:
         self.names = tuple(n for n in (*MESH_OBSERVED, *(n for n, *_ in LIDS)))
         self.vertices = np.array([model.feature_points[n] for n in self.names])
         self._at_frame0 = None
+        self.last: Landmarks | None = found  # the landmarks of the frame given last
         if found is not None:
             points = observed_points(found)
             self._at_frame0 = np.array([points[n] for n in self.names])
@@ -91,7 +94,7 @@ class LandmarkObserver:
         """The targets of the next frame; None when frame 0 or this frame shows no face."""
         if self._at_frame0 is None:
             return None
-        found = self.landmarker(as_rgb(frame))
+        found = self.last = self.landmarker(as_rgb(frame))
         if found is None:
             return None
         points = observed_points(found)
@@ -126,3 +129,14 @@ def landmark_rows(
     A = np.vstack([rows_x * scale, rows_y * scale])
     b = np.concatenate([residual[:, 0] * scale[:, 0], residual[:, 1] * scale[:, 0]])
     return A, b
+
+
+def last_face_points(observer: LandmarkObserver) -> Callable[[np.ndarray], FacePoints | None]:
+    """A re-acquisition's ``locate`` (fapcodec.analysis.reacquire) from the landmarks
+    ``observer`` found in the frame it was given last, the one being estimated: the face
+    is looked for once a frame, not twice."""
+
+    def located(_frame: np.ndarray) -> FacePoints | None:
+        return None if observer.last is None else face_points(observer.last)
+
+    return located

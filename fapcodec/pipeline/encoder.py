@@ -26,7 +26,7 @@ from fapcodec.analysis.first_frame import (
     fit_first_frame,
 )
 from fapcodec.analysis.landmark_points import LandmarkLocator, count_faces
-from fapcodec.analysis.landmark_rows import LandmarkObserver
+from fapcodec.analysis.landmark_rows import LandmarkObserver, last_face_points
 from fapcodec.analysis.pyramid import check_analysable, levels_for_face
 from fapcodec.analysis.reacquire import Reacquirer
 from fapcodec.analysis.sequence import track
@@ -216,11 +216,15 @@ def analyse(
         raise InputError("the video holds no frames")
     if progress:
         progress(1)
-    locate = LandmarkLocator(start.face) if start.face_points == "mesh" else detect_face_points
-    reacquirer = Reacquirer(start.scene, start.initial, locate)
     observer = None
     if settings.landmark_rows:
         observer = LandmarkObserver(start.scene, start.initial, first, start.face)
+        locate = last_face_points(observer)
+    elif start.face_points == "mesh":
+        locate = LandmarkLocator(start.face)
+    else:
+        locate = detect_face_points
+    reacquirer = Reacquirer(start.scene, start.initial, locate)
     values, reports = track(tracker, frames, start.initial, progress, reacquirer, observer)
     values = np.vstack([start.initial[None], values.reshape(-1, len(start.initial))])
     return values, [FrameReport(estimated=False), *reports]
