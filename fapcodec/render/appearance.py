@@ -4,13 +4,26 @@ The paper's real-video experiment textures a laser scan; we texture the fitted g
 head with the first frame itself (projective texture mapping). Each rendered vertex gets
 the texture coordinate of its projection into frame 0 at the fitted parameters, and every
 surface point shows the photo there: what frame 0 saw of it, or, where frame 0 did not
-see it (the mouth's inside behind closed lips, an eyeball's part under the lid, the neck
-under the chin), what covered it there, the person's own lips, lids and chin: colours of
-this person, where the generic head's teeth, mouth cavity and sclera are another face's.
-Surface points outside frame 0's picture take its nearest edge.
-Rendering the model at the fitted parameters reproduces frame 0 up to resampling, so the
-analysis-by-synthesis loop compares every later frame with the person, not with the
-generic face.
+see it (an eyeball's part under the lid, the neck under the chin), what covered it there,
+the person's own lids and chin. Surface points outside frame 0's picture take its nearest
+edge.
+
+The mouth's interior (teeth and cavity) is the exception. Frame 0 mostly shows the mouth
+closed, and the photo at the interior's projection is then the lips that covered it: an
+opened mouth would show the lips' texture stretched over its inside, a red blob where
+the person shows dark cavity and teeth. So a point of the interior shows the photo only
+where frame 0 showed that very object at its projection (the model rendered at the
+fitted parameters, pixel by pixel: a mouth already open shows the person's own mouth,
+and the cavity behind teeth frame 0 saw is not painted with them), and elsewhere the
+model's own teeth and cavity, their colour scaled to the person's by the ratio of the
+person's luma to the model's around the mouth in frame 0: the light and the camera's
+exposure act on the teeth as on the skin. The hue stays the model's, since a skin's hue
+is the person's more than the light's and would tint the teeth. Both ends build the photo
+from the decoded frame 0 and the stream's parameters, so they decide alike.
+
+Rendering the model at the fitted parameters reproduces frame 0 up to resampling (the
+interior it did not see is hidden there), so the analysis-by-synthesis loop compares
+every later frame with the person, not with the generic face.
 """
 
 from __future__ import annotations
@@ -23,21 +36,58 @@ from fapcodec.camera import Camera
 from fapcodec.model import HeadModel
 from fapcodec.model.shape import Shape, adapt_model
 from fapcodec.scene import Scene
+from fapcodec.video.colour import rgb_to_luma
+
+# what the lips hide and an opened mouth shows
+INTERIOR_OBJECTS = ("teeth_upper", "teeth_lower", "mouth_cavity")
+# the person's luma is compared with the model's on the skin frame 0 shows within this
+# many mouth widths of the mouth's centre: the lips, the skin around them and the chin,
+# the surface nearest the mouth's inside and under its light; in mouth widths, so it
+# scales with any face, and short of the eyes on any face (a mouth is narrower than its
+# distance to the eyes)
+INTERIOR_REFERENCE_MOUTH_WIDTHS = 1.0
 
 
 @dataclass(frozen=True)
 class Photo:
     image: np.ndarray  # (H, W, 3) uint8 RGB: the (decoded) first frame
     vertex_uv: np.ndarray  # (V, 2) float32: texture coordinates in image (t = 0 at the top)
+    # (V,) uint8: 1 + the object's index at the vertices of the mouth's interior, else 0
+    vertex_interior: np.ndarray
+    seen_interior: np.ndarray  # (H, W) uint8: the same of the surface frame 0 shows
+    # the factor that brings the model's own colour to the person's light (_interior_gain)
+    interior_gain: float
 
 
 def photo_from_frame(scene: Scene, params: np.ndarray, image: np.ndarray) -> Photo:
     """Map ``image`` (frame 0, at the camera's size) onto the model at ``params``."""
+    # here, not at the top: the renderer's module imports this one for Photo
+    from fapcodec.render.renderer import Renderer
+
     camera = scene.camera
     if image.shape != (camera.height, camera.width, 3):
         raise ValueError(f"a photo of shape {image.shape} does not fit the camera")
-    uv = (camera.project(scene.vertices(params)) + 0.5) / np.array([camera.width, camera.height])
-    return Photo(image=np.ascontiguousarray(image, dtype=np.uint8), vertex_uv=uv.astype(np.float32))
+    vertices = scene.vertices(params)
+    uv = (camera.project(vertices) + 0.5) / np.array([camera.width, camera.height])
+    # frame 0 as the model's own colour shows it, and which surface it shows where
+    with Renderer(scene.model, camera) as renderer:
+        frame = renderer.render(vertices)
+    model = scene.model
+    # the interior's objects share no vertex with the others (the analysis hides the outer
+    # surface by its vertices and checks as much), so every corner of a triangle agrees
+    is_interior = np.isin(model.object_names, INTERIOR_OBJECTS)
+    triangle_interior = np.where(is_interior, np.arange(len(is_interior)) + 1, 0)
+    triangle_interior = triangle_interior[model.rendered_object].astype(np.uint8)
+    vertex_interior = np.zeros(len(vertices), np.uint8)
+    vertex_interior[model.basis.triangles.reshape(-1)] = np.repeat(triangle_interior, 3)
+    shown = np.maximum(frame.triangle, 0)
+    return Photo(
+        image=np.ascontiguousarray(image, dtype=np.uint8),
+        vertex_uv=uv.astype(np.float32),
+        vertex_interior=vertex_interior,
+        seen_interior=np.where(frame.triangle >= 0, triangle_interior[shown], 0).astype(np.uint8),
+        interior_gain=_interior_gain(frame, model, image),
+    )
 
 
 def photographed_scene(
@@ -49,3 +99,34 @@ def photographed_scene(
     the stream carries, so both render the same person."""
     scene = Scene(adapt_model(model, shape), camera)
     return scene, photo_from_frame(scene, mapping, picture)
+
+
+def _interior_gain(frame, model: HeadModel, image: np.ndarray) -> float:
+    """The person's luma over the model's own, each summed over the skin frame 0 shows
+    around the mouth (INTERIOR_REFERENCE_MOUTH_WIDTHS); 1 where it shows none."""
+    near = _near_the_mouth(frame, model)
+    own = float(_light(frame.colour[near]).sum()) if near.any() else 0.0
+    if own <= 0.0:
+        return 1.0
+    return float(_light(image[near].astype(np.float32)).sum()) / own
+
+
+def _light(rgb: np.ndarray) -> np.ndarray:
+    """Luma above black (BT.601 limited range starts at 16): proportional to the light."""
+    return rgb_to_luma(rgb[:, None, :])[:, 0] - 16.0
+
+
+def _near_the_mouth(frame, model: HeadModel) -> np.ndarray:
+    """Pixels of frame 0 showing skin within INTERIOR_REFERENCE_MOUTH_WIDTHS of the
+    mouth's centre, measured on the neutral surface (so pose and expression do not move
+    the region)."""
+    triangle = np.maximum(frame.triangle, 0)
+    skin = np.isin(model.object_names, ("skin",))[model.rendered_object]
+    on_skin = (frame.triangle >= 0) & skin[triangle]
+    corners = model.basis.triangles[triangle]  # (H, W, 3)
+    point = np.einsum("hwc,hwcd->hwd", frame.barycentric, model.neutral_vertices[corners])
+    features = model.feature_positions()  # the lip corners 8.3, 8.4 define the FAPU MW0
+    left, right = features["8.3"], features["8.4"]
+    centre, width = (left + right) / 2, np.linalg.norm(left - right)
+    distance = np.linalg.norm(point - centre, axis=-1)
+    return on_skin & (distance < INTERIOR_REFERENCE_MOUTH_WIDTHS * width)

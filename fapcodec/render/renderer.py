@@ -157,22 +157,29 @@ class Renderer:
         uv = (model.basis.N @ model.texture_coordinates)[corners].astype("f4")
         shade = baked_shading(model)[corners].astype("f4")
         self._positions = ctx.buffer(reserve=len(corners) * 12)
+        # With a photo, the mouth's interior shows the model's own colour where frame 0 did
+        # not show it (fapcodec.render.appearance): the photo's alpha names the interior
+        # object frame 0 shows at each pixel, a vertex attribute the object of the surface
         if photo is None:
-            photo_uv, photo_image = np.zeros((len(corners), 2), "f4"), np.zeros((1, 1, 3), np.uint8)
+            photo_uv, photo_image = np.zeros((len(corners), 2), "f4"), np.zeros((1, 1, 4), np.uint8)
+            interior, interior_gain = np.zeros(len(corners), "f4"), 1.0
         else:
             photo_uv = photo.vertex_uv[corners].astype("f4")
-            photo_image = np.ascontiguousarray(photo.image)
+            photo_image = np.ascontiguousarray(np.dstack([photo.image, photo.seen_interior]))
+            interior = photo.vertex_interior[corners].astype("f4")
+            interior_gain = photo.interior_gain
         colour_program = self._programs["colour"]
         colour_program["use_photo"].value = photo is not None
+        colour_program["interior_gain"].value = interior_gain
         colour_program["albedo"].value = 0
         colour_program["photo"].value = 1
         self._photo = ctx.texture(
-            (photo_image.shape[1], photo_image.shape[0]), 3, photo_image.tobytes()
+            (photo_image.shape[1], photo_image.shape[0]), 4, photo_image.tobytes()
         )
         # the photo is mapped about 1:1 onto the picture: no mipmaps needed
         self._photo.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self._photo.repeat_x = self._photo.repeat_y = False
-        arrays = (uv, shade, photo_uv)
+        arrays = (uv, shade, photo_uv, interior)
         self._buffers = [ctx.buffer(a.tobytes()) for a in arrays]
         self._vertex_arrays = {
             "colour": ctx.vertex_array(
@@ -182,6 +189,7 @@ class Renderer:
                     (self._buffers[0], "2f", "in_uv"),
                     (self._buffers[1], "1f", "in_shade"),
                     (self._buffers[2], "2f", "in_photo_uv"),
+                    (self._buffers[3], "1f", "in_interior"),
                 ],
             ),
             "geometry": ctx.vertex_array(

@@ -224,7 +224,9 @@ def test_the_intra_chunk_travels_in_the_stream(model):
         read_stream(damaged)
 
 
-def test_the_photo_reproduces_frame_0_and_shows_what_covered_the_unseen(gl, model, cif_render):
+def test_the_photo_reproduces_frame_0_and_the_mouth_opens_on_the_models_interior(
+    gl, model, cif_render
+):
     from fapcodec.render.appearance import photographed_scene
     from fapcodec.render.renderer import Renderer
 
@@ -235,8 +237,9 @@ def test_the_photo_reproduces_frame_0_and_shows_what_covered_the_unseen(gl, mode
     renderer = Renderer(model, camera, photo=photo, backdrop=photo_picture)
     again = renderer.render(scene.vertices(neutral))
     assert psnr(rgb_to_luma(photo_picture), rgb_to_luma(again.colour_uint8())) > 60.0
-    # the open mouth shows the cavity frame 0 did not see: not the model's own colours but
-    # the photo where the cavity projected in frame 0, behind the closed lips
+    # the open mouth shows the cavity frame 0 did not see: not the photo where the cavity
+    # projected in frame 0, behind the closed lips, but the model's own cavity brought to
+    # the person's colours
     opened = params_with(model.layout, fap3=0.6)
     model_only = Renderer(model, camera).render(scene.vertices(opened))
     shown = renderer.render(scene.vertices(opened))
@@ -247,14 +250,15 @@ def test_the_photo_reproduces_frame_0_and_shows_what_covered_the_unseen(gl, mode
     corners = model.basis.triangles[shown.triangle[inside]]
     uv = np.einsum("nc,ncd->nd", shown.barycentric[inside], photo.vertex_uv[corners])
     pixel = uv * np.array([camera.width, camera.height]) - 0.5
-    expected = cv2.remap(
+    covering_lips = cv2.remap(
         photo_picture.astype(np.float32),
         pixel[:, 0].astype(np.float32)[:, None],
         pixel[:, 1].astype(np.float32)[:, None],
         cv2.INTER_LINEAR,
     )[:, 0]
-    assert np.abs(shown.colour[inside] - expected).mean() < 2.0
-    assert np.abs(shown.colour[inside] - model_only.colour[inside]).mean() > 30.0
+    persons = model_only.colour[inside] * photo.interior_gain
+    assert np.abs(shown.colour[inside] - persons).mean() < 4.0
+    assert np.abs(shown.colour[inside] - covering_lips).mean() > 30.0
 
 
 # --- tracking that survives real video -----------------------------------------------------------

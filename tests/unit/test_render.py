@@ -297,3 +297,117 @@ def test_a_released_renderer_frees_every_gl_object(gl_checked, model, scene):
     assert all(type(o.mglo).__name__ == "InvalidObject" for o in owned)
     with Renderer(model, scene.camera) as again:  # the context works on after a release
         again.render(scene.vertices(model.layout.zeros()))
+
+
+# --- the person's photo: the mouth's interior and the lids ----------------------------------
+# The synthetic head photographed: frame 0 is the generic head's own render, mapped onto it
+# at the parameters of that frame, as a real video's intra picture is. Rendering the model
+# itself at the same parameters is then the truth the photographed head should show.
+
+DARK = 64  # luma: a quarter of the range; the cavity's albedo is about 0.1, the lips' 0.45
+
+
+def _params(layout, **values):
+    params = layout.zeros()
+    for column, value in values.items():
+        params[layout.index(column)] = value
+    return params
+
+
+def _photographed(model, scene, renderer, mapping, picture=None):
+    """A renderer of the head photographed at ``mapping`` (``picture``: frame 0, default the
+    model's own render there) and its photo."""
+    from fapcodec.render.appearance import photo_from_frame
+    from fapcodec.render.renderer import Renderer
+
+    if picture is None:
+        picture = renderer.render_colour(scene.vertices(mapping))
+    photo = photo_from_frame(scene, mapping, picture)
+    return Renderer(model, scene.camera, photo=photo, backdrop=picture), photo
+
+
+def _object_pixels(model, frame, names, erode=True) -> np.ndarray:
+    """Pixels showing the objects ``names``, eroded by a pixel (their edges blend), unless
+    ``erode`` is false."""
+    wanted = [k for k, name in enumerate(model.object_names) if name in names]
+    shown = np.isin(model.rendered_object[np.maximum(frame.triangle, 0)], wanted)
+    shown &= frame.triangle >= 0
+    if not erode:
+        return shown
+    return cv2.erode(shown.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+
+
+def test_an_opening_mouth_shows_dark_interior_where_the_truth_has_it(
+    gl_checked, model, scene, renderer
+):
+    """Frame 0 shows the mouth closed, so the photo at the cavity's projection is the
+    lips: the opened mouth must show the model's dark cavity and its teeth there, not the
+    lips' texture stretched over them."""
+    neutral = model.layout.zeros()
+    photographed, _ = _photographed(model, scene, renderer, neutral)
+    with photographed:
+        opened = scene.vertices(_params(model.layout, fap3=0.6))
+        truth = renderer.render(opened)
+        shown = photographed.render(opened)
+    cavity = _object_pixels(model, truth, ("mouth_cavity",))
+    dark = cavity & (rgb_to_luma(truth.colour) < DARK)
+    assert dark.sum() > 200  # the mouth is open
+    assert np.mean(rgb_to_luma(shown.colour)[dark] < DARK) > 0.95
+    # the model's own colour, the person's being the model's: single- against
+    # multisampled texture filtering is all that differs
+    assert np.abs(shown.colour[dark] - truth.colour[dark]).mean() < 4.0
+    # the teeth, bands a pixel or two high, so not eroded: their bright pixels as bright as
+    # in the truth (the lips there would be some 80 levels darker)
+    teeth = _object_pixels(model, truth, ("teeth_upper", "teeth_lower"), erode=False)
+    teeth &= rgb_to_luma(truth.colour) > 150
+    assert teeth.sum() > 20
+    assert np.abs(rgb_to_luma(shown.colour) - rgb_to_luma(truth.colour))[teeth].mean() < 15.0
+
+
+def test_the_interior_frame_0_showed_keeps_the_photo(gl_checked, model, scene, renderer):
+    """A frame 0 with the mouth open shows the person's own teeth and cavity: there the
+    photo is the better colour, and rendering at frame 0's parameters reproduces it, here
+    a person who looks nothing like the model (the negative of its render)."""
+    opened = _params(model.layout, fap3=0.6)
+    picture = 255 - renderer.render_colour(scene.vertices(opened))
+    photographed, photo = _photographed(model, scene, renderer, opened, picture)
+    with photographed:
+        again = photographed.render(scene.vertices(opened))
+    interior = _object_pixels(model, again, ("teeth_upper", "teeth_lower", "mouth_cavity"))
+    assert interior.sum() > 200 and photo.seen_interior[interior].all()
+    assert np.abs(again.colour[interior] - picture[interior]).mean() < 2.0
+
+
+def test_the_unseen_interior_takes_the_persons_light(gl_checked, model, scene, renderer):
+    """A person lit half as brightly as the model (frame 0 at half its colour): the opened
+    mouth's teeth and cavity, which frame 0 did not show, are half as bright too."""
+    neutral = model.layout.zeros()
+    picture = (renderer.render_colour(scene.vertices(neutral)) // 2).astype(np.uint8)
+    photographed, photo = _photographed(model, scene, renderer, neutral, picture)
+    assert photo.interior_gain == pytest.approx(0.5, abs=0.01)
+    with photographed:
+        opened = scene.vertices(_params(model.layout, fap3=0.6))
+        truth = renderer.render(opened)
+        shown = photographed.render(opened)
+    interior = _object_pixels(model, truth, ("teeth_upper", "teeth_lower", "mouth_cavity"))
+    assert interior.sum() > 200
+    assert np.abs(shown.colour[interior] - 0.5 * truth.colour[interior]).mean() < 6.0
+
+
+def test_closing_lids_show_lid_skin(gl_checked, model, scene, renderer):
+    """Where frame 0 showed the eyeballs, closed lids show the lids' skin, as the model
+    itself does, not the eyes the photo has there."""
+    neutral = model.layout.zeros()
+    photographed, _ = _photographed(model, scene, renderer, neutral)
+    closed = scene.vertices(_params(model.layout, fap19=1.0, fap20=1.0, fap21=1.0, fap22=1.0))
+    with photographed:
+        shown = photographed.render(closed)
+    eyes = _object_pixels(
+        model, renderer.render(scene.vertices(neutral)), ("eyeball_l", "eyeball_r")
+    )
+    truth = renderer.render(closed)
+    assert eyes.sum() > 100 and np.all(_object_pixels(model, truth, ("skin",))[eyes])
+    open_eyes = rgb_to_luma(renderer.render(scene.vertices(neutral)).colour)[eyes]
+    shown_luma, truth_luma = rgb_to_luma(shown.colour)[eyes], rgb_to_luma(truth.colour)[eyes]
+    # the lids differ from the eyes by several times what they differ from the truth
+    assert np.abs(shown_luma - truth_luma).mean() < 8.0 < np.abs(shown_luma - open_eyes).mean()

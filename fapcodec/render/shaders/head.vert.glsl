@@ -8,9 +8,11 @@ in vec3 in_position;
 in vec2 in_uv;
 in float in_shade;
 in vec2 in_photo_uv;
+in float in_interior;
 centroid out float v_shade;
 centroid out vec2 v_uv;
 out vec2 v_photo_uv;
+flat out int v_interior;  // 1 + the object index on the mouth's interior, else 0
 out vec3 v_bary;
 out float v_depth;
 flat out int v_triangle;
@@ -28,5 +30,6 @@ void main() {
     v_shade = in_shade;
     v_uv = in_uv;
     v_photo_uv = in_photo_uv;
+    v_interior = int(in_interior + 0.5);
     v_depth = z;
 }
