@@ -38,13 +38,13 @@ class AnalysisSettings:
 
 # Real video: the generic head with a photo matches a face only roughly, so the luma noise
 # is that of the fit's remaining error and an expression must be clearly seen; a camera's
-# noise wants the smoothing antialiased renders do not need; the photo shows frame 0's lips
-# on the teeth and cavity too, so a second layer holds nothing new (docs/ANALYSIS.md,
-# "Real video")
+# noise wants the smoothing antialiased renders do not need. The mouth's edges keep their
+# two-layer rows: the teeth and cavity behind the lips show the model's own colour where
+# frame 0 did not see them (fapcodec.render.appearance), so the second layer holds what
+# an opening mouth reveals (docs/ANALYSIS.md, "Real video")
 REAL_VIDEO_SETTINGS = AnalysisSettings(
     luma_noise=8.0,
     expression_anchor=0.25,
     motion_anchor=(3.0, 0.02),
     gradient_smoothing=0.8,
-    layered_edges=False,
 )
