@@ -52,6 +52,7 @@ INTERIOR_REFERENCE_MOUTH_WIDTHS = 1.0
 class Photo:
     image: np.ndarray  # (H, W, 3) uint8 RGB: the (decoded) first frame
     vertex_uv: np.ndarray  # (V, 2) float32: texture coordinates in image (t = 0 at the top)
+    vertex_camera: np.ndarray  # (V, 3): the camera-frame vertices the photo was mapped at
     # (V,) uint8: 1 + the object's index at the vertices of the mouth's interior, else 0
     vertex_interior: np.ndarray
     seen_interior: np.ndarray  # (H, W) uint8: the same of the surface frame 0 shows
@@ -84,6 +85,7 @@ def photo_from_frame(scene: Scene, params: np.ndarray, image: np.ndarray) -> Pho
     return Photo(
         image=np.ascontiguousarray(image, dtype=np.uint8),
         vertex_uv=uv.astype(np.float32),
+        vertex_camera=np.asarray(vertices, np.float64),
         vertex_interior=vertex_interior,
         seen_interior=np.where(frame.triangle >= 0, triangle_interior[shown], 0).astype(np.uint8),
         interior_gain=_interior_gain(frame, model, image),

@@ -114,7 +114,11 @@ class Renderer:
             anchors = rigid_vertices(model)
             at_frame0 = photo.vertex_uv * np.array([camera.width, camera.height]) - 0.5
             self._surround = Surround(
-                backdrop, anchors, at_frame0[anchors], at_frame0[skin_vertices(model)]
+                backdrop,
+                camera,
+                anchors,
+                photo.vertex_camera[anchors],
+                at_frame0[skin_vertices(model)],
             )
         self._anchors_now = None  # where the surround's anchors are in the picture drawn
         self.triangles = model.basis.triangles
@@ -289,8 +293,7 @@ class Renderer:
     def _place_surround(self, vertices_camera: np.ndarray) -> None:
         # from the vertices as given: hiding a surface must not move the surround
         if self._surround is not None:
-            anchors = np.asarray(vertices_camera, np.float64)[self._surround.anchors]
-            self._anchors_now = self.camera.project(anchors)
+            self._anchors_now = np.asarray(vertices_camera, np.float64)[self._surround.anchors]
 
     def _upload(self, vertices_camera: np.ndarray) -> None:
         v = np.asarray(vertices_camera, dtype=np.float32)

@@ -3,12 +3,16 @@ with the head, and the seam between the two blended.
 
 Frame 0 shows the person as well as the room. Shown still behind a head that moves, it
 shows the person's face a second time where the head was, with hair, ears and neck left
-behind. So frame 0 is warped by a smooth motion field that the model drives: the affine
-motion of the head's rigid part (its skin above the nose tip, which only the brows' FAPs
-move, and little) between frame 0's projection and the current one. That motion is
-followed fully on and near the head (hair, ears), and less and less farther out, so the
-far background stays put and the shoulders follow the head damped. Frame 0's face moves
-under the rendered one, so no pixel of it shows where the head no longer is.
+behind. So frame 0 is warped by a smooth motion field that the model drives: the motion
+of the head's outline. The head's rigid part (its skin above the nose tip, which only the
+brows' FAPs move, and little) is a ball to its outline: the outline moves with the
+projection of its centre and scales with its distance, and turns with the head's roll
+(the rotation of the part's projected points). A nod or a turn slides the face across
+the head, but hardly moves the outline, hair or ears; a motion of the projected surface
+would drag them along. That motion is followed fully on and near the head, and less and
+less farther out, so the far background stays put and the shoulders follow damped. Frame
+0's face moves under the rendered one, so no pixel of it shows where the head no longer
+is.
 
 The field is a function of the rendered vertices alone, so the encoder's analysis, which
 renders with the same ``Renderer``, sees exactly the picture the decoder shows.
@@ -19,6 +23,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from fapcodec.camera import Camera
 from fapcodec.model.assets import HeadModel
 
 # Radii in units of the ellipse that holds the head's projected skin in frame 0 (2 standard
@@ -56,19 +61,23 @@ def rigid_vertices(model: HeadModel) -> np.ndarray:
 
 class Surround:
     """Frame 0 (``backdrop``) moved with the head: ``anchors`` are the rigid part's
-    rendered vertices and ``anchors_at_frame0`` their pixel positions in frame 0;
-    ``head_at_frame0`` are the pixels of the whole head's skin in frame 0."""
+    rendered vertices and ``anchors_at_frame0`` their camera-frame positions in frame 0
+    (seen by ``camera``); ``head_at_frame0`` are the pixels of the whole head's skin in
+    frame 0."""
 
     def __init__(
         self,
         backdrop: np.ndarray,
+        camera: Camera,
         anchors: np.ndarray,
         anchors_at_frame0: np.ndarray,
         head_at_frame0: np.ndarray,
     ):
         self.backdrop = np.asarray(backdrop, np.float32)
+        self.camera = camera
         self.anchors = anchors
-        self.frame0 = np.asarray(anchors_at_frame0, np.float64)
+        self.centre0 = np.asarray(anchors_at_frame0, np.float64).mean(axis=0)
+        self.frame0 = camera.project(anchors_at_frame0)
         height, width = backdrop.shape[:2]
         head = np.asarray(head_at_frame0, np.float64)
         centre = head.mean(axis=0)
@@ -91,13 +100,22 @@ class Surround:
         self._design = np.column_stack([self.frame0, np.ones(len(self.frame0))])
 
     def motion(self, anchors_now: np.ndarray) -> np.ndarray:
-        """The 2x3 affine that takes frame 0's anchor pixels to ``anchors_now`` (least
-        squares)."""
-        solution, *_ = np.linalg.lstsq(self._design, anchors_now, rcond=None)
-        return solution.T
+        """The 2x3 similarity that takes the head's outline in frame 0 to where the anchors'
+        camera-frame positions ``anchors_now`` put it: the projected centre's shift, the
+        distance's scale and the roll of the anchors' projections (of the affine that
+        takes frame 0's to them, least squares)."""
+        projected = self.camera.project(anchors_now)
+        (a, b, _), (c, d, _) = np.linalg.lstsq(self._design, projected, rcond=None)[0].T
+        roll = np.arctan2(c - b, a + d)
+        centre = np.asarray(anchors_now, np.float64).mean(axis=0)
+        scale = self.centre0[2] / centre[2]
+        linear = scale * np.array([[np.cos(roll), -np.sin(roll)], [np.sin(roll), np.cos(roll)]])
+        before, after = self.camera.project(self.centre0), self.camera.project(centre)
+        return np.column_stack([linear, after - linear @ before])
 
     def picture(self, anchors_now: np.ndarray) -> np.ndarray:
-        """Frame 0 warped to the head's current position, (H, W, 3) float32."""
+        """Frame 0 warped to the head's current position, (H, W, 3) float32, from the
+        anchors' camera-frame positions now."""
         inverse = cv2.invertAffineTransform(self.motion(anchors_now))
         # how far each pixel moves if it follows the head fully: (A^-1 - I) x
         shift = inverse - np.eye(2, 3)
@@ -111,7 +129,7 @@ class Surround:
         unit = (came_from - self._centre) @ self._to_unit.T
         beyond = (np.linalg.norm(unit, axis=-1) - FOLLOWED_RADIUS) / FALLOFF_WIDTH
         beyond = np.clip(beyond, 0.0, 1.0)
-        follows = (1.0 - beyond * beyond * (3.0 - 2.0 * beyond)).astype(np.float32)
+        follows = (1.0 - _smoothstep(beyond)).astype(np.float32)
         follows = cv2.resize(follows, self._size, interpolation=cv2.INTER_LINEAR)
         x, y = self._x, self._y
         (a, b, c), (d, e, f) = shift.astype(np.float32)
@@ -122,6 +140,11 @@ class Surround:
             interpolation=cv2.INTER_LINEAR,
             borderMode=cv2.BORDER_REFLECT_101,  # hair and walls continue; an edge repeated streaks
         )
+
+
+def _smoothstep(t: np.ndarray) -> np.ndarray:
+    """0 at 0, 1 at 1, flat at both (t within [0, 1])."""
+    return t * t * (3.0 - 2.0 * t)
 
 
 def _coarse_count(pixels: int) -> int:

@@ -33,26 +33,60 @@ def shifted(picture: np.ndarray, motion: np.ndarray) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def head_ellipse():
-    """Anchor pixels filling an ellipse 60 x 80 pixels across in the picture's middle."""
+def head_ball():
+    """Anchors: points on a ball of 90 mm radius 1 m in front of the CIF camera, on its
+    axis, and the camera."""
     rng = np.random.default_rng(1)
-    angle, radius = rng.uniform(0, 2 * np.pi, 4000), np.sqrt(rng.uniform(0, 1, 4000))
-    return np.column_stack([176 + 30 * radius * np.cos(angle), 140 + 40 * radius * np.sin(angle)])
+    directions = rng.normal(size=(4000, 3))
+    ball = 90.0 * directions / np.linalg.norm(directions, axis=1, keepdims=True)
+    ball -= ball.mean(axis=0)  # centred exactly: turning it in place keeps its centroid
+    return ball + np.array([0.0, 0.0, 1000.0]), Camera.for_size(*CIF)
 
 
-def test_the_surround_moves_with_the_head_and_the_far_background_stays(head_ellipse):
+def surround_of(backdrop, ball, camera):
+    return Surround(backdrop, camera, np.arange(len(ball)), ball, camera.project(ball))
+
+
+def test_the_surround_moves_with_the_head_and_the_far_background_stays(head_ball):
+    ball, camera = head_ball
     backdrop = textured(288, 352)
-    surround = Surround(backdrop, np.arange(len(head_ellipse)), head_ellipse, head_ellipse)
-    np.testing.assert_array_equal(surround.picture(head_ellipse), backdrop)
-    motion = np.array([6.0, -3.0])
-    moved = surround.picture(head_ellipse + motion)
+    surround = surround_of(backdrop, ball, camera)
+    np.testing.assert_array_equal(surround.picture(ball), backdrop)
+    # moved 6 pixels right and 3 up (x_camera to the picture's left, y up)
+    moved = surround.picture(
+        ball + np.array([-6.0 * 1000.0 / camera.fx, 3.0 * 1000.0 / camera.fy, 0])
+    )
     # the head and what is next to it (hair: a third of the head's radius out) follow fully
-    np.testing.assert_allclose(moved[107:167, 162:202], backdrop[110:170, 156:196], atol=1.0)
+    np.testing.assert_allclose(moved[121:161, 162:202], backdrop[124:164, 156:196], atol=1.0)
     # three head radii away nothing moves
-    for corner in (np.s_[:30, :30], np.s_[:30, -30:], np.s_[-30:, :30], np.s_[-30:, -30:]):
+    for corner in (np.s_[:20, :20], np.s_[:20, -20:], np.s_[-20:, :20], np.s_[-20:, -20:]):
         np.testing.assert_array_equal(moved[corner], backdrop[corner])
     # in between, the following falls off smoothly: no pixel is torn from its neighbours
     assert np.abs(np.diff(moved, axis=1)).max() <= np.abs(np.diff(backdrop, axis=1)).max() * 1.5
+
+
+def test_a_head_turning_in_place_leaves_its_outline_and_hair_where_they_are(head_ball):
+    """A turn slides the face across the head; the outline, and the hair beside it, stay."""
+    ball, camera = head_ball
+    backdrop = textured(288, 352)
+    surround = surround_of(backdrop, ball, camera)
+    angle = np.radians(15.0)
+    turn = np.array(
+        [[np.cos(angle), 0, np.sin(angle)], [0, 1, 0], [-np.sin(angle), 0, np.cos(angle)]]
+    )
+    centre = np.array([0.0, 0.0, 1000.0])
+    turned = (ball - centre) @ turn.T + centre
+    assert np.abs(camera.project(turned) - camera.project(ball)).max() > 10  # the face slides
+    # the outline's motion: a few tenths of a pixel across the head and its hair (the
+    # perspective's slant of the turned points reads as a tenth of a degree of roll)
+    near = np.array([[x, y, 1] for x in (76, 276) for y in (40, 240)])
+    assert np.abs(near @ (surround.motion(turned) - np.eye(2, 3)).T).max() < 0.5
+    # a roll turns it, about the projected centre
+    roll = np.array(
+        [[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]]
+    )
+    rolled = surround.motion((ball - centre) @ roll.T + centre)
+    assert np.degrees(abs(np.arctan2(rolled[1, 0], rolled[0, 0]))) == pytest.approx(15.0, abs=0.1)
 
 
 def test_the_seam_blends_only_pixels_the_analysis_does_not_trust():
