@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 import pytest
 from cli_assertions import assert_ok, assert_user_error, run
+from parameter_helpers import params_with
 from shared_data import require_clips
 from stream_helpers import header
 
@@ -39,13 +40,6 @@ SMALL = (176, 144)
 
 def shape_with(**values) -> Shape:
     return Shape(tuple(values.get(name, 0.0) for name in SHAPE_NAMES))
-
-
-def params_with(layout, **values):
-    params = layout.zeros()
-    for column, value in values.items():
-        params[layout.index(column)] = value
-    return params
 
 
 @pytest.fixture(scope="module")

@@ -12,6 +12,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from parameter_helpers import params_with
 
 from fapcodec.analysis.estimator import FrameEstimator
 from fapcodec.analysis.jacobian import vertex_jacobian
@@ -65,14 +66,6 @@ def real_frame(small_scene, small_renderer):
 @pytest.fixture(scope="module")
 def patch_corners(model):
     return model.triangles[model.basis.patch]
-
-
-def params_with(layout, **values):
-    """A parameter vector: ``tx=1.0, fap19=0.2, ...``; everything else 0."""
-    p = layout.zeros()
-    for column, value in values.items():
-        p[layout.index(column)] = value
-    return p
 
 
 def random_params(layout, rng, fap=0.3, translation=5.0):

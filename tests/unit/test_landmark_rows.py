@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from parameter_helpers import params_with
 
 from fapcodec.analysis.jacobian import vertex_jacobian
 from fapcodec.analysis.landmark_rows import LandmarkTargets, landmark_rows
@@ -14,13 +15,6 @@ from fapcodec.scene import Scene
 CIF = (352, 288)
 
 
-def with_values(layout, **values):
-    params = layout.zeros()
-    for column, value in values.items():
-        params[layout.index(column)] = value
-    return params
-
-
 @pytest.fixture(scope="module")
 def cif_scene(model):
     return Scene(model, Camera.for_size(*CIF))
@@ -28,7 +22,7 @@ def cif_scene(model):
 
 def test_one_step_on_the_landmark_rows_alone_finds_the_pose_and_the_jaw(model, cif_scene):
     layout = model.layout
-    truth = with_values(layout, tx=4.0, ty=-3.0, fap48=0.06, fap49=-0.05, fap3=0.2)
+    truth = params_with(layout, tx=4.0, ty=-3.0, fap48=0.06, fap49=-0.05, fap3=0.2)
     names = ("2.1", "2.2", "2.3", "8.3", "8.4", "3.7", "3.8", "3.11", "3.12", "9.3", "4.3", "4.4")
     vertices = np.array([model.feature_points[n] for n in names])
     camera = cif_scene.camera
@@ -62,7 +56,7 @@ def fast_move(gl, model, cif_scene):
 
     layout = model.layout
     truth = np.zeros((2, len(layout)))
-    truth[1] = with_values(
+    truth[1] = params_with(
         layout,
         fap48=np.radians(15.0) / 0.3,
         fap49=np.radians(12.0) / 0.3,
