@@ -47,8 +47,9 @@ LIDS = (
 # part of the distance between the eyes' outer corners (the mesh's errors scale with the
 # face it sees): the rms difference per axis between the landmarks' and the model's
 # feature vertices' displacements on renders of the generic head through the talking
-# script, 0.0065-0.0096 by group of points (`python -m benchmarks.landmark_spread`),
-# rounded up: the mesh was trained on people, and a rendered head is no harder for it.
+# script at 12.5 Hz, 0.010 over all points (0.007-0.012 by group; `python -m
+# benchmarks.landmark_spread`): the mesh was trained on people, and a rendered head is no
+# harder for it.
 LANDMARK_SPREAD = 0.01
 
 
