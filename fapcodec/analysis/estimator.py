@@ -121,7 +121,6 @@ class FrameEstimator:
             vec.params(self.pose_is_anchored)[:] = is_global
             vec.params(self.anchor)[is_global] = (noise / spread[is_global]) ** 2
         self.centre = np.zeros(len(vec))  # of the anchors, set per frame
-        self._landmarks: LandmarkTargets | None = None  # of the frame being estimated
         self.limits = vec.join(
             [s.range for s in TRANSLATIONS] + [1.0] * (n - len(TRANSLATIONS)),
             [GAIN_LIMIT, OFFSET_LIMIT],
@@ -140,7 +139,6 @@ class FrameEstimator:
         """The parameters and the light of the frame ``real_luma``, starting from
         ``start``; ``landmarks`` add their rows to every step's system
         (fapcodec.analysis.landmark_rows)."""
-        self._landmarks = landmarks
         with self.timer("pyramid"):
             levels = pyramid(real_luma, self.levels)
         initial = self.state_layout.pack(start)
@@ -162,7 +160,7 @@ class FrameEstimator:
             steps = 0
             for active, two_layer_steps in stages:
                 vector, used, cost, shown = self._refine(
-                    level, levels[level], vector, active, two_layer_steps
+                    level, levels[level], vector, active, landmarks, two_layer_steps
                 )
                 steps += used
                 # a coarse level with too few pixels is skipped; the finest one decides
@@ -184,11 +182,10 @@ class FrameEstimator:
     def residual(self, real_luma: np.ndarray, state: AnalysisState) -> float:
         """The rms temporal difference on the finest level at ``state``."""
         real = pyramid(real_luma, 1)[0]
-        self._landmarks = None
-        system = self._system(0, real, self.state_layout.pack(state), self.global_mask)
+        system = self._system(0, real, self.state_layout.pack(state), self.global_mask, None)
         return float(np.sqrt(system.pixel_cost)) if len(system.b) else np.inf
 
-    def _refine(self, level, real, vector, active, two_layer_steps=True):
+    def _refine(self, level, real, vector, active, landmarks, two_layer_steps=True):
         """Gauss-Newton steps with Levenberg-Marquardt control on one pyramid level: a
         step that raises the mean squared temporal difference is undone and retried, more
         damped. Without ``two_layer_steps`` the two-layer rows' equations take no part in
@@ -207,7 +204,7 @@ class FrameEstimator:
         limit, step = self.settings.max_iterations, 0
         while step < limit:
             step += 1
-            candidate = self._system(level, real, vector, active)
+            candidate = self._system(level, real, vector, active, landmarks)
             cost = candidate.cost
             pixels = len(candidate.b) - candidate.observed
             if pixels < MIN_PIXELS_PER_PARAMETER * int(active.sum()):
@@ -246,7 +243,14 @@ class FrameEstimator:
                 return vector, step, best_pixels, solver.shown
         return best, step, best_pixels, solver.shown
 
-    def _system(self, level: int, real, vector: np.ndarray, active: np.ndarray):
+    def _system(
+        self,
+        level: int,
+        real,
+        vector: np.ndarray,
+        active: np.ndarray,
+        landmarks: LandmarkTargets | None,
+    ):
         state = self.state_layout.unpack(vector)
         params, (gain, offset) = state.params, state.light
         with self.timer("model"):
@@ -277,11 +281,11 @@ class FrameEstimator:
                 shown = smooth[system.rows, system.cols]
                 light = np.stack([shown, np.ones_like(shown)], axis=1)[:, active_light]
                 system = dataclasses.replace(system, A=np.hstack([system.A, light]))
-            if self._landmarks is None or not len(system.b):
+            if landmarks is None or not len(system.b):
                 return system
             # the landmarks' rows first, in the full picture's pixels on every level
             A, b = landmark_rows(
-                self._landmarks, vertices, jacobian, self.scene.camera, self.settings.luma_noise
+                landmarks, vertices, jacobian, self.scene.camera, self.settings.luma_noise
             )
             A = np.hstack([A, np.zeros((len(A), int(active_light.sum())))])
             return dataclasses.replace(

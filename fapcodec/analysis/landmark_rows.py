@@ -80,7 +80,7 @@ class LandmarkObserver:
         self.landmarker = FaceLandmarker(face=face)
         model = scene.model
         found = self.landmarker(as_rgb(frame0))
-        self.names = tuple(n for n in (*MESH_OBSERVED, *(n for n, *_ in LIDS)))
+        self.names = (*MESH_OBSERVED, *(name for name, *_ in LIDS))
         self.vertices = np.array([model.feature_points[n] for n in self.names])
         self._at_frame0 = None
         self.last: Landmarks | None = found  # the landmarks of the frame given last

@@ -120,7 +120,7 @@ class Renderer:
                 photo.vertex_camera[anchors],
                 at_frame0[skin_vertices(model)],
             )
-        self._anchors_now = None  # where the surround's anchors are in the picture drawn
+        self._anchors_now = None  # the surround anchors' camera-frame positions, as drawn
         self.triangles = model.basis.triangles
         ctx = gl_context()
         # here, not at the top: every command imports this module, and gl_context() has

@@ -27,12 +27,12 @@ from fapcodec.camera import Camera
 from fapcodec.model.assets import HeadModel
 
 # Radii in units of the ellipse that holds the head's projected skin in frame 0 (2 standard
-# deviations of its vertices along each principal axis: a projected sphere's outline lies
-# at 1.7 of them). Hair, ears and the
-# top of the head lie within about a third of a radius beyond the face model's outline on
-# a head-and-shoulders picture, so the motion is followed fully out to FOLLOWED_RADIUS;
-# beyond it the following falls smoothly (a smoothstep) to nothing over FALLOFF_WIDTH, so
-# the surround stretches over a head's radius and the background farther out stays put.
+# deviations of its vertices along each principal axis). The motion is followed fully out
+# to FOLLOWED_RADIUS, where hair and ears lie, and falls smoothly (a smoothstep) to nothing
+# over FALLOFF_WIDTH, so the background farther out stays put. The reach trades clips: a
+# detailed background near a large face wants it short, long hair wants it long
+# (docs/ANALYSIS.md, "Known limits"); this pair decoded four development clips best of the
+# few tried.
 FOLLOWED_RADIUS = 1.35
 FALLOFF_WIDTH = 1.0
 # below this many pixels of motion anywhere in the picture, frame 0 is shown as decoded
