@@ -168,6 +168,7 @@ def summary_lines(path: Path | str, stats: dict) -> list[str]:
         *([("intra", _intra_text(stats["intra"]))] if stats.get("intra") else []),
         ("light", _light_text(stats["light"])),
     ]
+    lines.append(("preset", _preset_text(stats)))
     if stats["skipped_chunks"]:
         lines.append(("skipped", ", ".join(stats["skipped_chunks"])))
     lines.append(
@@ -315,3 +316,12 @@ def write_plot(path: Path | str, report: dict, title: str) -> None:
 def _intra_text(intra: dict) -> str:
     shape = ", ".join(f"{name} {value:+.3g}" for name, value in intra["shape"].items())
     return f"{intra['codec']} picture of {intra['picture_bytes']} bytes; shape {shape}"
+
+
+def _preset_text(stats: dict) -> str:
+    """The analysis preset the stream names, or why it is unknown."""
+    if stats["preset"] is not None:
+        return stats["preset"]
+    if stats["preset_chunk"] == "damaged":
+        return "unknown (its encr chunk is damaged and was ignored)"
+    return "unknown (the stream does not name it)"

@@ -13,6 +13,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 
 from fapcodec.coding.integrity import chunk_crc
+from fapcodec.coding.preset_chunk import PRESET_CHUNK
 from fapcodec.errors import BitstreamError
 
 SIGNATURE = b"\x89FAP\r\n\x1a\n"
@@ -34,14 +35,22 @@ def chunk(chunk_type: bytes, data: bytes) -> bytes:
     )
 
 
-def container_bytes(minor: int, head: bytes, intra: bytes | None, packets: bytes) -> bytes:
-    """A whole stream: signature, version, then the HEAD, INTR (if any) and PKTS chunks."""
+def container_bytes(
+    minor: int,
+    head: bytes,
+    intra: bytes | None,
+    packets: bytes,
+    ancillary: tuple[tuple[bytes, bytes], ...] = (),
+) -> bytes:
+    """A whole stream: signature, version, then the HEAD, INTR (if any), the ``ancillary``
+    chunks ((type, data) each) and PKTS chunks."""
     return b"".join(
         [
             SIGNATURE,
             bytes([MAJOR_VERSION, minor]),
             chunk(HEAD, head),
             b"" if intra is None else chunk(INTRA, intra),
+            *(chunk(chunk_type, data) for chunk_type, data in ancillary),
             chunk(PACKETS, packets),
         ]
     )
@@ -50,13 +59,16 @@ def container_bytes(minor: int, head: bytes, intra: bytes | None, packets: bytes
 @dataclass(frozen=True)
 class Container:
     """The checked chunks of a stream: HEAD with a good CRC, the INTR data if the version
-    has it, PKTS (damage inside is found per segment), and the ancillary chunks skipped."""
+    has it, PKTS (damage inside is found per segment), the ``encr`` chunks as found (data,
+    CRC matches: an ancillary chunk's damage is its reader's to judge), and the other
+    ancillary chunks skipped."""
 
     minor: int
     head: bytes
     intra: bytes | None
     packets: bytes
     skipped: tuple[str, ...]
+    presets: tuple[tuple[bytes, bool], ...] = ()
 
 
 def read_container(data: bytes) -> Container:
@@ -72,7 +84,7 @@ def read_container(data: bytes) -> Container:
             f"{MAJOR_VERSION}.x)"
         )
     head = packets = intra = None
-    skipped = []
+    skipped, presets = [], []
     for chunk_type, chunk_data, crc_ok in _chunks(data, len(SIGNATURE) + 2):
         name = chunk_type.decode("ascii")
         if head is None and chunk_type != HEAD:
@@ -91,6 +103,8 @@ def read_container(data: bytes) -> Container:
             if not crc_ok:
                 raise BitstreamError("the intra picture is damaged (CRC-32 mismatch)")
             intra = chunk_data
+        elif chunk_type == PRESET_CHUNK:
+            presets.append((chunk_data, crc_ok))
         elif chunk_type[:1].isupper():
             raise BitstreamError(
                 f"unsupported critical chunk '{name}' (stream version {major}.{minor})"
@@ -99,7 +113,7 @@ def read_container(data: bytes) -> Container:
             skipped.append(name)
     if packets is None:
         raise BitstreamError("the stream is truncated: no packet data")
-    return Container(minor, head, intra, packets, tuple(skipped))
+    return Container(minor, head, intra, packets, tuple(skipped), tuple(presets))
 
 
 def _chunks(data: bytes, offset: int) -> Iterator[tuple[bytes, bytes, bool]]:

@@ -79,6 +79,10 @@ def stream_statistics(stream: EncodedStream | DecodedStream) -> dict:
         "huffman_bits": codewords,
         "damage": [{"first": d.first, "last": d.last, "reason": d.reason} for d in stream.damage],
         "skipped_chunks": list(statistics.skipped_chunks),
+        # the analysis preset that made the stream; None: unknown, its encr chunk absent
+        # or damaged (preset_chunk says which)
+        "preset": stream.preset,
+        "preset_chunk": stream.preset_chunk,
         "intra": None
         if stream.intra is None
         else {

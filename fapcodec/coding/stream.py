@@ -27,6 +27,13 @@ from fapcodec.coding.header import StreamHeader, check_header, head_data, parse_
 from fapcodec.coding.huffman import HuffmanCode
 from fapcodec.coding.intra import IntraPicture, mapping_offsets, pack_intra, unpack_intra
 from fapcodec.coding.packets import ALPHABET_SIZE, symbol_counts
+from fapcodec.coding.preset_chunk import (
+    ABSENT,
+    PRESENT,
+    PRESET_CHUNK,
+    pack_preset,
+    read_preset,
+)
 from fapcodec.coding.quantiser import (
     FIRST_LIGHT_PARAMETER,
     CodedParameter,
@@ -58,6 +65,10 @@ class Reconstruction:
     micro: np.ndarray
     statistics: StreamStatistics
     intra: IntraPicture | None = None  # the person (real video); None: the model's texture
+    # the analysis preset that made the stream (its encr chunk), None when unknown, and
+    # what the reader found of that chunk (fapcodec.coding.preset_chunk)
+    preset: str | None = None
+    preset_chunk: str = ABSENT
 
     def values(self, layout: ParameterLayout) -> np.ndarray:
         """(frames, parameters) in ``layout``'s columns; parameters not coded are 0, or
@@ -107,11 +118,15 @@ class DecodedStream(Reconstruction):
 
 
 def write_stream(
-    header: StreamHeader, micro: np.ndarray, intra: IntraPicture | None = None
+    header: StreamHeader,
+    micro: np.ndarray,
+    intra: IntraPicture | None = None,
+    preset: str | None = None,
 ) -> EncodedStream:
     """Code ``micro`` ((frames, coded) absolute values in micro-units, header.coded order),
     with the intra picture of a real video if given (the packets then code the offsets
-    from its mapping)."""
+    from its mapping) and the name of the analysis preset that made it if given (an
+    ``encr`` chunk)."""
     micro = np.asarray(micro, dtype=np.int64)
     check_header(header)
     if micro.shape != (header.frame_count, len(header.coded)):
@@ -132,11 +147,20 @@ def write_stream(
         head_data(header, code, indices[0], segments),
         None if intra is None else pack_intra(intra),
         packets,
+        () if preset is None else ((PRESET_CHUNK, pack_preset(preset)),),
     )
     micro, statistics = _values_and_statistics(
         header, code, indices, records, len(data), len(packets), minor
     )
-    return EncodedStream(header, micro, statistics, intra, data)
+    return EncodedStream(
+        header,
+        micro,
+        statistics,
+        intra,
+        preset,
+        ABSENT if preset is None else PRESENT,
+        data=data,
+    )
 
 
 def read_stream_file(path: Path | str) -> DecodedStream:
@@ -171,7 +195,8 @@ def read_stream(data: bytes) -> DecodedStream:
         container.minor,
         container.skipped,
     )
-    return DecodedStream(header, micro, statistics, intra, damage)
+    preset, found = read_preset(container.presets)
+    return DecodedStream(header, micro, statistics, intra, preset, found, damage=damage)
 
 
 def _values_and_statistics(
