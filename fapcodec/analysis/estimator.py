@@ -86,6 +86,8 @@ class FrameEstimator:
         self.settings = settings
         camera = scene.camera
         self.levels = settings.levels or auto_levels(camera.width, camera.height)
+        if settings.max_levels is not None:
+            self.levels = max(1, min(self.levels, settings.max_levels))
         self.timer = StageTimer()
         self.synthetic = SyntheticFrames(
             scene, self.levels, photo, backdrop, settings.layered_edges, self.timer
@@ -182,7 +184,7 @@ class FrameEstimator:
     def residual(self, real_luma: np.ndarray, state: AnalysisState) -> float:
         """The rms temporal difference on the finest level at ``state``."""
         real = pyramid(real_luma, 1)[0]
-        system = self._system(0, real, self.state_layout.pack(state), self.global_mask, None)
+        system, _ = self._system(0, real, self.state_layout.pack(state), self.global_mask, None)
         return float(np.sqrt(system.pixel_cost)) if len(system.b) else np.inf
 
     def _refine(self, level, real, vector, active, landmarks, two_layer_steps=True):
@@ -200,11 +202,14 @@ class FrameEstimator:
         tolerance = (self.tolerance * 4.0**level)[active]
         prior = self.prior[active]
         mu, best, best_cost, solver = MU_START, vector, np.inf, None
+        kept = None  # the stage's vertex Jacobian (settings.jacobian_once)
         best_pixels = np.inf
         limit, step = self.settings.max_iterations, 0
         while step < limit:
             step += 1
-            candidate = self._system(level, real, vector, active, landmarks)
+            candidate, jacobian = self._system(level, real, vector, active, landmarks, kept)
+            if self.settings.jacobian_once:
+                kept = jacobian
             cost = candidate.cost
             pixels = len(candidate.b) - candidate.observed
             if pixels < MIN_PIXELS_PER_PARAMETER * int(active.sum()):
@@ -250,14 +255,20 @@ class FrameEstimator:
         vector: np.ndarray,
         active: np.ndarray,
         landmarks: LandmarkTargets | None,
+        jacobian: np.ndarray | None = None,
     ):
+        """The system of eq. (9) at ``vector`` and the vertex Jacobian it used: the one
+        given, else the one at ``vector``."""
         state = self.state_layout.unpack(vector)
         params, (gain, offset) = state.params, state.light
         with self.timer("model"):
             # the system gets one column per active parameter
-            vertices, jacobian = vertex_jacobian(
-                self.scene, params, self.state_layout.params(active), compact=True
-            )
+            if jacobian is not None:
+                vertices = self.scene.vertices(params)
+            else:
+                vertices, jacobian = vertex_jacobian(
+                    self.scene, params, self.state_layout.params(active), compact=True
+                )
         frame, synthetic = self.synthetic.level(level, params, vertices)
         layers = None
         if level == 0 and self.synthetic.layered:
@@ -282,15 +293,16 @@ class FrameEstimator:
                 light = np.stack([shown, np.ones_like(shown)], axis=1)[:, active_light]
                 system = dataclasses.replace(system, A=np.hstack([system.A, light]))
             if landmarks is None or not len(system.b):
-                return system
+                return system, jacobian
             # the landmarks' rows first, in the full picture's pixels on every level
             A, b = landmark_rows(
                 landmarks, vertices, jacobian, self.scene.camera, self.settings.luma_noise
             )
             A = np.hstack([A, np.zeros((len(A), int(active_light.sum())))])
-            return dataclasses.replace(
+            system = dataclasses.replace(
                 system,
                 A=np.vstack([A, system.A]),
                 b=np.concatenate([b, system.b]),
                 observed=len(b),
             )
+            return system, jacobian

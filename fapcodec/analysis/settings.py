@@ -13,6 +13,8 @@ from fapcodec.analysis.system import GRADIENT_SMOOTHING
 class AnalysisSettings:
     # pyramid levels; None: halve until the coarsest is about 88 pixels wide
     levels: int | None = None
+    # at most this many of those levels, the finest ones (None: all); a preset's cap
+    max_levels: int | None = None
     # steps per pyramid level (and stage), more while a step still gains (FAR_FROM_CONVERGED
     # in fapcodec.analysis.estimator); `python -m benchmarks.sweep max_iterations=...`
     # compares values
@@ -37,6 +39,9 @@ class AnalysisSettings:
     # every frame's face-mesh landmarks as observations beside the pixels (real video;
     # fapcodec.analysis.landmark_rows)
     landmark_rows: bool = False
+    # the vertex Jacobian of a level's stage taken at its first step and kept for its
+    # later ones (a chord step for the geometry; the pixels' gradients stay fresh)
+    jacobian_once: bool = False
 
 
 # Real video: the generic head with a photo matches a face only roughly, so the luma noise

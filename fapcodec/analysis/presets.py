@@ -1,0 +1,39 @@
+"""Analysis presets, as x264's: named transforms of the analysis settings that trade
+accuracy for speed (``fapcodec encode --preset``).
+
+Each preset is one row of :data:`PRESETS`: the settings it replaces, every other one kept
+from the settings the video suits (``fapcodec.pipeline.encoder.AnalysisStart.settings``).
+``precise`` replaces nothing: it is the analysis the paper's synthetic figures measure.
+The preset does not reach the stream's decoding: a stream names it only in an ancillary
+chunk (docs/FORMAT.md, ``encr``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from fapcodec.analysis.settings import AnalysisSettings
+from fapcodec.errors import InputError
+
+# docs/ANALYSIS.md, "Presets", gives what each costs and measures (make bench)
+PRESETS: dict[str, dict[str, object]] = {
+    "fast": {"max_iterations": 1, "max_levels": 1, "layered_edges": False, "stall": 1e-2},
+    "medium": {"max_iterations": 2, "layered_edges": False, "jacobian_once": True},
+    "precise": {},
+}
+PRESET_NAMES = tuple(PRESETS)
+DEFAULT_PRESET = "medium"
+
+
+def check_preset(name: str) -> str:
+    """``name`` if it is a preset, else a one-line InputError naming the presets."""
+    if name not in PRESETS:
+        raise InputError(
+            f"preset '{name}' is not one of {', '.join(PRESET_NAMES)}", options=("preset",)
+        )
+    return name
+
+
+def preset_settings(settings: AnalysisSettings, name: str) -> AnalysisSettings:
+    """``settings`` with what preset ``name`` replaces."""
+    return dataclasses.replace(settings, **PRESETS[check_preset(name)])
