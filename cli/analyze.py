@@ -8,8 +8,8 @@ from pathlib import Path
 import click
 import numpy as np
 
+from fapcodec.analysis.presets import DEFAULT_PRESET, PRESET_NAMES, preset_settings
 from fapcodec.analysis.pyramid import check_analysable
-from fapcodec.analysis.settings import AnalysisSettings
 from fapcodec.fapfile import read_parameter_sequence
 from fapcodec.fileio import atomic_output, check_outputs
 from fapcodec.model import load_model
@@ -69,12 +69,19 @@ from .verbose import echo_analysis_statistics, tracking_note
     help="Pyramid levels (default: halve until the coarsest is about 88 pixels wide).",
 )
 @click.option(
+    "--preset",
+    type=click.Choice(PRESET_NAMES),
+    default=DEFAULT_PRESET,
+    show_default=True,
+    help="The analysis' speed against its accuracy, as encode's (--levels and "
+    "--max-iterations replace what it sets).",
+)
+@click.option(
     "--max-iterations",
     type=click.IntRange(1, 100),
-    default=AnalysisSettings.max_iterations,
-    show_default=True,
     help="Gauss-Newton steps per pyramid level and stage (global motion, all parameters, "
-    "the finest level's closing steps), up to 3 times as many while a step still gains.",
+    "the finest level's closing steps), up to 3 times as many while a step still gains "
+    "[default: the preset's].",
 )
 @click.option("--global-only", is_flag=True, help="Estimate head rotation and translation only.")
 @texture_option
@@ -92,6 +99,7 @@ def analyze(
     input_size,
     init_path,
     levels,
+    preset,
     max_iterations,
     global_only,
     texture,
@@ -119,10 +127,13 @@ def analyze(
     if init_path is not None:
         initial = read_parameter_sequence(init_path, model.layout)[0]
     start = start_analysis(model, source.first_frame_rgb(), texture, initial, init_points)
+    settings = preset_settings(start.settings, preset)
     settings = dataclasses.replace(
-        start.settings,
-        levels=levels or start.settings.levels,
-        max_iterations=max_iterations,
+        settings,
+        levels=levels or settings.levels,
+        # explicit levels are all used, whatever the preset caps
+        max_levels=None if levels else settings.max_levels,
+        max_iterations=max_iterations or settings.max_iterations,
         global_only=global_only,
     )
     # claimed before the slow analysis, so a bad output path fails at once
@@ -135,5 +146,5 @@ def analyze(
     steps = np.mean([sum(r.iterations) for r in reports if r.estimated] or [0])
     click.echo(
         f"analysed {frames_phrase(len(values))} ({steps:.1f} steps per frame, texture "
-        f"{start.texture}){tracking_note(reports)} -> {faps_path}"
+        f"{start.texture}, preset {preset}){tracking_note(reports)} -> {faps_path}"
     )

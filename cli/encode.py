@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from fapcodec.analysis.presets import DEFAULT_PRESET, PRESET_NAMES
 from fapcodec.coding.statistics import stream_statistics
 from fapcodec.errors import InputError
 from fapcodec.fapfile import read_parameter_sequence
@@ -43,7 +44,7 @@ from .verbose import echo_analysis_statistics, tracking_note
 
 # what only the analysis of a video uses: refused for a parameter file, not ignored
 VIDEO_ONLY_OPTIONS = ("faps_path", "input_size", "texture", "init_points", "intra_crf", "face")
-VIDEO_ONLY_OPTIONS += ("face_points",)
+VIDEO_ONLY_OPTIONS += ("face_points", "preset")
 
 
 @click.command()
@@ -125,6 +126,14 @@ VIDEO_ONLY_OPTIONS += ("face_points",)
     help="With --face-points mesh, of several faces in the first frame the one to code "
     "and follow: 0 the largest, 1 the next largest, ...",
 )
+@click.option(
+    "--preset",
+    type=click.Choice(PRESET_NAMES),
+    default=DEFAULT_PRESET,
+    show_default=True,
+    help="The analysis' speed against its accuracy, as x264's presets: precise is the "
+    "paper's analysis, fast the fewest steps; decoding does not depend on it.",
+)
 @model_option
 @quiet_option
 @click.option(
@@ -145,6 +154,7 @@ def encode(
     intra_crf,
     face_points,
     face,
+    preset,
     model_path,
     quiet,
     verbose,
@@ -162,6 +172,7 @@ def encode(
     Example:
       fapcodec synth --script talking -o talking.y4m
       fapcodec encode talking.y4m -o talking.fapc --faps estimated.csv
+      fapcodec encode talking.y4m -o talking.fapc --preset fast
       fapcodec encode estimated.csv --size 352x288 --fps 12.5 -o again.fapc
       fapcodec encode person.y4m -o person.fapc --init-points 150,110,200,110,155,170,195,170
     """
@@ -180,6 +191,7 @@ def encode(
         intra_crf=intra_crf,
         face=face,
         face_points=face_points,
+        preset=preset,
     )
     with contextlib.ExitStack() as outputs:
         # claimed before the slow analysis, so a bad output path fails at once

@@ -27,6 +27,7 @@ from fapcodec.analysis.first_frame import (
 )
 from fapcodec.analysis.landmark_points import LandmarkLocator, count_faces
 from fapcodec.analysis.landmark_rows import LandmarkObserver, last_face_points
+from fapcodec.analysis.presets import DEFAULT_PRESET, check_preset, preset_settings
 from fapcodec.analysis.pyramid import check_analysable, levels_for_face
 from fapcodec.analysis.reacquire import Reacquirer
 from fapcodec.analysis.sequence import track
@@ -244,10 +245,12 @@ def encode_parameters(
     sensitivity: np.ndarray | None = None,
     intra: IntraPicture | None = None,
     light: np.ndarray | None = None,
+    preset: str | None = None,
 ) -> EncodedStream:
     """Quantise and code ``values`` ((frames, parameters) in the scene's layout), with the
     intra picture of a real video and the light of every frame (:func:`light_of`) if given;
-    the allocation codes the light only where it pays.
+    the allocation codes the light only where it pays. ``preset``: the analysis preset the
+    stream names (None: it names none).
 
     ``sensitivity`` (per parameter, see ``image_sensitivity``) is measured by rendering
     unless given. The result holds the stream and the exact values a decoder will get.
@@ -272,7 +275,9 @@ def encode_parameters(
         mse = target_mse(quality)
         coded = allocate(offsets, layout, sensitivity, mse, header.refresh_interval)
         columns = layout_columns(coded, layout)
-        stream = write_stream(dataclasses.replace(header, coded=coded), micro[:, columns], intra)
+        stream = write_stream(
+            dataclasses.replace(header, coded=coded), micro[:, columns], intra, preset
+        )
         cap = settings.max_payload_kbit_per_s
         if cap is None or quality <= MIN_QUALITY_DB or payload_kbit_per_s(stream) <= cap:
             return stream
@@ -344,6 +349,7 @@ class EncodeOptions:
     intra_crf: int = DEFAULT_INTRA_CRF
     face: int = 0  # of several faces in frame 0, the face-th largest (0: the largest)
     face_points: str = "haar"  # or "mesh" (start_analysis)
+    preset: str = DEFAULT_PRESET  # the analysis' (fapcodec.analysis.presets)
 
     def encoder_settings(self, real_video: bool) -> EncoderSettings:
         cap = self.max_payload_kbit_per_s
@@ -391,6 +397,7 @@ def encode_video(
     analysis goes). A real person is fitted in frame 0, which the stream carries as its
     intra picture; the payload cap of a real video applies unless ``options`` sets one."""
     check_analysable(*video.stored_size, video.path)
+    check_preset(options.preset)  # before the work
     scene = Scene(model, Camera.for_size(video.width, video.height))
     stream_header(scene, video.fps, video.frame_count, options.encoder_settings(False))
     start = start_analysis(
@@ -403,9 +410,16 @@ def encode_video(
         face_points=options.face_points,
     )
     settings = options.encoder_settings(real_video=start.photo is not None)
-    values, reports = analyse(start, video.frames_luma(), progress=progress)
+    analysis = preset_settings(start.settings, options.preset)
+    values, reports = analyse(start, video.frames_luma(), progress, analysis)
     stream = encode_parameters(
-        start.scene, values, video.fps, settings, intra=start.intra, light=light_of(reports)
+        start.scene,
+        values,
+        video.fps,
+        settings,
+        intra=start.intra,
+        light=light_of(reports),
+        preset=options.preset,
     )
     return EncodedVideo(
         stream, values, reports, start.scene, video.fps, settings, start.faces, start.face
