@@ -90,7 +90,13 @@ class FrameEstimator:
             self.levels = max(1, min(self.levels, settings.max_levels))
         self.timer = StageTimer()
         self.synthetic = SyntheticFrames(
-            scene, self.levels, photo, backdrop, settings.layered_edges, self.timer
+            scene,
+            self.levels,
+            photo,
+            backdrop,
+            settings.layered_edges,
+            self.timer,
+            settings.native_coarse,
         )
         layout = scene.layout
         n = len(layout)
@@ -147,7 +153,7 @@ class FrameEstimator:
         self.centre = np.where(self.pose_is_anchored, initial, 0.0)
         vector = initial
         report = FrameReport()
-        self.synthetic.new_frame()
+        self.synthetic.new_frame(start.params, self.scene.vertices(start.params))
         for level in reversed(range(self.levels)):
             # the coarsest level finds the global motion first, as in the paper
             coarsest = level == self.levels - 1

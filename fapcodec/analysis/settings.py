@@ -42,6 +42,10 @@ class AnalysisSettings:
     # the vertex Jacobian of a level's stage taken at its first step and kept for its
     # later ones (a chord step for the geometry; the pixels' gradients stay fresh)
     jacobian_once: bool = False
+    # the coarse levels' colour drawn at their own size, plus the full-size picture's
+    # pyramid's difference from it at the frame's start, instead of the full-size colour
+    # drawn and halved at every step (fapcodec.analysis.synthetic)
+    native_coarse: bool = False
 
 
 # Real video: the generic head with a photo matches a face only roughly, so the luma noise

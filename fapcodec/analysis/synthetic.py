@@ -4,6 +4,7 @@ of fapcodec.analysis.system); the last renders are kept for reuse."""
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from fapcodec.analysis.pyramid import level_camera, pyramid
@@ -53,12 +54,26 @@ class SyntheticFrames:
         backdrop: np.ndarray | None,
         layered_edges: bool,
         timer: StageTimer,
+        native_coarse: bool = False,
     ):
         camera = scene.camera
         self.cameras = [level_camera(camera, k) for k in range(levels)]
-        # only the full-size colour is used (see level): the coarser renderers need no photo
+        self.native_coarse = native_coarse and levels > 1
         self.renderers = [Renderer(scene.model, camera, photo=photo, backdrop=backdrop)]
-        self.renderers += [Renderer(scene.model, c) for c in self.cameras[1:]]
+        if self.native_coarse:
+            # each level's colour drawn at its own size: they show what the full size does
+            backdrops = [None] * levels
+            if backdrop is not None:
+                backdrops = [
+                    np.clip(np.rint(b), 0, 255).astype(np.uint8) for b in pyramid(backdrop, levels)
+                ]
+            self.renderers += [
+                Renderer(scene.model, c, photo=photo, backdrop=b)
+                for c, b in zip(self.cameras[1:], backdrops[1:], strict=True)
+            ]
+        else:
+            # only the full-size colour is used (see level): the coarser renderers need no photo
+            self.renderers += [Renderer(scene.model, c) for c in self.cameras[1:]]
         model = scene.model
         self.outer_triangles = _triangles_of(model, OUTER_OBJECTS)
         self.inner_triangles = _triangles_of(model, LAYERED_OBJECTS)
@@ -72,6 +87,10 @@ class SyntheticFrames:
         self._layers_drawn_at: tuple[Layers, np.ndarray] | None = None
         # the last renders by level and parameters (see RENDERS_KEPT)
         self._rendered: dict[tuple[int, bytes], tuple[RenderedFrame, np.ndarray]] = {}
+        # native_coarse: where the frame starts, and per coarse level what the full-size
+        # picture's pyramid shows there beyond the level's own render
+        self._start: tuple[np.ndarray, np.ndarray] | None = None
+        self._corrections: dict[int, np.ndarray] = {}
 
     def level(
         self, level: int, params: np.ndarray, vertices: np.ndarray
@@ -85,9 +104,13 @@ class SyntheticFrames:
                 del self._rendered[next(iter(self._rendered))]  # the oldest
         return self._rendered[key]
 
-    def new_frame(self) -> None:
-        """Forgets the hidden layers: a frame's first finest step draws them anew."""
+    def new_frame(self, params: np.ndarray, vertices: np.ndarray) -> None:
+        """Forgets the hidden layers (a frame's first finest step draws them anew) and, with
+        ``native_coarse``, the coarse levels' corrections: they are taken at the frame's
+        start, ``params`` (whose vertices are ``vertices``)."""
         self._layers_drawn_at = None
+        self._start = (params.copy(), vertices)
+        self._corrections = {}
 
     def hidden(self, params: np.ndarray, vertices: np.ndarray) -> Layers:
         """What the outer surface hides at full size, drawn again only once ``params``
@@ -103,7 +126,25 @@ class SyntheticFrames:
         behind = renderer.render(vertices, hidden=self.outer_vertices)
         return Layers(behind, synthetic_luma(behind), self.outer_triangles, self.inner_triangles)
 
+    def _correction(self, level: int) -> np.ndarray:
+        """The full-size picture's pyramid level minus the level's own render, both at the
+        frame's start: the level's render plus it agrees with the real pyramid at the
+        start, and a small move changes both alike (the full-size render there is mostly
+        the previous frame's last one, kept)."""
+        if level not in self._corrections:
+            params, vertices = self._start
+            full = self.level(0, params, vertices)[1]
+            with self.timer("render"):
+                own = _own_luma(self.renderers[level].render(vertices))
+            with self.timer("pyramid"):
+                self._corrections[level] = pyramid(full, level + 1)[level] - own
+        return self._corrections[level]
+
     def _render(self, level: int, vertices: np.ndarray) -> tuple[RenderedFrame, np.ndarray]:
+        if level and self.native_coarse:
+            with self.timer("render"):
+                frame = self.renderers[level].render(vertices)
+            return frame, _own_luma(frame) + self._correction(level)
         with self.timer("render"):
             # on coarser levels the full-size colour only feeds the synthetic image
             frame = self.renderers[level].render(vertices, colour=level == 0)
@@ -115,6 +156,14 @@ class SyntheticFrames:
         # the level's own resolution.
         with self.timer("pyramid"):
             return frame, pyramid(luma_of_8bit(colour), level + 1)[level]
+
+
+def _own_luma(frame: RenderedFrame) -> np.ndarray:
+    """A coarse level's own luma, unrounded: the real pyramid's levels are averages of
+    8-bit pixels, far finer than 8 bits, and rounding here would add a grey level's noise
+    to every small change."""
+    luma = rgb_to_luma(frame.colour).astype(np.float32)
+    return cv2.GaussianBlur(luma, (0, 0), 0.35)
 
 
 def _triangles_of(model, names: tuple[str, ...]) -> np.ndarray:

@@ -113,3 +113,82 @@ def test_a_damaged_chunk_is_ignored_and_the_stream_still_decodes(body, copies):
 def test_only_lower_case_names_are_written(name):
     with pytest.raises(ValueError):
         pack_preset(name)
+
+
+# --- what the presets' settings do in the estimator ---------------------------------------
+
+SMALL = (176, 144)
+
+
+def _frame_pair(model):
+    """A small scene, the talking head's frames 0 and 2 rendered there, and their truth."""
+    from fapcodec.analysis.synthetic import synthetic_luma
+    from fapcodec.camera import Camera
+    from fapcodec.render.renderer import Renderer
+    from fapcodec.scene import Scene
+    from fapcodec.synthesis import talking
+
+    scene = Scene(model, Camera.for_size(*SMALL))
+    truth = talking(model.layout, 3, 12.5)[[0, 2]]
+    with Renderer(model, scene.camera) as renderer:
+        frames = [synthetic_luma(renderer.render(scene.vertices(v))) for v in truth]
+    return scene, frames, truth
+
+
+def test_max_levels_keeps_only_the_finest_levels(gl, model):
+    from fapcodec.analysis.estimator import FrameEstimator
+    from fapcodec.camera import Camera
+    from fapcodec.scene import Scene
+
+    scene = Scene(model, Camera.for_size(352, 288))
+    assert FrameEstimator(scene, AnalysisSettings()).levels == 3
+    assert FrameEstimator(scene, AnalysisSettings(max_levels=1)).levels == 1
+    assert FrameEstimator(scene, AnalysisSettings(levels=2, max_levels=5)).levels == 2
+
+
+@pytest.mark.slow
+def test_jacobian_once_takes_one_vertex_jacobian_a_stage(gl, model, monkeypatch):
+    import fapcodec.analysis.estimator as estimator
+    from fapcodec.analysis.sequence import track
+
+    scene, frames, truth = _frame_pair(model)
+    calls = []
+    original = estimator.vertex_jacobian
+    monkeypatch.setattr(
+        estimator, "vertex_jacobian", lambda *a, **k: calls.append(1) or original(*a, **k)
+    )
+    counts = {}
+    for once in (False, True):
+        settings = AnalysisSettings(levels=2, layered_edges=False, jacobian_once=once)
+        calls.clear()
+        _, reports = track(estimator.FrameEstimator(scene, settings), frames, truth[0])
+        counts[once] = (len(calls), sum(sum(r.iterations) for r in reports))
+    # two frames, each a global and an all-parameter stage on the coarse level and one on
+    # the fine one
+    assert counts[True][0] == 2 * 3
+    assert counts[False][0] == counts[False][1] > counts[True][0]
+
+
+@pytest.mark.slow
+def test_native_coarse_levels_follow_the_full_size_pyramid(gl, model):
+    from fapcodec.analysis.pyramid import pyramid
+    from fapcodec.analysis.synthetic import SyntheticFrames
+    from fapcodec.analysis.timing import StageTimer
+
+    scene, _, truth = _frame_pair(model)
+    native = SyntheticFrames(scene, 2, None, None, False, StageTimer(), native_coarse=True)
+    halved = SyntheticFrames(scene, 2, None, None, False, StageTimer())
+    start = truth[0]
+    moved = start.copy()
+    moved[0] += 2.0  # mm to the side, and the jaw opens
+    moved[model.layout.fap_index(3)] += 0.05
+    for frames in (native, halved):
+        frames.new_frame(start, scene.vertices(start))
+    at_start = [f.level(1, start, scene.vertices(start))[1] for f in (native, halved)]
+    assert np.allclose(at_start[0], at_start[1], atol=1e-3)  # the correction's definition
+    after = [f.level(1, moved, scene.vertices(moved))[1] for f in (native, halved)]
+    full = pyramid(halved.level(0, moved, scene.vertices(moved))[1], 2)[1]
+    assert np.array_equal(after[1], full)
+    change = after[1] - at_start[1]
+    assert np.abs(change).mean() > 0.5
+    assert np.abs(after[0] - after[1]).mean() < 0.5 * np.abs(change).mean()
