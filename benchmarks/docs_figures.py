@@ -353,6 +353,54 @@ def render_speed(results: Results) -> str:
     return table(["talking head, CIF", "speed"], rows)
 
 
+def _setting(value) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def render_presets(results: Results) -> str:
+    """README and docs/ANALYSIS.md: the analysis presets side by side (presets.json)."""
+    figures = results["presets.json"]
+    presets = figures["presets"]
+    clips = sorted({c for p in presets.values() for c in p["clips"]})
+    header = ["preset", "changes", "talking head: frames/s", "Table 1", "re-render median"]
+    header += [f"{clip}: frames/s (encode), facial PSNR" for clip in clips]
+    rows = []
+    for name, p in presets.items():
+        t = p["talking"]
+        changes = ", ".join(f"{k}={_setting(v)}" for k, v in p["settings"].items())
+        row = [
+            f"`{name}`",
+            changes or "none (the paper's analysis)",
+            f"{t['frames_per_second']:.2f} ({t['steps_per_frame']:.1f} steps)",
+            f"{t['table1_mean_error_percent']:.3f} %",
+            f"{t['median_psnr_db']:.1f} dB",
+        ]
+        for clip in clips:
+            c = p["clips"].get(clip)
+            row.append(
+                f"{c['analysis_frames_per_second']:.2f} ({c['encode_frames_per_second']:.2f}), "
+                f"{c['facial_psnr_db']:.2f} dB"
+                if c
+                else "-"
+            )
+        rows.append(row)
+    stages = sorted(
+        {k for p in presets.values() for k in p["talking"]["seconds_per_frame_by_stage"]}
+    )
+    time_rows = [
+        [f"`{name}`"]
+        + [f"{1000 * p['talking']['seconds_per_frame_by_stage'].get(k, 0.0):.0f}" for k in stages]
+        for name, p in presets.items()
+    ]
+    note = (
+        f"\nTalking head: {figures['talking_frames']} frames at CIF; clips: the first "
+        f"{figures['clip_frames']} frames at CIF 12.5 Hz, analysis frames/s after frame 0, "
+        "encode end to end; facial PSNR: luma in the reference's face box, mean over frames. "
+        "Where the talking head's time goes, ms a frame:\n\n"
+    )
+    return table(header, rows) + note + table(["preset", *stages], time_rows)
+
+
 # --- make bench-real's clips (real_video.json)
 
 
@@ -472,6 +520,7 @@ RENDERERS: dict[str, Renderer] = {
     "coding": render_coding,
     "real_video": render_real_video,
     "face_points": render_face_points,
+    "presets": render_presets,
 }
 
 

@@ -4,7 +4,9 @@ One analysis of the 100-frame talking head at CIF serves the analysis table (acc
 speed), the coding table (rate, decoded PSNR, decoding speed; ``benchmarks/coding.py``)
 and the codec comparison (``benchmarks/classic.py``, ``benchmarks/comparison.py``); a
 global-motion-only analysis gives the paper's Figure 4, and ``benchmarks/bound.py`` the
-Cramer-Rao bound of the Table 1 pair next to its errors. ``--clip PATH`` (``make bench
+Cramer-Rao bound of the Table 1 pair next to its errors. The analysis presets are compared
+on the same talking head and on two real clips (``benchmarks/presets.py``; ``precise`` is
+the run above). ``--clip PATH`` (``make bench
 CLIP=path``) adds the comparison on a real clip conformed to CIF 12.5 Hz, with fapcodec run
 through its CLI (``benchmarks/clip.py``). Prints the tables and the time of each part;
 writes ``benchmarks/results/*.json``, ``figure4.png`` and the R-D plots ``rd_*.png``.
@@ -49,6 +51,7 @@ from fapcodec.video import open_video
 RESULTS = Path(__file__).parent / "results"
 FPS = Fraction(25, 2)
 CLIP_FRAMES = 100  # 8 s at 12.5 Hz, as in the reference figures of ../shared/clips/README
+PRESET_CLIP_FRAMES = 40  # of each of benchmarks.presets' clips
 
 
 def render_luma(tracker: FrameEstimator, values: np.ndarray) -> list[np.ndarray]:
@@ -182,14 +185,21 @@ def main(argv: list[str] | None = None) -> None:
         default=CLIP_FRAMES,
         help=f"frames of the clip at 12.5 Hz to code [{CLIP_FRAMES}]",
     )
+    parser.add_argument(
+        "--preset-clip-frames",
+        type=int,
+        default=PRESET_CLIP_FRAMES,
+        help="frames of each real clip the presets are compared on (benchmarks.presets) "
+        f"[{PRESET_CLIP_FRAMES}]",
+    )
     args = parser.parse_args(argv)
     try:
-        run(args.talking_frames, args.clip, args.clip_frames)
+        run(args.talking_frames, args.clip, args.clip_frames, args.preset_clip_frames)
     except FapcodecError as error:
         sys.exit(f"bench: {error}")
 
 
-def run(talking_frames: int, clip: Path | None, clip_frames: int) -> None:
+def run(talking_frames: int, clip: Path | None, clip_frames: int, preset_clip_frames: int) -> None:
     from benchmarks.classic import classic_results
     from benchmarks.clip import conform, fapcodec_on_clip
     from benchmarks.coding import coding_results, default_row, print_table
@@ -227,6 +237,18 @@ def run(talking_frames: int, clip: Path | None, clip_frames: int) -> None:
         coding = coding_results(estimate, frames, face)
     with clock.part("classic codecs: talking head"):
         classic = classic_results(reference, FPS, face)
+    with clock.part("presets: talking head and real clips"):
+        from benchmarks.presets import default_clips, preset_results, summary
+
+        presets = preset_results(
+            model,
+            scene,
+            frames,
+            truth,
+            default_clips(),
+            preset_clip_frames,
+            precise=summary(talking_results, results["table1"]),
+        )
     points = [
         fapcodec_point(f"q{row['quality_db']:g}", row, row is default_row(coding))
         for row in coding["rows"]
@@ -263,6 +285,7 @@ def run(talking_frames: int, clip: Path | None, clip_frames: int) -> None:
         write_json(f"comparison_{name}.json", result)
         plot_rd(result, RESULTS / f"rd_{name}.png")
     write_json("speed.json", {**speed, "bench_seconds_by_part": clock.seconds})
+    write_json("presets.json", presets)
 
     print_analysis_table(results)
     print()
@@ -271,6 +294,10 @@ def run(talking_frames: int, clip: Path | None, clip_frames: int) -> None:
     for result in comparisons.values():
         print_comparison(result)
     print_speed_table(speed, [r for name, r in comparisons.items() if name != "talking"])
+    print()
+    from benchmarks.presets import print_table as print_presets
+
+    print_presets(presets)
     print()
     print("Time of each part of this bench")
     width = max(len(name) for name in clock.seconds)
