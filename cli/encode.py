@@ -223,7 +223,8 @@ def encode(
         f"encoded {frames_phrase(len(result.values))} {camera.width}x{camera.height} at "
         f"{float(result.fps):g} Hz: FAP payload {stats['payload_kbit_per_s']:.3f} kbit/s, total "
         f"{stats['total_kbit_per_s']:.3f} kbit/s ({len(result.stream.data)} bytes) in "
-        f"{time.perf_counter() - started:.1f} s{tracking_note(result.reports)}"
+        f"{time.perf_counter() - started:.1f} s"
+        f"{'' if is_parameters else f', preset {preset}'}{tracking_note(result.reports)}"
         f"{faces_note(result.faces, result.face)} -> {output}"
     )
 

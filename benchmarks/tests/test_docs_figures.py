@@ -118,3 +118,36 @@ def test_the_renderers_read_the_committed_results():
         except docs_figures.MissingResultsError:
             continue
         assert body.startswith("|") and "nan" not in body, name
+
+
+def test_the_presets_table_has_a_row_per_preset(tmp_path):
+    stages = {"model": 0.1, "render": 0.5}
+    talking = {
+        "frames_per_second": 1.5,
+        "median_psnr_db": 64.3,
+        "mean_fap_error_percent": 0.7,
+        "steps_per_frame": 25.0,
+        "seconds_per_frame_by_stage": stages,
+        "table1_mean_error_percent": 0.096,
+    }
+    clip = {
+        "frames": 40,
+        "analysis_frames_per_second": 2.5,
+        "encode_frames_per_second": 2.0,
+        "steps_per_frame": 6.0,
+        "facial_psnr_db": 31.25,
+        "payload_kbit_per_s": 0.4,
+    }
+    presets = {
+        "fast": {"settings": {"max_iterations": 1, "stall": 0.01}, "talking": talking},
+        "precise": {"settings": {}, "talking": talking},
+    }
+    for preset in presets.values():
+        preset["clips"] = {"suzie_qcif": clip}
+    figures = {"talking_frames": 100, "clip_frames": 40, "presets": presets}
+    (tmp_path / "presets.json").write_text(json.dumps(figures))
+    body = RENDERERS["presets"](Results(tmp_path))
+    rows = [line for line in body.splitlines() if line.startswith("| `")]
+    assert [r.split(" | ")[0] for r in rows] == ["| `fast`", "| `precise`"] * 2
+    assert "max_iterations=1, stall=0.01" in rows[0] and "31.25 dB" in rows[0]
+    assert "none (the paper's analysis)" in rows[1] and "0.096 %" in rows[1]

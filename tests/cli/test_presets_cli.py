@@ -45,7 +45,9 @@ def info_json(stream) -> dict:
 @pytest.mark.slow
 def test_a_fast_stream_decodes_and_info_names_its_preset(gl_checked, model, clip, tmp_path):
     stream, raw = tmp_path / "fast.fapc", tmp_path / "fast.csv"
-    assert_ok(run("encode", clip, "--size", "176x144", "-o", stream, "--preset", "fast"))
+    result = run("encode", clip, "--size", "176x144", "-o", stream, "--preset", "fast")
+    assert_ok(result)
+    assert ", preset fast" in result.stdout
     video, decoded_csv = tmp_path / "decoded.y4m", tmp_path / "decoded.csv"
     assert_ok(run("decode", stream, "-o", video, "--faps", decoded_csv))
     decoded = read_parameter_csv(decoded_csv, model.layout)
