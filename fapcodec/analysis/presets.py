@@ -15,10 +15,17 @@ import dataclasses
 from fapcodec.analysis.settings import AnalysisSettings
 from fapcodec.errors import InputError
 
-# docs/ANALYSIS.md, "Presets", gives what each costs and measures (make bench)
+# docs/ANALYSIS.md, "Presets", gives what each costs and measures (make bench). medium
+# keeps the two-layer rows: without them the Table 1 pair's large lip change is not found
 PRESETS: dict[str, dict[str, object]] = {
-    "fast": {"max_iterations": 1, "max_levels": 1, "layered_edges": False, "stall": 1e-2},
-    "medium": {"max_iterations": 2, "layered_edges": False, "jacobian_once": True},
+    "fast": {
+        "max_iterations": 1,
+        "max_levels": 1,
+        "layered_edges": False,
+        "stall": 1e-2,
+        "jacobian_once": True,
+    },
+    "medium": {"max_iterations": 2, "jacobian_once": True},
     "precise": {},
 }
 PRESET_NAMES = tuple(PRESETS)
