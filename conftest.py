@@ -8,6 +8,7 @@ import os
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from fapcodec.camera import Camera
 from fapcodec.errors import RenderError
@@ -16,6 +17,10 @@ from fapcodec.model import load_model
 from fapcodec.scene import Scene
 
 CIF = (352, 288)
+
+# property tests check values, never time: a busy machine must not fail them
+settings.register_profile("fapcodec", deadline=None)
+settings.load_profile("fapcodec")
 
 
 def pytest_collection_modifyitems(items):

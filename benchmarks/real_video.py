@@ -50,13 +50,18 @@ VIDEOS = (FAPCODEC_ROW, FLOOR, *LOWEST_RATE)
 
 
 def clip_results(
-    clip: Path, workdir: Path, sheets: Path = RESULTS, face_points: str = "haar"
+    clip: Path,
+    workdir: Path,
+    sheets: Path = RESULTS,
+    face_points: str = "haar",
+    shape: str = "features",
 ) -> dict:
-    """Encode ``clip`` with the CLI (``--face-points``) and measure it and the classic codecs
-    on it: the figures, or ``{"failure": reason}``; the contact sheet goes to ``sheets``."""
+    """Encode ``clip`` with the CLI (``--face-points``, ``--shape``) and measure it and the
+    classic codecs on it: the figures, or ``{"failure": reason}``; the contact sheet goes
+    to ``sheets``."""
     stream = workdir / f"{clip.stem}.fapc"
     command = ["encode", str(clip), "--fps", "12.5", "-o", str(stream), "--quiet"]
-    command += ["--face-points", face_points]
+    command += ["--face-points", face_points, "--shape", shape]
     start = time.perf_counter()
     run = run_measured([str(FAPCODEC), *command], workdir / "encode.log")
     seconds = time.perf_counter() - start
@@ -290,6 +295,12 @@ def main(argv: list[str] | None = None) -> None:
         help="encode's --face-points; mesh writes real_video_mesh.json and sheet_mesh_*.png",
     )
     parser.add_argument(
+        "--shape",
+        choices=("features", "proportions"),
+        default="features",
+        help="encode's --shape (compare the two with --results elsewhere)",
+    )
+    parser.add_argument(
         "--results",
         type=Path,
         default=RESULTS,
@@ -307,7 +318,9 @@ def main(argv: list[str] | None = None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for clip in clips:
             start = time.perf_counter()
-            results[clip.stem] = clip_results(clip, Path(tmp), sheets, args.face_points)
+            results[clip.stem] = clip_results(
+                clip, Path(tmp), sheets, args.face_points, args.shape
+            )
             print(f"{clip.stem}: {time.perf_counter() - start:.0f} s", flush=True)
     print()
     print_table(results)

@@ -20,6 +20,7 @@ from fapcodec.pipeline.encoder import (
     FACE_POINTS,
     MIN_QUALITY_DB,
     REAL_VIDEO_MAX_PAYLOAD,
+    SHAPES,
     EncodeOptions,
     encode_parameter_sequence,
     encode_video,
@@ -43,7 +44,7 @@ from .verbose import echo_analysis_statistics, tracking_note
 
 # what only the analysis of a video uses: refused for a parameter file, not ignored
 VIDEO_ONLY_OPTIONS = ("faps_path", "input_size", "texture", "init_points", "intra_crf", "face")
-VIDEO_ONLY_OPTIONS += ("face_points",)
+VIDEO_ONLY_OPTIONS += ("face_points", "shape")
 
 
 @click.command()
@@ -125,6 +126,15 @@ VIDEO_ONLY_OPTIONS += ("face_points",)
     help="With --face-points mesh, of several faces in the first frame the one to code "
     "and follow: 0 the largest, 1 the next largest, ...",
 )
+@click.option(
+    "--shape",
+    type=click.Choice(SHAPES),
+    default="features",
+    show_default=True,
+    help="How the generic head is made the person's in a real video: its proportions (six "
+    "parameters) and its feature points moved onto the first frame's face-mesh landmarks, "
+    "or the proportions alone.",
+)
 @model_option
 @quiet_option
 @click.option(
@@ -145,6 +155,7 @@ def encode(
     intra_crf,
     face_points,
     face,
+    shape,
     model_path,
     quiet,
     verbose,
@@ -180,6 +191,7 @@ def encode(
         intra_crf=intra_crf,
         face=face,
         face_points=face_points,
+        shape=shape,
     )
     with contextlib.ExitStack() as outputs:
         # claimed before the slow analysis, so a bad output path fails at once

@@ -159,6 +159,23 @@ def shape_problem(values) -> str | None:
     return None
 
 
+# A shape's move of one feature point may be this long (mm, each axis; fapcodec.model.shape):
+# a lip is about 8 mm high, and a longer move than the six parameters leave means the
+# landmarks lost the face
+SHAPE_POINT_LIMIT = 12.0
+
+
+def shape_points_problem(points) -> str | None:
+    """Why ``points`` (name, dx, dy) are not a shape's moves of feature points, or None."""
+    names = [name for name, *_ in points]
+    if len(set(names)) != len(names):
+        return "shape moves a feature point twice"
+    moves = np.array([move for _, *move in points], dtype=float).reshape(-1, 2)
+    if not np.all(np.isfinite(moves)) or np.any(np.abs(moves) > SHAPE_POINT_LIMIT + 1e-12):
+        return f"shape moves a feature point by more than {SHAPE_POINT_LIMIT:g} mm"
+    return None
+
+
 FAPS: dict[int, ParameterSpec] = {p.fap: p for p in PARAMETER_TABLE if p.fap is not None}
 HEAD_ROTATION_FAPS = (48, 49, 50)
 # Unit vectors of the MPEG-4 directions in the model frame (x = face's left, y up, z forward).

@@ -16,9 +16,10 @@ from fapcodec.coding.integrity import chunk_crc
 from fapcodec.errors import BitstreamError
 
 SIGNATURE = b"\x89FAP\r\n\x1a\n"
-# minor 1 adds the INTR chunk (real video), minor 2 the light's parameters (71, 72); a
-# stream is written with the lowest minor version that holds what it carries
-MAJOR_VERSION, MINOR_VERSION = 1, 2
+# minor 1 adds the INTR chunk (real video), minor 2 the light's parameters (71, 72), minor 3
+# the shape's moved feature points (INTR); a stream is written with the lowest minor
+# version that holds what it carries
+MAJOR_VERSION, MINOR_VERSION = 1, 3
 LIGHT_MINOR_VERSION, INTRA_MINOR_VERSION = 2, 1
 HEAD, INTRA, PACKETS = b"HEAD", b"INTR", b"PKTS"
 CHUNK_OVERHEAD = 12  # u32 length, 4-byte type, u32 CRC-32

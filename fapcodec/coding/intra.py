@@ -1,7 +1,8 @@
 """The ``INTR`` chunk: what a real-video stream carries besides the FAPs.
 
 For a real person the decoder needs the person: the shape adaptation of the generic head
-(values of ``fapcodec.params.SHAPE_PARAMETERS``), the parameters at which frame 0 was
+(values of ``fapcodec.params.SHAPE_PARAMETERS`` and, from version 1.3, moves of single
+feature points), the parameters at which frame 0 was
 mapped onto it as texture, and frame 0 itself, coded once as a still picture
 (``fapcodec.video.still``) that is both the face's texture and the background. This module
 packs and checks the chunk; it never decodes the picture.
@@ -15,38 +16,69 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fapcodec.coding.container import INTRA_MINOR_VERSION
 from fapcodec.coding.quantiser import from_micro, parameter_id, to_micro
 from fapcodec.errors import BitstreamError
-from fapcodec.params import PARAMETER_TABLE, SHAPE_PARAMETERS, ParameterLayout, shape_problem
+from fapcodec.params import (
+    PARAMETER_TABLE,
+    SHAPE_PARAMETERS,
+    ParameterLayout,
+    shape_points_problem,
+    shape_problem,
+)
 
 CODEC_AV1 = 1  # the only still-picture codec a stream may name (docs/FORMAT.md)
 MAX_MAPPING_PARAMETERS = 255
+MAX_SHAPE_POINTS = 255
+# minor 3 adds the moved feature points to the shape
+POINTS_MINOR_VERSION = 3
+POINT_UNIT = 0.01  # mm: a hundredth of a pixel on a face filling CIF, in an i16
 
 
 @dataclass(frozen=True)
 class IntraPicture:
     shape: tuple[int, ...]  # micro-units, in fapcodec.params.SHAPE_PARAMETERS order
+    # moved feature points: (FDP group, number within it, dx, dy in POINT_UNIT mm)
+    points: tuple[tuple[int, int, int, int], ...]
     mapping: tuple[tuple[int, int], ...]  # (parameter number, value in micro-units), non-zero
     codec: int
     picture: bytes  # one AV1 temporal unit (low-overhead OBU format) of the frame-0 picture
 
     @classmethod
-    def create(cls, shape, mapping: np.ndarray, layout: ParameterLayout, picture: bytes):
-        """From the shape's values, the parameters frame 0 was mapped at (``layout``) and the
-        picture; values are rounded to micro-units, as the decoder will see them."""
+    def create(
+        cls, shape, points, mapping: np.ndarray, layout: ParameterLayout, picture: bytes
+    ) -> IntraPicture:
+        """From the shape's values and moved points (name, dx, dy), the parameters frame 0
+        was mapped at (``layout``) and the picture; values are rounded to micro-units, as
+        the decoder will see them."""
         micro = to_micro(mapping)
         pairs = tuple(
             (parameter_id(column), int(value))
             for column, value in zip(layout.columns, micro, strict=True)
             if value
         )
-        return cls(
-            tuple(int(v) for v in to_micro(np.asarray(shape, float))), pairs, CODEC_AV1, picture
+        points = tuple(
+            (*_fdp_numbers(name), *(round(v / POINT_UNIT) for v in (dx, dy)))
+            for name, dx, dy in points
         )
+        values = tuple(int(v) for v in to_micro(np.asarray(shape, float)))
+        return cls(values, points, pairs, CODEC_AV1, picture)
 
     def shape_values(self) -> tuple[float, ...]:
         """The shape's values as the decoder builds the head from them."""
         return tuple(float(v) for v in from_micro(np.array(self.shape)))
+
+    def shape_points(self) -> tuple[tuple[str, float, float], ...]:
+        """The moved feature points (name, dx, dy in mm) as the decoder builds the head."""
+        return tuple(
+            (f"{group}.{number}", dx * POINT_UNIT, dy * POINT_UNIT)
+            for group, number, dx, dy in self.points
+        )
+
+    @property
+    def minor_version(self) -> int:
+        """The lowest stream version that holds this chunk."""
+        return POINTS_MINOR_VERSION if self.points else INTRA_MINOR_VERSION
 
     def mapping_micro(self, layout: ParameterLayout) -> np.ndarray:
         """The mapping parameters in ``layout``'s columns, micro-units (int64)."""
@@ -83,10 +115,15 @@ def pack_intra(intra: IntraPicture) -> bytes:
     """The ``INTR`` chunk's data (layout in docs/FORMAT.md)."""
     if len(intra.mapping) > MAX_MAPPING_PARAMETERS:
         raise ValueError("too many mapping parameters")
+    if len(intra.points) > MAX_SHAPE_POINTS:
+        raise ValueError("too many moved feature points")
     parts = [
         struct.pack(">B", len(intra.shape)),
         struct.pack(f">{len(intra.shape)}i", *intra.shape),
     ]
+    if intra.points:
+        parts.append(struct.pack(">B", len(intra.points)))
+        parts += [struct.pack(">BBhh", *point) for point in intra.points]
     parts.append(struct.pack(">B", len(intra.mapping)))
     parts += [struct.pack(">Bi", number, value) for number, value in intra.mapping]
     parts.append(struct.pack(">B", intra.codec))
@@ -94,8 +131,9 @@ def pack_intra(intra: IntraPicture) -> bytes:
     return b"".join(parts)
 
 
-def unpack_intra(data: bytes) -> IntraPicture:
-    """Parse and check an ``INTR`` chunk; the picture itself is checked when decoded."""
+def unpack_intra(data: bytes, minor: int) -> IntraPicture:
+    """Parse and check an ``INTR`` chunk of a stream of version 1.``minor``; the picture
+    itself is checked when decoded."""
     reader = _Reader(data)
     count = reader.unpack(">B")[0]
     if count != len(SHAPE_PARAMETERS):
@@ -103,6 +141,17 @@ def unpack_intra(data: bytes) -> IntraPicture:
             f"the intra chunk has {count} shape values, not {len(SHAPE_PARAMETERS)}"
         )
     shape = reader.unpack(f">{count}i")
+    points = ()
+    if minor >= POINTS_MINOR_VERSION:
+        points = tuple(reader.unpack(">BBhh") for _ in range(reader.unpack(">B")[0]))
+        names = [(group, number) for group, number, *_ in points]
+        if not all(group and number for group, number in names) or len(set(names)) != len(names):
+            raise BitstreamError("the intra chunk's moved feature points are invalid or repeated")
+        problem = shape_points_problem(
+            [(f"{g}.{n}", dx * POINT_UNIT, dy * POINT_UNIT) for g, n, dx, dy in points]
+        )
+        if problem:
+            raise BitstreamError(f"the intra chunk's {problem}")
     mapping = tuple(reader.unpack(">Bi") for _ in range(reader.unpack(">B")[0]))
     numbers = [number for number, _ in mapping]
     if len(set(numbers)) != len(numbers) or not all(n < len(PARAMETER_TABLE) for n in numbers):
@@ -116,7 +165,12 @@ def unpack_intra(data: bytes) -> IntraPicture:
     picture = reader.rest()
     if not picture:
         raise BitstreamError("the intra chunk holds no picture")
-    return IntraPicture(tuple(shape), mapping, codec, picture)
+    return IntraPicture(tuple(shape), points, mapping, codec, picture)
+
+
+def _fdp_numbers(name: str) -> tuple[int, int]:
+    group, number = name.split(".")
+    return int(group), int(number)
 
 
 class _Reader:

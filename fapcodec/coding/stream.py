@@ -18,7 +18,6 @@ import numpy as np
 
 from fapcodec.coding.accounting import PacketRecord, StreamStatistics, tally
 from fapcodec.coding.container import (
-    INTRA_MINOR_VERSION,
     LIGHT_MINOR_VERSION,
     container_bytes,
     read_container,
@@ -158,7 +157,7 @@ def read_stream(data: bytes) -> DecodedStream:
     """Check and decode a whole stream; BitstreamError for anything malformed."""
     data = bytes(data)
     container = read_container(data)
-    intra = None if container.intra is None else unpack_intra(container.intra)
+    intra = None if container.intra is None else unpack_intra(container.intra, container.minor)
     header, code, first, table = parse_head(container.head, len(container.packets), container.minor)
     indices, damage, records = decode_packets(header, code, first, table, container.packets)
     micro, statistics = _values_and_statistics(
@@ -205,6 +204,5 @@ def _codes_light(coded: Sequence[CodedParameter]) -> bool:
 
 
 def _minor_version(header: StreamHeader, intra: IntraPicture | None) -> int:
-    if _codes_light(header.coded):
-        return LIGHT_MINOR_VERSION
-    return 0 if intra is None else INTRA_MINOR_VERSION
+    lowest = 0 if intra is None else intra.minor_version
+    return max(lowest, LIGHT_MINOR_VERSION) if _codes_light(header.coded) else lowest

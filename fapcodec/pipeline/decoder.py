@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from fapcodec.coding import DecodedStream, StreamHeader, read_stream_file
+from fapcodec.coding.intra import IntraPicture
 from fapcodec.errors import BitstreamError
 from fapcodec.model import HeadModel
 from fapcodec.model.shape import Shape
@@ -70,7 +71,7 @@ def decoded_scene(stream: DecodedStream, model: HeadModel) -> DecodedScene:
         return DecodedScene(Scene(model, camera))
     picture = decode_picture(intra.picture, camera.width, camera.height)
     mapping = intra.mapping_values(model.layout)
-    scene, photo = photographed_scene(model, camera, Shape(intra.shape_values()), mapping, picture)
+    scene, photo = photographed_scene(model, camera, decoded_shape(intra), mapping, picture)
     return DecodedScene(scene, photo, picture)
 
 
@@ -102,3 +103,8 @@ def decoded_pictures(stream: DecodedStream, model: HeadModel) -> Iterator[Decode
         for row, light in zip(stream.values(model.layout), stream.light(), strict=True):
             frame = renderer.render(shown.scene.vertices(row))
             yield DecodedPicture(rgb=lit(frame.colour_uint8(), *light), face=frame.silhouette)
+
+
+def decoded_shape(intra: IntraPicture) -> Shape:
+    """The person's shape as a decoder builds the head from the intra chunk."""
+    return Shape(intra.shape_values(), intra.shape_points())

@@ -18,6 +18,7 @@ from fractions import Fraction
 import numpy as np
 
 from fapcodec.analysis.estimator import FrameEstimator, FrameReport
+from fapcodec.analysis.feature_shape import feature_targets, fit_feature_points
 from fapcodec.analysis.first_frame import (
     INIT_POINTS_HINT,
     FacePoints,
@@ -25,7 +26,7 @@ from fapcodec.analysis.first_frame import (
     detect_face_points,
     fit_first_frame,
 )
-from fapcodec.analysis.landmark_points import LandmarkLocator, count_faces
+from fapcodec.analysis.landmark_points import LandmarkLocator, as_rgb, count_faces
 from fapcodec.analysis.landmark_rows import LandmarkObserver, last_face_points
 from fapcodec.analysis.pyramid import check_analysable, levels_for_face
 from fapcodec.analysis.reacquire import Reacquirer
@@ -40,8 +41,10 @@ from fapcodec.coding.intra import IntraPicture, mapping_offsets
 from fapcodec.coding.quantiser import layout_columns, parameter_id
 from fapcodec.coding.statistics import stream_statistics
 from fapcodec.errors import InputError
+from fapcodec.landmarks import FaceLandmarker
 from fapcodec.model import HeadModel
 from fapcodec.model.shape import Shape
+from fapcodec.pipeline.decoder import decoded_shape
 from fapcodec.pipeline.sensitivity import image_sensitivity
 from fapcodec.quality import psnr
 from fapcodec.render.appearance import Photo, photographed_scene
@@ -63,6 +66,8 @@ TEXTURES = ("auto", "model", "video")
 # what finds the face: the default measures better on the clips of ../shared/clips
 # (docs/ANALYSIS.md, "Real video")
 FACE_POINTS = ("haar", "mesh")
+# how the generic head is made the person's (start_analysis)
+SHAPES = ("features", "proportions")
 # frame 0 this close to the generic head's render (luma PSNR inside its silhouette) is a
 # synthetic video of the model itself: such a frame differs from the render only by the
 # fit's small error, while any real face's shape, skin and light differ from the generic
@@ -122,6 +127,7 @@ def start_analysis(
     intra_crf: int = DEFAULT_INTRA_CRF,
     face: int = 0,
     face_points: str = "haar",
+    shape: str = "features",
 ) -> AnalysisStart:
     """Prepare the analysis of a video whose first frame is ``first_rgb``.
 
@@ -132,7 +138,10 @@ def start_analysis(
     start parameters, else "video". ``face_points``: "haar" finds the face with OpenCV's
     Haar cascades (the largest face), "mesh" with the face mesh (``fapcodec.landmarks``),
     which also fits the head's pitch and yaw, centres the camera on the face and, of
-    several faces, fits and follows the ``face``-th largest (0: the largest).
+    several faces, fits and follows the ``face``-th largest (0: the largest). ``shape``:
+    "proportions" adapts the generic head by the six shape parameters alone, "features"
+    (the default) also moves its feature points onto frame 0's landmarks
+    (``fapcodec.analysis.feature_shape``).
     """
     height, width = first_rgb.shape[:2]
     start = model.layout.zeros() if initial is None else np.asarray(initial, dtype=float)
@@ -155,8 +164,10 @@ def start_analysis(
             "a face other than the largest is chosen by the face mesh",
             options=("face", "face_points"),
         )
+    if shape not in SHAPES:
+        raise InputError(f"shape '{shape}' is not one of {', '.join(SHAPES)}", options=("shape",))
     fit, faces = None, 0
-    camera, shape = scene.camera, Shape()
+    camera, adaptation = scene.camera, Shape()
     if initial is None:
         points = init_points
         if face_points == "mesh":
@@ -176,13 +187,17 @@ def start_analysis(
                 f"no face found in the first frame; {INIT_POINTS_HINT}", options=("init_points",)
             )
         fit = fit_first_frame(model, width, height, points)
-        camera, shape, start = fit.camera, fit.shape, fit.params
+        camera, adaptation, start = fit.camera, fit.shape, fit.params
+        landmarks = FaceLandmarker(face=face)(as_rgb(first_rgb)) if shape == "features" else None
+        if landmarks is not None:
+            targets = feature_targets(model, camera, landmarks)
+            adaptation, start = fit_feature_points(model, camera, adaptation, start, targets)
     picture = encode_picture(first_rgb, intra_crf)
-    intra = IntraPicture.create(shape.values, start, model.layout, picture)
+    intra = IntraPicture.create(adaptation.values, adaptation.points, start, model.layout, picture)
     # the analysis sees what the decoder will: the decoded picture, the mapping in micro-units
     decoded = decode_picture(picture, width, height)
     mapping = intra.mapping_values(model.layout)
-    scene, photo = photographed_scene(model, camera, Shape(intra.shape_values()), mapping, decoded)
+    scene, photo = photographed_scene(model, camera, decoded_shape(intra), mapping, decoded)
     return AnalysisStart(scene, mapping, photo, decoded, intra, fit, face, faces, face_points)
 
 
@@ -344,6 +359,7 @@ class EncodeOptions:
     intra_crf: int = DEFAULT_INTRA_CRF
     face: int = 0  # of several faces in frame 0, the face-th largest (0: the largest)
     face_points: str = "haar"  # or "mesh" (start_analysis)
+    shape: str = "features"  # or "proportions" (start_analysis)
 
     def encoder_settings(self, real_video: bool) -> EncoderSettings:
         cap = self.max_payload_kbit_per_s
@@ -401,6 +417,7 @@ def encode_video(
         intra_crf=options.intra_crf,
         face=options.face,
         face_points=options.face_points,
+        shape=options.shape,
     )
     settings = options.encoder_settings(real_video=start.photo is not None)
     values, reports = analyse(start, video.frames_luma(), progress=progress)

@@ -203,7 +203,9 @@ def test_intra_picture_round_trips(gl, model, cif_render):
 def test_the_intra_chunk_travels_in_the_stream(model):
     shape = shape_with(face_width=0.05, eye_height=-2.5)
     mapping = params_with(model.layout, tx=3.25, fap50=-0.125)
-    intra = IntraPicture.create(shape.values, mapping, model.layout, b"\x12\x00\x0a\x0b picture")
+    intra = IntraPicture.create(
+        shape.values, shape.points, mapping, model.layout, b"\x12\x00\x0a\x0b picture"
+    )
     micro = np.zeros((3, 0), np.int64)
     stream = write_stream(header((), 3, model=model), micro, intra)
     decoded = read_stream(stream.data)
