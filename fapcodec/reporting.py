@@ -314,4 +314,8 @@ def write_plot(path: Path | str, report: dict, title: str) -> None:
 
 def _intra_text(intra: dict) -> str:
     shape = ", ".join(f"{name} {value:+.3g}" for name, value in intra["shape"].items())
-    return f"{intra['codec']} picture of {intra['picture_bytes']} bytes; shape {shape}"
+    text = f"{intra['codec']} picture of {intra['picture_bytes']} bytes; shape {shape}"
+    moves = [np.hypot(*move) for move in intra.get("shape_points", {}).values()]
+    if moves:
+        text += f"; {len(moves)} feature points moved (up to {max(moves):.1f} mm)"
+    return text

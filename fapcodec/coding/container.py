@@ -20,8 +20,8 @@ SIGNATURE = b"\x89FAP\r\n\x1a\n"
 # the shape's moved feature points (INTR); a stream is written with the lowest minor
 # version that holds what it carries
 MAJOR_VERSION, MINOR_VERSION = 1, 3
-LIGHT_MINOR_VERSION, INTRA_MINOR_VERSION = 2, 1
-HEAD, INTRA, PACKETS = b"HEAD", b"INTR", b"PKTS"
+LIGHT_MINOR_VERSION, INTRA_MINOR_VERSION, SHAPE_POINTS_MINOR_VERSION = 2, 1, 3
+HEAD, INTRA, SHAPE_POINTS, PACKETS = b"HEAD", b"INTR", b"SHAP", b"PKTS"
 CHUNK_OVERHEAD = 12  # u32 length, 4-byte type, u32 CRC-32
 
 
@@ -35,14 +35,18 @@ def chunk(chunk_type: bytes, data: bytes) -> bytes:
     )
 
 
-def container_bytes(minor: int, head: bytes, intra: bytes | None, packets: bytes) -> bytes:
-    """A whole stream: signature, version, then the HEAD, INTR (if any) and PKTS chunks."""
+def container_bytes(
+    minor: int, head: bytes, intra: bytes | None, packets: bytes, shape_points: bytes | None = None
+) -> bytes:
+    """A whole stream: signature, version, then the HEAD, INTR and SHAP (if any) and PKTS
+    chunks."""
     return b"".join(
         [
             SIGNATURE,
             bytes([MAJOR_VERSION, minor]),
             chunk(HEAD, head),
             b"" if intra is None else chunk(INTRA, intra),
+            b"" if shape_points is None else chunk(SHAPE_POINTS, shape_points),
             chunk(PACKETS, packets),
         ]
     )
@@ -50,14 +54,16 @@ def container_bytes(minor: int, head: bytes, intra: bytes | None, packets: bytes
 
 @dataclass(frozen=True)
 class Container:
-    """The checked chunks of a stream: HEAD with a good CRC, the INTR data if the version
-    has it, PKTS (damage inside is found per segment), and the ancillary chunks skipped."""
+    """The checked chunks of a stream: HEAD with a good CRC, the INTR and SHAP data if the
+    version has them, PKTS (damage inside is found per segment), and the ancillary chunks
+    skipped."""
 
     minor: int
     head: bytes
     intra: bytes | None
     packets: bytes
     skipped: tuple[str, ...]
+    shape_points: bytes | None = None
 
 
 def read_container(data: bytes) -> Container:
@@ -72,7 +78,7 @@ def read_container(data: bytes) -> Container:
             f"stream version {major}.{minor} is not supported (this fapcodec reads "
             f"{MAJOR_VERSION}.x)"
         )
-    head = packets = intra = None
+    head = packets = intra = shape_points = None
     skipped = []
     for chunk_type, chunk_data, crc_ok in _chunks(data, len(SIGNATURE) + 2):
         name = chunk_type.decode("ascii")
@@ -92,6 +98,12 @@ def read_container(data: bytes) -> Container:
             if not crc_ok:
                 raise BitstreamError("the intra picture is damaged (CRC-32 mismatch)")
             intra = chunk_data
+        elif chunk_type == SHAPE_POINTS and minor >= SHAPE_POINTS_MINOR_VERSION:
+            if shape_points is not None or intra is None:
+                raise BitstreamError("a 'SHAP' chunk must follow the one 'INTR' chunk, once")
+            if not crc_ok:
+                raise BitstreamError("the shape's feature points are damaged (CRC-32 mismatch)")
+            shape_points = chunk_data
         elif chunk_type[:1].isupper():
             raise BitstreamError(
                 f"unsupported critical chunk '{name}' (stream version {major}.{minor})"
@@ -100,7 +112,7 @@ def read_container(data: bytes) -> Container:
             skipped.append(name)
     if packets is None:
         raise BitstreamError("the stream is truncated: no packet data")
-    return Container(minor, head, intra, packets, tuple(skipped))
+    return Container(minor, head, intra, packets, tuple(skipped), shape_points)
 
 
 def _chunks(data: bytes, offset: int) -> Iterator[tuple[bytes, bytes, bool]]:

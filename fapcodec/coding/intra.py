@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fapcodec.coding.container import INTRA_MINOR_VERSION
+from fapcodec.coding.container import INTRA_MINOR_VERSION, SHAPE_POINTS_MINOR_VERSION
 from fapcodec.coding.quantiser import from_micro, parameter_id, to_micro
 from fapcodec.errors import BitstreamError
 from fapcodec.params import (
@@ -30,8 +30,6 @@ from fapcodec.params import (
 CODEC_AV1 = 1  # the only still-picture codec a stream may name (docs/FORMAT.md)
 MAX_MAPPING_PARAMETERS = 255
 MAX_SHAPE_POINTS = 255
-# minor 3 adds the moved feature points to the shape
-POINTS_MINOR_VERSION = 3
 POINT_UNIT = 0.01  # mm: a hundredth of a pixel on a face filling CIF, in an i16
 
 
@@ -78,7 +76,7 @@ class IntraPicture:
     @property
     def minor_version(self) -> int:
         """The lowest stream version that holds this chunk."""
-        return POINTS_MINOR_VERSION if self.points else INTRA_MINOR_VERSION
+        return SHAPE_POINTS_MINOR_VERSION if self.points else INTRA_MINOR_VERSION
 
     def mapping_micro(self, layout: ParameterLayout) -> np.ndarray:
         """The mapping parameters in ``layout``'s columns, micro-units (int64)."""
@@ -115,15 +113,10 @@ def pack_intra(intra: IntraPicture) -> bytes:
     """The ``INTR`` chunk's data (layout in docs/FORMAT.md)."""
     if len(intra.mapping) > MAX_MAPPING_PARAMETERS:
         raise ValueError("too many mapping parameters")
-    if len(intra.points) > MAX_SHAPE_POINTS:
-        raise ValueError("too many moved feature points")
     parts = [
         struct.pack(">B", len(intra.shape)),
         struct.pack(f">{len(intra.shape)}i", *intra.shape),
     ]
-    if intra.points:
-        parts.append(struct.pack(">B", len(intra.points)))
-        parts += [struct.pack(">BBhh", *point) for point in intra.points]
     parts.append(struct.pack(">B", len(intra.mapping)))
     parts += [struct.pack(">Bi", number, value) for number, value in intra.mapping]
     parts.append(struct.pack(">B", intra.codec))
@@ -131,9 +124,19 @@ def pack_intra(intra: IntraPicture) -> bytes:
     return b"".join(parts)
 
 
-def unpack_intra(data: bytes, minor: int) -> IntraPicture:
-    """Parse and check an ``INTR`` chunk of a stream of version 1.``minor``; the picture
-    itself is checked when decoded."""
+def pack_shape_points(intra: IntraPicture) -> bytes | None:
+    """The ``SHAP`` chunk's data (layout in docs/FORMAT.md); None without moved points."""
+    if not intra.points:
+        return None
+    if len(intra.points) > MAX_SHAPE_POINTS:
+        raise ValueError("too many moved feature points")
+    count = struct.pack(">B", len(intra.points))
+    return count + b"".join(struct.pack(">BBhh", *point) for point in intra.points)
+
+
+def unpack_intra(data: bytes, shape_points: bytes | None = None) -> IntraPicture:
+    """Parse and check an ``INTR`` chunk and, if the stream has one, its ``SHAP`` chunk;
+    the picture itself is checked when decoded."""
     reader = _Reader(data)
     count = reader.unpack(">B")[0]
     if count != len(SHAPE_PARAMETERS):
@@ -141,17 +144,7 @@ def unpack_intra(data: bytes, minor: int) -> IntraPicture:
             f"the intra chunk has {count} shape values, not {len(SHAPE_PARAMETERS)}"
         )
     shape = reader.unpack(f">{count}i")
-    points = ()
-    if minor >= POINTS_MINOR_VERSION:
-        points = tuple(reader.unpack(">BBhh") for _ in range(reader.unpack(">B")[0]))
-        names = [(group, number) for group, number, *_ in points]
-        if not all(group and number for group, number in names) or len(set(names)) != len(names):
-            raise BitstreamError("the intra chunk's moved feature points are invalid or repeated")
-        problem = shape_points_problem(
-            [(f"{g}.{n}", dx * POINT_UNIT, dy * POINT_UNIT) for g, n, dx, dy in points]
-        )
-        if problem:
-            raise BitstreamError(f"the intra chunk's {problem}")
+    points = () if shape_points is None else _unpack_points(shape_points)
     mapping = tuple(reader.unpack(">Bi") for _ in range(reader.unpack(">B")[0]))
     numbers = [number for number, _ in mapping]
     if len(set(numbers)) != len(numbers) or not all(n < len(PARAMETER_TABLE) for n in numbers):
@@ -168,19 +161,36 @@ def unpack_intra(data: bytes, minor: int) -> IntraPicture:
     return IntraPicture(tuple(shape), points, mapping, codec, picture)
 
 
+def _unpack_points(data: bytes) -> tuple[tuple[int, int, int, int], ...]:
+    reader = _Reader(data, "shape's feature points")
+    count = reader.unpack(">B")[0]
+    points = tuple(reader.unpack(">BBhh") for _ in range(count))
+    if reader.rest():
+        raise BitstreamError("the shape's feature points chunk is longer than its count")
+    names = [(group, number) for group, number, *_ in points]
+    if not count or not all(group and number for group, number in names):
+        raise BitstreamError("the shape's feature points are invalid")
+    problem = shape_points_problem(
+        [(f"{g}.{n}", dx * POINT_UNIT, dy * POINT_UNIT) for g, n, dx, dy in points]
+    )
+    if problem:
+        raise BitstreamError(f"the {problem}")
+    return points
+
+
 def _fdp_numbers(name: str) -> tuple[int, int]:
     group, number = name.split(".")
     return int(group), int(number)
 
 
 class _Reader:
-    def __init__(self, data: bytes):
-        self.data, self.offset = data, 0
+    def __init__(self, data: bytes, what: str = "intra chunk"):
+        self.data, self.offset, self.what = data, 0, what
 
     def unpack(self, layout: str) -> tuple:
         size = struct.calcsize(layout)
         if self.offset + size > len(self.data):
-            raise BitstreamError("the intra chunk is truncated")
+            raise BitstreamError(f"the {self.what} is truncated")
         values = struct.unpack_from(layout, self.data, self.offset)
         self.offset += size
         return values

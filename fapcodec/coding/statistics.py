@@ -85,6 +85,8 @@ def stream_statistics(stream: EncodedStream | DecodedStream) -> dict:
             "picture_bytes": len(stream.intra.picture),
             "codec": "AV1",
             "shape": dict(zip(SHAPE_NAMES, stream.intra.shape_values(), strict=True)),
+            # the moved feature points (SHAP): name -> [dx, dy] in mm
+            "shape_points": {name: [dx, dy] for name, dx, dy in stream.intra.shape_points()},
         },
         # the gain and offset (grey levels) the frames are shown under, least and most
         "light": _light_ranges(stream) if stream.codes_light else None,

@@ -24,7 +24,13 @@ from fapcodec.coding.container import (
 )
 from fapcodec.coding.header import StreamHeader, check_header, head_data, parse_head
 from fapcodec.coding.huffman import HuffmanCode
-from fapcodec.coding.intra import IntraPicture, mapping_offsets, pack_intra, unpack_intra
+from fapcodec.coding.intra import (
+    IntraPicture,
+    mapping_offsets,
+    pack_intra,
+    pack_shape_points,
+    unpack_intra,
+)
 from fapcodec.coding.packets import ALPHABET_SIZE, symbol_counts
 from fapcodec.coding.quantiser import (
     FIRST_LIGHT_PARAMETER,
@@ -131,6 +137,7 @@ def write_stream(
         head_data(header, code, indices[0], segments),
         None if intra is None else pack_intra(intra),
         packets,
+        None if intra is None else pack_shape_points(intra),
     )
     micro, statistics = _values_and_statistics(
         header, code, indices, records, len(data), len(packets), minor
@@ -157,7 +164,9 @@ def read_stream(data: bytes) -> DecodedStream:
     """Check and decode a whole stream; BitstreamError for anything malformed."""
     data = bytes(data)
     container = read_container(data)
-    intra = None if container.intra is None else unpack_intra(container.intra, container.minor)
+    intra = None
+    if container.intra is not None:
+        intra = unpack_intra(container.intra, container.shape_points)
     header, code, first, table = parse_head(container.head, len(container.packets), container.minor)
     indices, damage, records = decode_packets(header, code, first, table, container.packets)
     micro, statistics = _values_and_statistics(

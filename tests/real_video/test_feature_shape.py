@@ -10,7 +10,8 @@ from stream_helpers import header
 
 from fapcodec.camera import Camera
 from fapcodec.coding import read_stream, write_stream
-from fapcodec.coding.intra import POINTS_MINOR_VERSION, IntraPicture, pack_intra, unpack_intra
+from fapcodec.coding.container import SHAPE_POINTS_MINOR_VERSION
+from fapcodec.coding.intra import IntraPicture, pack_intra, pack_shape_points, unpack_intra
 from fapcodec.errors import BitstreamError, InputError
 from fapcodec.model.shape import Shape, adapt_model
 from fapcodec.params import SHAPE_POINT_LIMIT
@@ -62,29 +63,33 @@ def test_a_shape_refuses_moves_it_cannot_be(model):
         adapt_model(model, Shape(points=(("11.1", 1.0, 0.0),)))
 
 
-def test_the_moved_points_travel_in_the_intra_chunk_of_a_version_1_3_stream(model):
+def test_the_moved_points_travel_in_the_shape_chunk_of_a_version_1_3_stream(model):
     shape = Shape((0.02, 0.0, 1.5, 0.0, 0.0, -1.0), PERSON)
     mapping = params_with(model.layout, tx=2.5)
     intra = IntraPicture.create(shape.values, shape.points, mapping, model.layout, b"picture")
-    stream = write_stream(header((), 3, model=model), np.zeros((3, 0), np.int64), intra)
-    decoded = read_stream(stream.data)
-    assert decoded.statistics.minor_version == POINTS_MINOR_VERSION
+    micro = np.zeros((3, 0), np.int64)
+    data = write_stream(header((), 3, model=model), micro, intra).data
+    decoded = read_stream(data)
+    assert decoded.statistics.minor_version == SHAPE_POINTS_MINOR_VERSION
     assert decoded_shape(decoded.intra) == shape  # hundredths of a mm are exact here
-    # without moved points the chunk is that of version 1.1, read as before
+    # a reader of 1.2 does not know the critical SHAP chunk: it refuses the stream
+    older = data[:9] + bytes([2]) + data[10:]
+    with pytest.raises(BitstreamError, match="unsupported critical chunk 'SHAP'"):
+        read_stream(older)
+    # damage to the chunk cannot be concealed: the head would not be the person's
+    at = data.index(b"SHAP") + 6
+    with pytest.raises(BitstreamError, match="damaged"):
+        read_stream(data[:at] + bytes([data[at] ^ 1]) + data[at + 1 :])
+    # without moved points the stream is a 1.1 stream, as before
     plain = IntraPicture.create(shape.values, (), mapping, model.layout, b"picture")
-    assert unpack_intra(pack_intra(plain), 1) == plain
-    assert (
-        read_stream(
-            write_stream(header((), 3, model=model), np.zeros((3, 0), np.int64), plain).data
-        ).statistics.minor_version
-        == 1
-    )
+    plain_data = write_stream(header((), 3, model=model), micro, plain).data
+    assert b"SHAP" not in plain_data and read_stream(plain_data).statistics.minor_version == 1
 
 
 @pytest.mark.parametrize(
     "points, message",
     [
-        (((2, 2, 0, 10), (2, 2, 0, 20)), "repeated"),
+        (((2, 2, 0, 10), (2, 2, 0, 20)), "twice"),
         (((0, 2, 0, 10),), "invalid"),
         (((2, 2, round(SHAPE_POINT_LIMIT * 100) + 1, 0),), "more than"),
     ],
@@ -93,7 +98,9 @@ def test_the_reader_refuses_bad_moved_points(model, points, message):
     intra = IntraPicture.create((0.0,) * 6, (), model.layout.zeros(), model.layout, b"picture")
     bad = IntraPicture(intra.shape, points, intra.mapping, intra.codec, intra.picture)
     with pytest.raises(BitstreamError, match=message):
-        unpack_intra(pack_intra(bad), POINTS_MINOR_VERSION)
+        unpack_intra(pack_intra(bad), pack_shape_points(bad))
+    with pytest.raises(BitstreamError, match="truncated"):
+        unpack_intra(pack_intra(bad), pack_shape_points(bad)[:-1])
 
 
 @pytest.fixture(scope="module")
