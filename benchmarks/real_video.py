@@ -318,9 +318,7 @@ def main(argv: list[str] | None = None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for clip in clips:
             start = time.perf_counter()
-            results[clip.stem] = clip_results(
-                clip, Path(tmp), sheets, args.face_points, args.shape
-            )
+            results[clip.stem] = clip_results(clip, Path(tmp), sheets, args.face_points, args.shape)
             print(f"{clip.stem}: {time.perf_counter() - start:.0f} s", flush=True)
     print()
     print_table(results)

@@ -19,32 +19,29 @@ from __future__ import annotations
 
 import numpy as np
 
-from fapcodec.analysis.first_frame import (
-    POSE_DIFFERENCES,
-    ROLL_FAP,
-    gauss_newton,
-)
-from fapcodec.analysis.landmark_rows import observed_points
+from fapcodec.analysis.landmark_rows import LIDS, observed_points
 from fapcodec.camera import Camera
-from fapcodec.landmarks import FaceLandmarker, Landmarks
+from fapcodec.landmarks import MESH_FEATURE_POINTS, FaceLandmarker, Landmarks
 from fapcodec.model import HeadModel
 from fapcodec.model.shape import Shape, adapt_model
 from fapcodec.params import SHAPE_POINT_LIMIT
 from fapcodec.render.renderer import Renderer
 from fapcodec.scene import Scene
 
-PUPILS = ("3.5", "3.6")
+# every point the mesh marks, but for the lids, whose mesh points barely follow the lids
+# (the iris network's do: fapcodec.analysis.landmark_rows.LIDS)
+LID_NAMES = tuple(name for name, *_ in LIDS)
+MESH_SHAPE_POINTS = tuple(name for name in MESH_FEATURE_POINTS if name not in LID_NAMES)
 # Moves of the points are refined this often: a feature vertex is the limit of its control
 # point, which its neighbours' moves pull too, so one linear step leaves a part
 FIT_STEPS = 4
 _PROBE = 1.0  # mm: the move along each axis that measures the pixels' motion
-YAW_FAP = 49
 
 
 def feature_landmarks(landmarks: Landmarks) -> dict[str, np.ndarray]:
     """The feature points the landmarks mark, frame pixels: the mesh's and the iris
     network's lids (as the landmark rows observe them) and the pupils."""
-    points = observed_points(landmarks)
+    points = observed_points(landmarks, MESH_SHAPE_POINTS)
     points["3.5"] = landmarks.left_iris[0, :2]
     points["3.6"] = landmarks.right_iris[0, :2]
     return points
@@ -109,16 +106,16 @@ def fit_feature_points(
     shape: Shape,
     params: np.ndarray,
     targets: dict[str, np.ndarray],
-) -> tuple[Shape, np.ndarray]:
-    """``shape`` with its feature points moved, and ``params`` with the head's position
-    across the view, yaw and roll refitted, so that the adapted head projects each feature
-    point onto its pixel in ``targets`` (``feature_targets`` of frame 0's landmarks)."""
+) -> Shape:
+    """``shape`` with its feature points moved so that the adapted head at ``params``
+    projects each feature point onto its pixel in ``targets`` (``feature_targets`` of
+    frame 0's landmarks). The pose stays the first-frame fit's: refitted to all the points,
+    it took the proportions' misfit for a turn and tracked worse (docs/ANALYSIS.md)."""
     names = list(targets)
     if not names:
-        return shape, params
+        return shape
     rows = np.array([model.feature_points[name] for name in names])
     wanted = np.array([targets[name] for name in names])
-    params = _fitted_pose(model, camera, shape, params, rows, wanted)
     moves = np.zeros((len(names), 2))
 
     def projected(moves_mm: np.ndarray) -> np.ndarray:
@@ -140,24 +137,4 @@ def fit_feature_points(
     points = tuple(
         (name, float(dx), float(dy)) for name, (dx, dy) in zip(names, moves, strict=True)
     )
-    return Shape(shape.values, points), params
-
-
-def _fitted_pose(model, camera, shape, params, rows, wanted) -> np.ndarray:
-    """``params`` with the head's translation and rotations that put the adapted head's
-    feature vertices ``rows`` nearest to the pixels ``wanted`` (least squares): what the
-    points show of the pose is not left to their moves."""
-    scene = Scene(adapt_model(model, shape), camera)
-    layout = model.layout
-    pose = [0, 1, *(layout.fap_index(f) for f in (YAW_FAP, ROLL_FAP))]
-
-    def with_pose(x):
-        p = np.array(params, dtype=float)
-        p[pose] = x
-        return p
-
-    def residuals(x):
-        return (camera.project(scene.vertices(with_pose(x))[rows]) - wanted).ravel()
-
-    differences = np.concatenate([POSE_DIFFERENCES[:2], np.full(2, POSE_DIFFERENCES[-1])])
-    return with_pose(gauss_newton(residuals, np.asarray(params, float)[pose], differences))
+    return Shape(shape.values, points)

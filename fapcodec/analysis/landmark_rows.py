@@ -31,9 +31,16 @@ from fapcodec.landmarks import MESH_FEATURE_POINTS, FaceLandmarker, Landmarks
 from fapcodec.landmarks.measures import LID_PAIRS
 from fapcodec.scene import Scene
 
-# the feature points observed: the mesh's, but for the lids, whose mesh points barely move
-# (the iris network's lids do: LIDS)
-MESH_OBSERVED = tuple(name for name in MESH_FEATURE_POINTS if name[:2] != "3." or int(name[2:]) > 4)
+# the feature points observed: those of the mesh whose spread LANDMARK_SPREAD measures (the
+# lips' corners and middles, jaw, eye corners, brows, nose; the mesh's lids barely move,
+# the iris network's do: LIDS). The lips' other points and the cheeks mark the person's
+# shape in frame 0 (fapcodec.analysis.feature_shape) but, as rows, they take a fast move
+# of the head away from the truth the other points find (tests/unit/test_landmark_rows.py)
+MESH_OBSERVED = (
+    *("2.1", "2.2", "2.3", "2.4", "2.5", "3.7", "3.8", "3.11", "3.12"),
+    *("4.1", "4.2", "4.3", "4.4", "4.5", "4.6", "8.1", "8.2", "8.3", "8.4"),
+    *("9.1", "9.2", "9.3", "9.15"),
+)
 # MPEG-4 lid points from the iris network's contour, the middle pair across each eye:
 # (feature point, which eye, contour row)
 _UPPER, _LOWER = LID_PAIRS[len(LID_PAIRS) // 2]
@@ -63,9 +70,12 @@ class LandmarkTargets:
     spread: np.ndarray  # (n,)
 
 
-def observed_points(landmarks: Landmarks) -> dict[str, np.ndarray]:
-    """The observed feature points of one frame's landmarks, in frame pixels."""
-    points = {name: landmarks.points[MESH_FEATURE_POINTS[name], :2] for name in MESH_OBSERVED}
+def observed_points(
+    landmarks: Landmarks, mesh_names: tuple[str, ...] = MESH_OBSERVED
+) -> dict[str, np.ndarray]:
+    """The feature points ``mesh_names`` of one frame's landmarks and the lids (LIDS), in
+    frame pixels."""
+    points = {name: landmarks.points[MESH_FEATURE_POINTS[name], :2] for name in mesh_names}
     eyes = {"left": landmarks.left_eye, "right": landmarks.right_eye}
     for name, eye, row in LIDS:
         points[name] = eyes[eye][row, :2]

@@ -191,7 +191,7 @@ def start_analysis(
         landmarks = FaceLandmarker(face=face)(as_rgb(first_rgb)) if shape == "features" else None
         if landmarks is not None:
             targets = feature_targets(model, camera, landmarks)
-            adaptation, start = fit_feature_points(model, camera, adaptation, start, targets)
+            adaptation = fit_feature_points(model, camera, adaptation, start, targets)
     picture = encode_picture(first_rgb, intra_crf)
     intra = IntraPicture.create(adaptation.values, adaptation.points, start, model.layout, picture)
     # the analysis sees what the decoder will: the decoded picture, the mapping in micro-units

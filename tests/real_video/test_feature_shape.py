@@ -123,11 +123,11 @@ def test_the_fit_puts_the_feature_vertices_on_their_targets(model, changed_head)
     neutral = model.layout.zeros()
     names = [name for name, *_ in PERSON] + ["9.3", "3.7", "3.8", "8.1", "8.2"]
     pixels = truth.camera.project(truth.vertices(neutral)[[model.feature_points[n] for n in names]])
-    fitted, params = fit_feature_points(
+    fitted = fit_feature_points(
         model, truth.camera, Shape(), neutral, dict(zip(names, pixels, strict=True))
     )
     before = _misplacement(model, truth.camera, model, neutral, pixels, names)
-    after = _misplacement(model, truth.camera, adapt_model(model, fitted), params, pixels, names)
+    after = _misplacement(model, truth.camera, adapt_model(model, fitted), neutral, pixels, names)
     assert before.max() > 4.0 and after.max() < 0.05
     assert {name for name, *_ in fitted.points} == set(names)
 
@@ -148,9 +148,9 @@ def test_the_fit_brings_the_head_nearer_a_changed_head_seen_by_the_face_mesh(
     with Renderer(person, truth.camera) as renderer:
         picture = renderer.render_colour(truth.vertices(neutral))
     targets = feature_targets(model, truth.camera, FaceLandmarker(landmark_models)(picture))
-    fitted, params = fit_feature_points(model, truth.camera, Shape(), neutral, targets)
+    fitted = fit_feature_points(model, truth.camera, Shape(), neutral, targets)
     names = [name for name in targets if name[0] in "2348" and name not in ("2.1", "2.10")]
     pixels = truth.camera.project(truth.vertices(neutral)[[model.feature_points[n] for n in names]])
     before = _misplacement(model, truth.camera, model, neutral, pixels, names)
-    after = _misplacement(model, truth.camera, adapt_model(model, fitted), params, pixels, names)
+    after = _misplacement(model, truth.camera, adapt_model(model, fitted), neutral, pixels, names)
     assert np.sqrt(np.mean(after**2)) < (2 / 3) * np.sqrt(np.mean(before**2))
