@@ -11,7 +11,10 @@ picture's sensitivity by rendering, so this needs GL.
   parameters show the concealment (the last good values held until the next refresh).
 - ``person``: version 1.1 with an ``INTR`` chunk: 6 frames of the talking head at CIF
   encoded as if it were a real person (``--texture video``: the face found and fitted,
-  frame 0 the AV1 intra picture), through the whole analysis.
+  frame 0 the AV1 intra picture), through the whole analysis, the head adapted by its six
+  proportions (``--shape proportions``).
+- ``person-points``: version 1.3, ``person`` with a ``SHAP`` chunk: the feature points
+  moved onto the face mesh's landmarks (``--shape features``, the default).
 - ``talking-lit``: version 1.2: ``talking`` with a light that fades and comes back (the
   gain down to 0.85, the offset up to 3 levels); its CSV has the light's two columns.
 """
@@ -48,7 +51,8 @@ def main() -> None:
     encoded = {
         "table1": encode_parameter_sequence(model, table1(layout), FPS, (352, 288)),
         "talking": encode_parameter_sequence(model, talking_30, FPS, (176, 144), every_second),
-        "person": person(model),
+        "person": person(model, "proportions"),
+        "person-points": person(model, "features"),
         "talking-lit": encode_parameter_sequence(
             model, talking_30, FPS, (176, 144), every_second, light=fading_light(30)
         ),
@@ -73,14 +77,15 @@ def main() -> None:
     print(f"wrote {len(files)} files to {HERE}")
 
 
-def person(model):
-    """The talking head coded through the real-video path (fit, intra picture, photo),
-    uncapped: the stream exercises the format, not the rate policy."""
+def person(model, shape: str):
+    """The talking head coded through the real-video path (fit, ``shape``, intra picture,
+    photo), uncapped: the stream exercises the format, not the rate policy."""
     scene = Scene(model, Camera.for_size(352, 288))
     with Renderer(model, scene.camera) as renderer:
         frames = [renderer.render_colour(scene.vertices(v)) for v in talking(model.layout, 6, 12.5)]
     video = ArrayVideo.of(frames, FPS, "talking head")
-    return encode_video(model, video, EncodeOptions(texture="video", max_payload_kbit_per_s=0))
+    options = EncodeOptions(texture="video", max_payload_kbit_per_s=0, shape=shape)
+    return encode_video(model, video, options)
 
 
 def fading_light(frames: int) -> np.ndarray:

@@ -154,3 +154,16 @@ def test_the_fit_brings_the_head_nearer_a_changed_head_seen_by_the_face_mesh(
     before = _misplacement(model, truth.camera, model, neutral, pixels, names)
     after = _misplacement(model, truth.camera, adapt_model(model, fitted), neutral, pixels, names)
     assert np.sqrt(np.mean(after**2)) < (2 / 3) * np.sqrt(np.mean(before**2))
+
+
+def test_the_conformance_stream_carries_the_moved_points(model):
+    from pathlib import Path
+
+    path = Path(__file__).parents[2] / "bitstreams" / "person-points.fapc"
+    decoded = read_stream(path.read_bytes())
+    assert decoded.statistics.minor_version == SHAPE_POINTS_MINOR_VERSION
+    shape = decoded_shape(decoded.intra)
+    assert len(shape.points) >= 30 and {"2.2", "2.3", "8.3", "8.4", "3.5"} <= {
+        name for name, *_ in shape.points
+    }
+    adapt_model(model, shape)  # every point names one of the model's
