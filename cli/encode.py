@@ -21,6 +21,7 @@ from fapcodec.pipeline.encoder import (
     FACE_POINTS,
     MIN_QUALITY_DB,
     REAL_VIDEO_MAX_PAYLOAD,
+    SHAPES,
     EncodeOptions,
     encode_parameter_sequence,
     encode_video,
@@ -44,7 +45,7 @@ from .verbose import echo_analysis_statistics, tracking_note
 
 # what only the analysis of a video uses: refused for a parameter file, not ignored
 VIDEO_ONLY_OPTIONS = ("faps_path", "input_size", "texture", "init_points", "intra_crf", "face")
-VIDEO_ONLY_OPTIONS += ("face_points", "preset")
+VIDEO_ONLY_OPTIONS += ("face_points", "shape", "preset")
 
 
 @click.command()
@@ -127,6 +128,15 @@ VIDEO_ONLY_OPTIONS += ("face_points", "preset")
     "and follow: 0 the largest, 1 the next largest, ...",
 )
 @click.option(
+    "--shape",
+    type=click.Choice(SHAPES),
+    default="features",
+    show_default=True,
+    help="How the generic head is made the person's in a real video: its proportions (six "
+    "parameters) and its feature points moved onto the first frame's face-mesh landmarks, "
+    "or the proportions alone.",
+)
+@click.option(
     "--preset",
     type=click.Choice(PRESET_NAMES),
     default=DEFAULT_PRESET,
@@ -154,6 +164,7 @@ def encode(
     intra_crf,
     face_points,
     face,
+    shape,
     preset,
     model_path,
     quiet,
@@ -191,6 +202,7 @@ def encode(
         intra_crf=intra_crf,
         face=face,
         face_points=face_points,
+        shape=shape,
         preset=preset,
     )
     with contextlib.ExitStack() as outputs:

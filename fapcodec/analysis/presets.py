@@ -29,7 +29,9 @@ PRESETS: dict[str, dict[str, object]] = {
     "precise": {},
 }
 PRESET_NAMES = tuple(PRESETS)
-DEFAULT_PRESET = "medium"
+# the default until another pays for what it costs (docs/ANALYSIS.md, "Presets": medium's
+# speed-up is small and it loses Table 1's accuracy)
+DEFAULT_PRESET = "precise"
 
 
 def check_preset(name: str) -> str:

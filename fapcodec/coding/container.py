@@ -17,11 +17,12 @@ from fapcodec.coding.preset_chunk import PRESET_CHUNK
 from fapcodec.errors import BitstreamError
 
 SIGNATURE = b"\x89FAP\r\n\x1a\n"
-# minor 1 adds the INTR chunk (real video), minor 2 the light's parameters (71, 72); a
-# stream is written with the lowest minor version that holds what it carries
-MAJOR_VERSION, MINOR_VERSION = 1, 2
-LIGHT_MINOR_VERSION, INTRA_MINOR_VERSION = 2, 1
-HEAD, INTRA, PACKETS = b"HEAD", b"INTR", b"PKTS"
+# minor 1 adds the INTR chunk (real video), minor 2 the light's parameters (71, 72), minor 3
+# the shape's moved feature points (INTR); a stream is written with the lowest minor
+# version that holds what it carries
+MAJOR_VERSION, MINOR_VERSION = 1, 3
+LIGHT_MINOR_VERSION, INTRA_MINOR_VERSION, SHAPE_POINTS_MINOR_VERSION = 2, 1, 3
+HEAD, INTRA, SHAPE_POINTS, PACKETS = b"HEAD", b"INTR", b"SHAP", b"PKTS"
 CHUNK_OVERHEAD = 12  # u32 length, 4-byte type, u32 CRC-32
 
 
@@ -41,15 +42,17 @@ def container_bytes(
     intra: bytes | None,
     packets: bytes,
     ancillary: tuple[tuple[bytes, bytes], ...] = (),
+    shape_points: bytes | None = None,
 ) -> bytes:
-    """A whole stream: signature, version, then the HEAD, INTR (if any), the ``ancillary``
-    chunks ((type, data) each) and PKTS chunks."""
+    """A whole stream: signature, version, then the HEAD, INTR and SHAP (if any), the
+    ``ancillary`` chunks ((type, data) each) and PKTS chunks."""
     return b"".join(
         [
             SIGNATURE,
             bytes([MAJOR_VERSION, minor]),
             chunk(HEAD, head),
             b"" if intra is None else chunk(INTRA, intra),
+            b"" if shape_points is None else chunk(SHAPE_POINTS, shape_points),
             *(chunk(chunk_type, data) for chunk_type, data in ancillary),
             chunk(PACKETS, packets),
         ]
@@ -58,10 +61,10 @@ def container_bytes(
 
 @dataclass(frozen=True)
 class Container:
-    """The checked chunks of a stream: HEAD with a good CRC, the INTR data if the version
-    has it, PKTS (damage inside is found per segment), the ``encr`` chunks as found (data,
-    CRC matches: an ancillary chunk's damage is its reader's to judge), and the other
-    ancillary chunks skipped."""
+    """The checked chunks of a stream: HEAD with a good CRC, the INTR and SHAP data if the
+    version has them, PKTS (damage inside is found per segment), the ``encr`` chunks as
+    found (data, CRC matches: an ancillary chunk's damage is its reader's to judge), and
+    the other ancillary chunks skipped."""
 
     minor: int
     head: bytes
@@ -69,6 +72,7 @@ class Container:
     packets: bytes
     skipped: tuple[str, ...]
     presets: tuple[tuple[bytes, bool], ...] = ()
+    shape_points: bytes | None = None
 
 
 def read_container(data: bytes) -> Container:
@@ -83,7 +87,7 @@ def read_container(data: bytes) -> Container:
             f"stream version {major}.{minor} is not supported (this fapcodec reads "
             f"{MAJOR_VERSION}.x)"
         )
-    head = packets = intra = None
+    head = packets = intra = shape_points = None
     skipped, presets = [], []
     for chunk_type, chunk_data, crc_ok in _chunks(data, len(SIGNATURE) + 2):
         name = chunk_type.decode("ascii")
@@ -105,6 +109,12 @@ def read_container(data: bytes) -> Container:
             intra = chunk_data
         elif chunk_type == PRESET_CHUNK:
             presets.append((chunk_data, crc_ok))
+        elif chunk_type == SHAPE_POINTS and minor >= SHAPE_POINTS_MINOR_VERSION:
+            if shape_points is not None or intra is None:
+                raise BitstreamError("a 'SHAP' chunk must follow the one 'INTR' chunk, once")
+            if not crc_ok:
+                raise BitstreamError("the shape's feature points are damaged (CRC-32 mismatch)")
+            shape_points = chunk_data
         elif chunk_type[:1].isupper():
             raise BitstreamError(
                 f"unsupported critical chunk '{name}' (stream version {major}.{minor})"
@@ -113,7 +123,7 @@ def read_container(data: bytes) -> Container:
             skipped.append(name)
     if packets is None:
         raise BitstreamError("the stream is truncated: no packet data")
-    return Container(minor, head, intra, packets, tuple(skipped), tuple(presets))
+    return Container(minor, head, intra, packets, tuple(skipped), tuple(presets), shape_points)
 
 
 def _chunks(data: bytes, offset: int) -> Iterator[tuple[bytes, bytes, bool]]:

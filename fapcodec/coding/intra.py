@@ -1,7 +1,8 @@
 """The ``INTR`` chunk: what a real-video stream carries besides the FAPs.
 
 For a real person the decoder needs the person: the shape adaptation of the generic head
-(values of ``fapcodec.params.SHAPE_PARAMETERS``), the parameters at which frame 0 was
+(values of ``fapcodec.params.SHAPE_PARAMETERS`` and, from version 1.3, moves of single
+feature points), the parameters at which frame 0 was
 mapped onto it as texture, and frame 0 itself, coded once as a still picture
 (``fapcodec.video.still``) that is both the face's texture and the background. This module
 packs and checks the chunk; it never decodes the picture.
@@ -15,38 +16,67 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fapcodec.coding.container import INTRA_MINOR_VERSION, SHAPE_POINTS_MINOR_VERSION
 from fapcodec.coding.quantiser import from_micro, parameter_id, to_micro
 from fapcodec.errors import BitstreamError
-from fapcodec.params import PARAMETER_TABLE, SHAPE_PARAMETERS, ParameterLayout, shape_problem
+from fapcodec.params import (
+    PARAMETER_TABLE,
+    SHAPE_PARAMETERS,
+    ParameterLayout,
+    shape_points_problem,
+    shape_problem,
+)
 
 CODEC_AV1 = 1  # the only still-picture codec a stream may name (docs/FORMAT.md)
 MAX_MAPPING_PARAMETERS = 255
+MAX_SHAPE_POINTS = 255
+POINT_UNIT = 0.01  # mm: a hundredth of a pixel on a face filling CIF, in an i16
 
 
 @dataclass(frozen=True)
 class IntraPicture:
     shape: tuple[int, ...]  # micro-units, in fapcodec.params.SHAPE_PARAMETERS order
+    # moved feature points: (FDP group, number within it, dx, dy in POINT_UNIT mm)
+    points: tuple[tuple[int, int, int, int], ...]
     mapping: tuple[tuple[int, int], ...]  # (parameter number, value in micro-units), non-zero
     codec: int
     picture: bytes  # one AV1 temporal unit (low-overhead OBU format) of the frame-0 picture
 
     @classmethod
-    def create(cls, shape, mapping: np.ndarray, layout: ParameterLayout, picture: bytes):
-        """From the shape's values, the parameters frame 0 was mapped at (``layout``) and the
-        picture; values are rounded to micro-units, as the decoder will see them."""
+    def create(
+        cls, shape, points, mapping: np.ndarray, layout: ParameterLayout, picture: bytes
+    ) -> IntraPicture:
+        """From the shape's values and moved points (name, dx, dy), the parameters frame 0
+        was mapped at (``layout``) and the picture; values are rounded to micro-units, as
+        the decoder will see them."""
         micro = to_micro(mapping)
         pairs = tuple(
             (parameter_id(column), int(value))
             for column, value in zip(layout.columns, micro, strict=True)
             if value
         )
-        return cls(
-            tuple(int(v) for v in to_micro(np.asarray(shape, float))), pairs, CODEC_AV1, picture
+        points = tuple(
+            (*_fdp_numbers(name), *(round(v / POINT_UNIT) for v in (dx, dy)))
+            for name, dx, dy in points
         )
+        values = tuple(int(v) for v in to_micro(np.asarray(shape, float)))
+        return cls(values, points, pairs, CODEC_AV1, picture)
 
     def shape_values(self) -> tuple[float, ...]:
         """The shape's values as the decoder builds the head from them."""
         return tuple(float(v) for v in from_micro(np.array(self.shape)))
+
+    def shape_points(self) -> tuple[tuple[str, float, float], ...]:
+        """The moved feature points (name, dx, dy in mm) as the decoder builds the head."""
+        return tuple(
+            (f"{group}.{number}", dx * POINT_UNIT, dy * POINT_UNIT)
+            for group, number, dx, dy in self.points
+        )
+
+    @property
+    def minor_version(self) -> int:
+        """The lowest stream version that holds this chunk."""
+        return SHAPE_POINTS_MINOR_VERSION if self.points else INTRA_MINOR_VERSION
 
     def mapping_micro(self, layout: ParameterLayout) -> np.ndarray:
         """The mapping parameters in ``layout``'s columns, micro-units (int64)."""
@@ -94,8 +124,19 @@ def pack_intra(intra: IntraPicture) -> bytes:
     return b"".join(parts)
 
 
-def unpack_intra(data: bytes) -> IntraPicture:
-    """Parse and check an ``INTR`` chunk; the picture itself is checked when decoded."""
+def pack_shape_points(intra: IntraPicture) -> bytes | None:
+    """The ``SHAP`` chunk's data (layout in docs/FORMAT.md); None without moved points."""
+    if not intra.points:
+        return None
+    if len(intra.points) > MAX_SHAPE_POINTS:
+        raise ValueError("too many moved feature points")
+    count = struct.pack(">B", len(intra.points))
+    return count + b"".join(struct.pack(">BBhh", *point) for point in intra.points)
+
+
+def unpack_intra(data: bytes, shape_points: bytes | None = None) -> IntraPicture:
+    """Parse and check an ``INTR`` chunk and, if the stream has one, its ``SHAP`` chunk;
+    the picture itself is checked when decoded."""
     reader = _Reader(data)
     count = reader.unpack(">B")[0]
     if count != len(SHAPE_PARAMETERS):
@@ -103,6 +144,7 @@ def unpack_intra(data: bytes) -> IntraPicture:
             f"the intra chunk has {count} shape values, not {len(SHAPE_PARAMETERS)}"
         )
     shape = reader.unpack(f">{count}i")
+    points = () if shape_points is None else _unpack_points(shape_points)
     mapping = tuple(reader.unpack(">Bi") for _ in range(reader.unpack(">B")[0]))
     numbers = [number for number, _ in mapping]
     if len(set(numbers)) != len(numbers) or not all(n < len(PARAMETER_TABLE) for n in numbers):
@@ -116,17 +158,39 @@ def unpack_intra(data: bytes) -> IntraPicture:
     picture = reader.rest()
     if not picture:
         raise BitstreamError("the intra chunk holds no picture")
-    return IntraPicture(tuple(shape), mapping, codec, picture)
+    return IntraPicture(tuple(shape), points, mapping, codec, picture)
+
+
+def _unpack_points(data: bytes) -> tuple[tuple[int, int, int, int], ...]:
+    reader = _Reader(data, "shape's feature points")
+    count = reader.unpack(">B")[0]
+    points = tuple(reader.unpack(">BBhh") for _ in range(count))
+    if reader.rest():
+        raise BitstreamError("the shape's feature points chunk is longer than its count")
+    names = [(group, number) for group, number, *_ in points]
+    if not count or not all(group and number for group, number in names):
+        raise BitstreamError("the shape's feature points are invalid")
+    problem = shape_points_problem(
+        [(f"{g}.{n}", dx * POINT_UNIT, dy * POINT_UNIT) for g, n, dx, dy in points]
+    )
+    if problem:
+        raise BitstreamError(f"the {problem}")
+    return points
+
+
+def _fdp_numbers(name: str) -> tuple[int, int]:
+    group, number = name.split(".")
+    return int(group), int(number)
 
 
 class _Reader:
-    def __init__(self, data: bytes):
-        self.data, self.offset = data, 0
+    def __init__(self, data: bytes, what: str = "intra chunk"):
+        self.data, self.offset, self.what = data, 0, what
 
     def unpack(self, layout: str) -> tuple:
         size = struct.calcsize(layout)
         if self.offset + size > len(self.data):
-            raise BitstreamError("the intra chunk is truncated")
+            raise BitstreamError(f"the {self.what} is truncated")
         values = struct.unpack_from(layout, self.data, self.offset)
         self.offset += size
         return values

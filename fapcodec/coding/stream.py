@@ -18,14 +18,19 @@ import numpy as np
 
 from fapcodec.coding.accounting import PacketRecord, StreamStatistics, tally
 from fapcodec.coding.container import (
-    INTRA_MINOR_VERSION,
     LIGHT_MINOR_VERSION,
     container_bytes,
     read_container,
 )
 from fapcodec.coding.header import StreamHeader, check_header, head_data, parse_head
 from fapcodec.coding.huffman import HuffmanCode
-from fapcodec.coding.intra import IntraPicture, mapping_offsets, pack_intra, unpack_intra
+from fapcodec.coding.intra import (
+    IntraPicture,
+    mapping_offsets,
+    pack_intra,
+    pack_shape_points,
+    unpack_intra,
+)
 from fapcodec.coding.packets import ALPHABET_SIZE, symbol_counts
 from fapcodec.coding.preset_chunk import (
     ABSENT,
@@ -148,6 +153,7 @@ def write_stream(
         None if intra is None else pack_intra(intra),
         packets,
         () if preset is None else ((PRESET_CHUNK, pack_preset(preset)),),
+        None if intra is None else pack_shape_points(intra),
     )
     micro, statistics = _values_and_statistics(
         header, code, indices, records, len(data), len(packets), minor
@@ -182,7 +188,9 @@ def read_stream(data: bytes) -> DecodedStream:
     """Check and decode a whole stream; BitstreamError for anything malformed."""
     data = bytes(data)
     container = read_container(data)
-    intra = None if container.intra is None else unpack_intra(container.intra)
+    intra = None
+    if container.intra is not None:
+        intra = unpack_intra(container.intra, container.shape_points)
     header, code, first, table = parse_head(container.head, len(container.packets), container.minor)
     indices, damage, records = decode_packets(header, code, first, table, container.packets)
     micro, statistics = _values_and_statistics(
@@ -230,6 +238,5 @@ def _codes_light(coded: Sequence[CodedParameter]) -> bool:
 
 
 def _minor_version(header: StreamHeader, intra: IntraPicture | None) -> int:
-    if _codes_light(header.coded):
-        return LIGHT_MINOR_VERSION
-    return 0 if intra is None else INTRA_MINOR_VERSION
+    lowest = 0 if intra is None else intra.minor_version
+    return max(lowest, LIGHT_MINOR_VERSION) if _codes_light(header.coded) else lowest
