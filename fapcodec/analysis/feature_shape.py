@@ -36,6 +36,10 @@ MESH_SHAPE_POINTS = tuple(name for name in MESH_FEATURE_POINTS if name not in LI
 # point, which its neighbours' moves pull too, so one linear step leaves a part
 FIT_STEPS = 4
 _PROBE = 1.0  # mm: the move along each axis that measures the pixels' motion
+PUPILS = ("3.5", "3.6")
+# the fit puts the pupils on a face's within a few pixels (docs/ANALYSIS.md, "Real video"):
+# a quarter of the eye distance off is another face, as re-acquisition judges a lost one
+SAME_FACE_PUPILS = 0.25
 
 
 def feature_landmarks(landmarks: Landmarks) -> dict[str, np.ndarray]:
@@ -116,6 +120,8 @@ def fit_feature_points(
         return shape
     rows = np.array([model.feature_points[name] for name in names])
     wanted = np.array([targets[name] for name in names])
+    if not _same_face(model, camera, shape, params, targets):
+        return shape
     moves = np.zeros((len(names), 2))
 
     def projected(moves_mm: np.ndarray) -> np.ndarray:
@@ -138,3 +144,17 @@ def fit_feature_points(
         (name, float(dx), float(dy)) for name, (dx, dy) in zip(names, moves, strict=True)
     )
     return Shape(shape.values, points)
+
+
+def _same_face(model, camera, shape, params, targets) -> bool:
+    """Whether the landmarks' pupils lie where the fitted head's are, within
+    SAME_FACE_PUPILS of the eye distance: the mesh may have found another face than the
+    fit (Haar's), and moving the head's points onto it would tear the head. Targets without
+    the pupils are taken as given."""
+    if not all(name in targets for name in PUPILS):
+        return True
+    rows = [model.feature_points[name] for name in PUPILS]
+    fitted = camera.project(Scene(adapt_model(model, shape), camera).vertices(params)[rows])
+    seen = np.array([targets[name] for name in PUPILS])
+    distance = float(np.hypot(*(seen[0] - seen[1])))
+    return float(np.hypot(*(fitted - seen).T).max()) < SAME_FACE_PUPILS * distance

@@ -167,3 +167,19 @@ def test_the_conformance_stream_carries_the_moved_points(model):
         name for name, *_ in shape.points
     }
     adapt_model(model, shape)  # every point names one of the model's
+
+
+def test_landmarks_of_another_face_leave_the_points_where_they_are(model, changed_head):
+    """The mesh may find another face than the first-frame fit did: the pupils tell."""
+    from fapcodec.analysis.feature_shape import fit_feature_points
+
+    _, truth = changed_head
+    neutral = model.layout.zeros()
+    names = [name for name, *_ in PERSON] + ["3.5", "3.6"]
+    pixels = truth.camera.project(truth.vertices(neutral)[[model.feature_points[n] for n in names]])
+    targets = dict(zip(names, pixels, strict=True))
+    assert fit_feature_points(model, truth.camera, Shape(), neutral, targets).points
+    eye_distance = np.hypot(*(targets["3.5"] - targets["3.6"]))
+    shift = np.array([0.4 * eye_distance, 0.0])
+    elsewhere = {name: xy + shift for name, xy in targets.items()}
+    assert fit_feature_points(model, truth.camera, Shape(), neutral, elsewhere) == Shape()
