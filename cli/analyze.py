@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from fapcodec.analysis.presets import DEFAULT_PRESET, PRESET_NAMES, preset_settings
+from fapcodec.analysis.presets import preset_settings
 from fapcodec.analysis.pyramid import check_analysable
 from fapcodec.fapfile import read_parameter_sequence
 from fapcodec.fileio import atomic_output, check_outputs
@@ -24,6 +24,7 @@ from .common import (
     model_option,
     parse_fps,
     parse_size,
+    preset_option,
     progress_bar,
     quiet_option,
     texture_option,
@@ -68,13 +69,9 @@ from .verbose import echo_analysis_statistics, tracking_note
     type=click.IntRange(1, 6),
     help="Pyramid levels (default: halve until the coarsest is about 88 pixels wide).",
 )
-@click.option(
-    "--preset",
-    type=click.Choice(PRESET_NAMES),
-    default=DEFAULT_PRESET,
-    show_default=True,
-    help="The analysis' speed against its accuracy, as encode's (--levels and "
-    "--max-iterations replace what it sets).",
+@preset_option(
+    "The analysis' speed against its accuracy, as encode's (--levels and "
+    "--max-iterations replace what it sets)."
 )
 @click.option(
     "--max-iterations",

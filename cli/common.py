@@ -11,6 +11,7 @@ from pathlib import Path
 import click
 
 from fapcodec.analysis.first_frame import parse_init_points
+from fapcodec.analysis.presets import DEFAULT_PRESET, PRESET_NAMES
 from fapcodec.errors import FapcodecError
 
 EXIT_BAD_INPUT = 2
@@ -110,6 +111,17 @@ model_option = click.option(
     help="Head model directory (default: the built-in generic head; env FAPCODEC_MODEL_DIR).",
 )
 quiet_option = click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
+
+
+def preset_option(help_text: str):
+    """``--preset``, the analysis preset (fapcodec.analysis.presets)."""
+    return click.option(
+        "--preset",
+        type=click.Choice(PRESET_NAMES),
+        default=DEFAULT_PRESET,
+        show_default=True,
+        help=help_text,
+    )
 
 
 def progress_bar(length: int, label: str, quiet: bool):

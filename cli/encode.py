@@ -8,7 +8,6 @@ from pathlib import Path
 
 import click
 
-from fapcodec.analysis.presets import DEFAULT_PRESET, PRESET_NAMES
 from fapcodec.coding.statistics import stream_statistics
 from fapcodec.errors import InputError
 from fapcodec.fapfile import read_parameter_sequence
@@ -37,6 +36,7 @@ from .common import (
     model_option,
     parse_fps,
     parse_size,
+    preset_option,
     progress_bar,
     quiet_option,
     texture_option,
@@ -136,13 +136,9 @@ VIDEO_ONLY_OPTIONS += ("face_points", "shape", "preset")
     "parameters) and its feature points moved onto the first frame's face-mesh landmarks, "
     "or the proportions alone.",
 )
-@click.option(
-    "--preset",
-    type=click.Choice(PRESET_NAMES),
-    default=DEFAULT_PRESET,
-    show_default=True,
-    help="The analysis' speed against its accuracy, as x264's presets: precise is the "
-    "paper's analysis, fast the fewest steps; decoding does not depend on it.",
+@preset_option(
+    "The analysis' speed against its accuracy, as x264's presets: precise is the "
+    "paper's analysis, fast the fewest steps; decoding does not depend on it."
 )
 @model_option
 @quiet_option
