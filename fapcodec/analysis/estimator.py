@@ -153,7 +153,9 @@ class FrameEstimator:
         self.centre = np.where(self.pose_is_anchored, initial, 0.0)
         vector = initial
         report = FrameReport()
-        self.synthetic.new_frame(start.params, self.scene.vertices(start.params))
+        # only native_coarse's corrections need the start's vertices: no work per frame else
+        at_start = self.scene.vertices(start.params) if self.settings.native_coarse else None
+        self.synthetic.new_frame(start.params, at_start)
         for level in reversed(range(self.levels)):
             # the coarsest level finds the global motion first, as in the paper
             coarsest = level == self.levels - 1

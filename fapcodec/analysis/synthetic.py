@@ -104,10 +104,10 @@ class SyntheticFrames:
                 del self._rendered[next(iter(self._rendered))]  # the oldest
         return self._rendered[key]
 
-    def new_frame(self, params: np.ndarray, vertices: np.ndarray) -> None:
+    def new_frame(self, params: np.ndarray, vertices: np.ndarray | None) -> None:
         """Forgets the hidden layers (a frame's first finest step draws them anew) and, with
         ``native_coarse``, the coarse levels' corrections: they are taken at the frame's
-        start, ``params`` (whose vertices are ``vertices``)."""
+        start, ``params`` (whose vertices are ``vertices``; None without native_coarse)."""
         self._layers_drawn_at = None
         self._start = (params.copy(), vertices)
         self._corrections = {}
