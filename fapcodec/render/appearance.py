@@ -18,8 +18,11 @@ and the cavity behind teeth frame 0 saw is not painted with them), and elsewhere
 model's own teeth and cavity, their colour scaled to the person's by the ratio of the
 person's luma to the model's around the mouth in frame 0: the light and the camera's
 exposure act on the teeth as on the skin. The hue stays the model's, since a skin's hue
-is the person's more than the light's and would tint the teeth. Both ends build the photo
-from the decoded frame 0 and the stream's parameters, so they decide alike.
+is the person's more than the light's and would tint the teeth. The light that reaches
+the inside comes in through the opening between the lips (``MouthOpening``): a slit
+leaves the teeth in shadow, as in any face, where a wide-open mouth shows them lit. Both
+ends build the photo from the decoded frame 0 and the stream's parameters, so they decide
+alike.
 
 Rendering the model at the fitted parameters reproduces frame 0 up to resampling (the
 interior it did not see is hidden there), so the analysis-by-synthesis loop compares
@@ -101,6 +104,50 @@ def photographed_scene(
     the stream carries, so both render the same person."""
     scene = Scene(adapt_model(model, shape), camera)
     return scene, photo_from_frame(scene, mapping, picture)
+
+
+def opening_light(half_width: float, half_height: float, depth: float) -> float:
+    """The share of the light from the front that reaches a point ``depth`` behind the
+    middle of a rectangular opening (``half_width`` by ``half_height``): the form factor
+    from a surface element facing the opening to it, which is the irradiance a diffuse
+    light outside gives through it over the irradiance it would give unshadowed."""
+    if half_width <= 0.0 or half_height <= 0.0:
+        return 0.0
+    if depth <= 0.0:
+        return 1.0
+    a, b = half_width / depth, half_height / depth
+    ra, rb = np.hypot(1.0, a), np.hypot(1.0, b)
+    # four quarter rectangles, each with a corner on the element's normal
+    quarter = (a / ra * np.arctan(b / ra) + b / rb * np.arctan(a / rb)) / (2.0 * np.pi)
+    return float(min(4.0 * quarter, 1.0))
+
+
+class MouthOpening:
+    """The light that reaches the mouth's interior at a pose: ``opening_light`` of the
+    opening between the inner lips' middles (2.2, 2.3), as wide as the mouth (lip corners
+    8.3 to 8.4), seen from the teeth's front, which lies behind the inner lips by what the
+    model's neutral surface shows. Lips pressed together (the upper inner lip below the
+    lower, along the head's up direction from the mouth to the pupils) let in none."""
+
+    def __init__(self, model: HeadModel):
+        points = model.feature_points
+        self._lips = points["2.2"], points["2.3"]
+        self._corners = points["8.3"], points["8.4"]
+        self._pupils = points["3.5"], points["3.6"]
+        neutral = model.neutral_vertices
+        teeth = np.isin(model.object_names, ("teeth_upper", "teeth_lower"))[model.rendered_object]
+        front = neutral[np.unique(model.basis.triangles[teeth])][:, 2].max()
+        self.depth = float(np.mean(neutral[list(self._lips), 2]) - front)
+
+    def light(self, vertices: np.ndarray) -> float:
+        """The share for rendered ``vertices`` (any rigid frame, mm)."""
+        v = np.asarray(vertices, np.float64)
+        mouth = (v[self._corners[0]] + v[self._corners[1]]) / 2
+        up = (v[self._pupils[0]] + v[self._pupils[1]]) / 2 - mouth
+        up /= np.linalg.norm(up)
+        gap = float((v[self._lips[0]] - v[self._lips[1]]) @ up)
+        width = float(np.linalg.norm(v[self._corners[0]] - v[self._corners[1]]))
+        return opening_light(width / 2, gap / 2, self.depth)
 
 
 def _interior_gain(frame, model: HeadModel, image: np.ndarray) -> float:

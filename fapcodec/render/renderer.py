@@ -30,7 +30,7 @@ import numpy as np
 
 from fapcodec.camera import Camera
 from fapcodec.model.assets import HeadModel
-from fapcodec.render.appearance import Photo
+from fapcodec.render.appearance import MouthOpening, Photo
 from fapcodec.render.context import gl_context
 from fapcodec.render.surround import Surround, rigid_vertices, seam_weight, skin_vertices
 
@@ -186,6 +186,9 @@ class Renderer:
         colour_program = self._programs["colour"]
         colour_program["use_photo"].value = photo is not None
         colour_program["interior_gain"].value = interior_gain
+        colour_program["interior_light"].value = 1.0
+        # the model's own interior, shown with a photo, is lit through the lips' opening
+        self._mouth = MouthOpening(model) if photo is not None else None
         colour_program["albedo"].value = 0
         colour_program["photo"].value = 1
         self._photo = ctx.texture(
@@ -259,7 +262,7 @@ class Renderer:
         skips the colour pass when only the geometry is needed. ``hidden`` (indices of
         rendered vertices) leaves out every triangle on them: they go behind the camera,
         where the clipper drops them."""
-        self._place_surround(vertices_camera)
+        self._follow_vertices(vertices_camera)
         if hidden is not None:
             vertices_camera = np.array(vertices_camera, dtype=np.float32)
             vertices_camera[hidden, 2] = -FAR
@@ -286,14 +289,18 @@ class Renderer:
     def render_colour(self, vertices_camera: np.ndarray) -> np.ndarray:
         """Only the 8-bit colour image (what a decoder shows), without reading back the
         geometry; equal to ``render(...).colour_uint8()``."""
-        self._place_surround(vertices_camera)
+        self._follow_vertices(vertices_camera)
         self._upload(vertices_camera)
         return np.clip(np.rint(self._read_colour()), 0, 255).astype(np.uint8)
 
-    def _place_surround(self, vertices_camera: np.ndarray) -> None:
-        # from the vertices as given: hiding a surface must not move the surround
+    def _follow_vertices(self, vertices_camera: np.ndarray) -> None:
+        # from the vertices as given: hiding a surface must not move the surround or
+        # change the light in the mouth
         if self._surround is not None:
             self._anchors_now = np.asarray(vertices_camera, np.float64)[self._surround.anchors]
+        if self._mouth is not None:
+            light = self._mouth.light(vertices_camera)
+            self._programs["colour"]["interior_light"].value = light
 
     def _upload(self, vertices_camera: np.ndarray) -> None:
         v = np.asarray(vertices_camera, dtype=np.float32)

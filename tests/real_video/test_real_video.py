@@ -223,7 +223,7 @@ def test_the_intra_chunk_travels_in_the_stream(model):
 def test_the_photo_reproduces_frame_0_and_the_mouth_opens_on_the_models_interior(
     gl, model, cif_render
 ):
-    from fapcodec.render.appearance import photographed_scene
+    from fapcodec.render.appearance import MouthOpening, photographed_scene
     from fapcodec.render.renderer import Renderer
 
     camera = Camera.for_size(352, 288)
@@ -252,7 +252,8 @@ def test_the_photo_reproduces_frame_0_and_the_mouth_opens_on_the_models_interior
         pixel[:, 1].astype(np.float32)[:, None],
         cv2.INTER_LINEAR,
     )[:, 0]
-    persons = model_only.colour[inside] * photo.interior_gain
+    light = MouthOpening(model).light(scene.vertices(opened))
+    persons = model_only.colour[inside] * photo.interior_gain * light
     assert np.abs(shown.colour[inside] - persons).mean() < 4.0
     assert np.abs(shown.colour[inside] - covering_lips).mean() > 30.0
 

@@ -10,6 +10,7 @@ import pytest
 
 from fapcodec.camera import Camera, Placement
 from fapcodec.errors import RenderError
+from fapcodec.render.appearance import MouthOpening, opening_light
 from fapcodec.render.context import gl_context
 from fapcodec.synthesis import table1
 from fapcodec.video import rgb_to_luma
@@ -353,15 +354,55 @@ def test_an_opening_mouth_shows_dark_interior_where_the_truth_has_it(
     dark = cavity & (rgb_to_luma(truth.colour) < DARK)
     assert dark.sum() > 200  # the mouth is open
     assert np.mean(rgb_to_luma(shown.colour)[dark] < DARK) > 0.95
-    # the model's own colour, the person's being the model's: single- against
-    # multisampled texture filtering is all that differs
-    assert np.abs(shown.colour[dark] - truth.colour[dark]).mean() < 4.0
+    # the model's own colour, the person's being the model's, lit by the share of the
+    # light the opening lets in: single- against multisampled texture filtering is all
+    # else that differs
+    light = MouthOpening(model).light(opened)
+    assert 0.6 < light < 0.9
+    assert np.abs(shown.colour[dark] - light * truth.colour[dark]).mean() < 4.0
     # the teeth, bands a pixel or two high, so not eroded: their bright pixels as bright as
-    # in the truth (the lips there would be some 80 levels darker)
+    # in the truth times that light (the lips there would be some 80 levels darker)
     teeth = _object_pixels(model, truth, ("teeth_upper", "teeth_lower"), erode=False)
     teeth &= rgb_to_luma(truth.colour) > 150
     assert teeth.sum() > 20
-    assert np.abs(rgb_to_luma(shown.colour) - rgb_to_luma(truth.colour))[teeth].mean() < 15.0
+    lit_truth = 16.0 + light * (rgb_to_luma(truth.colour) - 16.0)
+    difference = np.abs(rgb_to_luma(shown.colour) - lit_truth)[teeth]
+    assert np.median(difference) < 10.0
+
+
+def test_a_slit_between_the_lips_shows_the_teeth_in_shadow(gl_checked, model, scene, renderer):
+    """Lips parted by a slit let little light in: the teeth the truth (the model's own
+    colour, lit as if bare) shows bright there are dark, a line like closed lips', not a
+    white one."""
+    # frame 0 with the lips pressed together: it shows none of the interior
+    pressed = _params(model.layout, fap4=0.2, fap5=0.2)
+    photographed, photo = _photographed(model, scene, renderer, pressed)
+    assert not photo.seen_interior.any()
+    with photographed:
+        slit = scene.vertices(_params(model.layout, fap3=0.1))
+        truth = renderer.render(slit)
+        shown = photographed.render(slit)
+    teeth = _object_pixels(model, truth, ("teeth_upper", "teeth_lower"), erode=False)
+    teeth &= rgb_to_luma(truth.colour) > 150
+    assert teeth.sum() > 10
+    assert np.mean(rgb_to_luma(shown.colour)[teeth] < DARK) > 0.9
+
+
+def test_the_opening_lets_in_its_form_factor():
+    """The light through a rectangular opening is the form factor from a point facing it
+    on its axis: checked against the integral of cos^2 / (pi r^2) over the rectangle, and
+    its limits (closed: none; much wider and taller than deep: all)."""
+    for a, b, d in [(1.0, 1.0, 1.0), (24.6, 0.85, 10.2), (24.6, 12.5, 10.2), (3.0, 0.5, 2.0)]:
+        n = 800
+        x = (np.arange(n) + 0.5) / n * 2 * a - a
+        y = (np.arange(n) + 0.5) / n * 2 * b - b
+        r2 = x[:, None] ** 2 + y[None, :] ** 2 + d**2
+        integral = (d**2 / (np.pi * r2**2)).sum() * (2 * a / n) * (2 * b / n)
+        assert opening_light(a, b, d) == pytest.approx(integral, rel=1e-3)
+    assert opening_light(1.0, 1.0, 1.0) == pytest.approx(0.5541, abs=1e-4)
+    assert opening_light(20.0, 0.0, 10.0) == 0.0
+    assert opening_light(20.0, -1.0, 10.0) == 0.0
+    assert opening_light(1e6, 1e6, 1.0) == pytest.approx(1.0, abs=1e-6)
 
 
 def test_the_interior_frame_0_showed_keeps_the_photo(gl_checked, model, scene, renderer):
@@ -391,7 +432,8 @@ def test_the_unseen_interior_takes_the_persons_light(gl_checked, model, scene, r
         shown = photographed.render(opened)
     interior = _object_pixels(model, truth, ("teeth_upper", "teeth_lower", "mouth_cavity"))
     assert interior.sum() > 200
-    assert np.abs(shown.colour[interior] - 0.5 * truth.colour[interior]).mean() < 6.0
+    light = MouthOpening(model).light(opened)
+    assert np.abs(shown.colour[interior] - 0.5 * light * truth.colour[interior]).mean() < 6.0
 
 
 def test_closing_lids_show_lid_skin(gl_checked, model, scene, renderer):
