@@ -273,9 +273,13 @@ def encode_parameters(
     values = np.asarray(values, dtype=float)
     _check_codable(scene, values)
     header = stream_header(scene, fps, len(values), settings)  # refuse before the work
-    if sensitivity is None:
-        sensitivity = image_sensitivity(scene, values)
     layout = scene.layout
+    if sensitivity is None:
+        # a parameter whose coded values are all 0 costs no picture error at any step
+        coded_values = mapping_offsets(
+            to_micro(values), [parameter_id(c) for c in layout.columns], intra
+        )
+        sensitivity = image_sensitivity(scene, values, wanted=np.any(coded_values != 0, axis=0))
     if light is not None:
         light = np.asarray(light, dtype=float)
         if light.shape != (len(values), 2) or not np.all(np.isfinite(light)):

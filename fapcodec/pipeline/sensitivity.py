@@ -22,22 +22,31 @@ PROBE_PIXELS = 0.5
 _GEOMETRY_PROBE = 1e-3  # parameter change for the geometric displacement estimate
 
 
-def image_sensitivity(scene: Scene, values: np.ndarray, samples: int = SAMPLE_FRAMES):
+def image_sensitivity(
+    scene: Scene,
+    values: np.ndarray,
+    samples: int = SAMPLE_FRAMES,
+    wanted: np.ndarray | None = None,
+):
     """Per parameter: mean squared luma change per pixel and per unit of it squared,
-    averaged over ``samples`` frames spread over ``values`` (frames, parameters)."""
+    averaged over ``samples`` frames spread over ``values`` (frames, parameters); only for
+    the ``wanted`` parameters (a mask; default all), 0 for the others."""
     values = np.atleast_2d(np.asarray(values, dtype=float))
     frames = np.unique(np.linspace(0, len(values) - 1, min(samples, len(values))).round())
+    wanted = np.ones(values.shape[1], bool) if wanted is None else np.asarray(wanted, bool)
     with Renderer(scene.model, scene.camera) as renderer:
-        return _sensitivity(renderer, scene, values, frames.astype(int))
+        return _sensitivity(renderer, scene, values, frames.astype(int), wanted)
 
 
-def _sensitivity(renderer: Renderer, scene: Scene, values: np.ndarray, frames) -> np.ndarray:
+def _sensitivity(
+    renderer: Renderer, scene: Scene, values: np.ndarray, frames, wanted: np.ndarray
+) -> np.ndarray:
     sensitivity = np.zeros(values.shape[1])
     for frame in frames:
         pose = values[frame]
         base_points = scene.camera.project(scene.vertices(pose))
         base = _luma(renderer, scene, pose)
-        for k in range(len(pose)):
+        for k in np.flatnonzero(wanted):
             probe = pose.copy()
             probe[k] += _GEOMETRY_PROBE
             shift = np.linalg.norm(
@@ -54,4 +63,4 @@ def _sensitivity(renderer: Renderer, scene: Scene, values: np.ndarray, frames) -
 
 def _luma(renderer: Renderer, scene: Scene, params: np.ndarray) -> np.ndarray:
     """Luma as the decoded 8-bit video holds it."""
-    return rgb_to_luma(renderer.render(scene.vertices(params)).colour_uint8()).astype(float)
+    return rgb_to_luma(renderer.render_colour(scene.vertices(params))).astype(float)

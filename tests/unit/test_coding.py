@@ -59,6 +59,7 @@ from fapcodec.coding.statistics import stream_statistics
 from fapcodec.errors import BitstreamError, InputError
 from fapcodec.params import parameter_csv_text
 from fapcodec.pipeline.decoder import check_model
+from fapcodec.scene import Scene
 
 BITSTREAMS = Path(__file__).resolve().parents[2] / "bitstreams"
 REPEATABLE = settings(derandomize=True, database=None)  # the same examples on every run
@@ -662,3 +663,24 @@ def test_info_tells_the_light_a_stream_shows_its_frames_under():
     assert units["fap3"] == "range"
     plain = stream_statistics(read_stream((BITSTREAMS / "talking.fapc").read_bytes()))
     assert plain["light"] is None
+
+
+def test_the_sensitivity_skips_only_what_no_step_can_err_on(gl_checked, model):
+    """Parameters whose coded values stay 0 are not probed: their sensitivity is 0, the
+    others' are what probing every parameter gives, and the stream is the same."""
+    from fapcodec.pipeline.encoder import encode_parameters
+    from fapcodec.pipeline.sensitivity import image_sensitivity
+
+    scene = Scene(model, Camera.for_size(176, 144))
+    layout = model.layout
+    values = np.zeros((4, len(layout)))
+    values[:, layout.fap_index(3)] = [0.0, 0.1, 0.25, 0.2]
+    values[:, layout.fap_index(48)] = [0.0, 0.05, 0.1, 0.12]
+    moving = np.any(values != 0, axis=0)
+    everything = image_sensitivity(scene, values)
+    probed = image_sensitivity(scene, values, wanted=moving)
+    assert np.array_equal(probed[moving], everything[moving])
+    assert np.all(everything[moving] > 0) and not probed[~moving].any()
+    measured = encode_parameters(scene, values, Fraction(25, 2))
+    given_all = encode_parameters(scene, values, Fraction(25, 2), sensitivity=everything)
+    assert measured.data == given_all.data
