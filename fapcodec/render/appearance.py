@@ -127,20 +127,26 @@ class MouthOpening:
     opening between the inner lips' middles (2.2, 2.3), as wide as the mouth (lip corners
     8.3 to 8.4), seen from the teeth's front, which lies behind the inner lips by what the
     model's neutral surface shows. Lips pressed together (the upper inner lip below the
-    lower, along the head's up direction from the mouth to the pupils) let in none."""
+    lower, along the head's up direction from the mouth to the pupils) let in none. A
+    model without teeth or without the lower inner lip's point (2.3) shows its interior
+    unshadowed."""
 
     def __init__(self, model: HeadModel):
         points = model.feature_points
-        self._lips = points["2.2"], points["2.3"]
         self._corners = points["8.3"], points["8.4"]
         self._pupils = points["3.5"], points["3.6"]
-        neutral = model.neutral_vertices
         teeth = np.isin(model.object_names, ("teeth_upper", "teeth_lower"))[model.rendered_object]
-        front = neutral[np.unique(model.basis.triangles[teeth])][:, 2].max()
-        self.depth = float(np.mean(neutral[list(self._lips), 2]) - front)
+        self.depth = None
+        if "2.3" in points and teeth.any():
+            self._lips = points["2.2"], points["2.3"]
+            neutral = model.neutral_vertices
+            front = neutral[np.unique(model.basis.triangles[teeth])][:, 2].max()
+            self.depth = float(np.mean(neutral[list(self._lips), 2]) - front)
 
     def light(self, vertices: np.ndarray) -> float:
         """The share for rendered ``vertices`` (any rigid frame, mm)."""
+        if self.depth is None:
+            return 1.0
         v = np.asarray(vertices, np.float64)
         mouth = (v[self._corners[0]] + v[self._corners[1]]) / 2
         up = (v[self._pupils[0]] + v[self._pupils[1]]) / 2 - mouth
