@@ -142,6 +142,13 @@ def landmark_rows(
     return A, b
 
 
+def landmark_misfit(targets: LandmarkTargets, vertices: np.ndarray, camera: Camera) -> float:
+    """The rms distance of the targets' vertices (``vertices``: (V, 3), camera frame) from
+    where the targets put them, each in units of its spread."""
+    residual = targets.pixels - camera.project(vertices[targets.vertices])
+    return float(np.sqrt(np.mean((residual / targets.spread[:, None]) ** 2)))
+
+
 def last_face_points(observer: LandmarkObserver) -> Callable[[np.ndarray], FacePoints | None]:
     """A re-acquisition's ``locate`` (fapcodec.analysis.reacquire) from the landmarks
     ``observer`` found in the frame it was given last, the one being estimated: the face

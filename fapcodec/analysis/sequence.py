@@ -9,7 +9,7 @@ from collections.abc import Callable, Iterable
 import numpy as np
 
 from fapcodec.analysis.estimator import FrameEstimator, FrameReport
-from fapcodec.analysis.landmark_rows import LandmarkObserver
+from fapcodec.analysis.landmark_rows import LandmarkObserver, LandmarkTargets, landmark_misfit
 from fapcodec.analysis.reacquire import Reacquirer
 from fapcodec.analysis.state import FRAME_0_LIGHT, AnalysisState
 
@@ -17,7 +17,11 @@ from fapcodec.analysis.state import FRAME_0_LIGHT, AnalysisState
 # the previous frames' (and the floor, in grey levels) is not trusted; the estimate holds
 DIVERGENCE_FACTOR, DIVERGENCE_FLOOR, DIVERGENCE_HISTORY = 3.0, 6.0, 25
 # ... unless the estimate explains the change: fast motion leaves a large residual, but far
-# less than the previous estimate does; an occluder or a cut is not explained by motion
+# less than the previous estimate does; an occluder or a cut is not explained by motion.
+# The landmarks, where there are any, are a second witness: a frame whose estimate puts
+# the feature points this much closer to them than holding would (in their spreads) has
+# moved, whatever the pixels say (a fast move blurs the picture; a hand or the phone the
+# mesh sees past is not the head)
 EXPLAINED_BY_MOTION = 0.8
 MAX_HELD = 3  # frames in a row
 # re-acquisition: the estimate from the head placed on the detected face replaces the
@@ -76,7 +80,9 @@ def track(
             DIVERGENCE_FACTOR * usual, DIVERGENCE_FLOOR
         ):
             holding = estimator.residual(frame, state)
-            if report.residual > EXPLAINED_BY_MOTION * holding:
+            if report.residual > EXPLAINED_BY_MOTION * holding and not _landmarks_moved(
+                estimator, landmarks, estimate, state
+            ):
                 report.gave_up = (
                     f"residual {report.residual:.1f} against {usual:.1f} usually and "
                     f"{holding:.1f} holding the previous estimate"
@@ -96,3 +102,19 @@ def track(
         if progress:
             progress(1)
     return np.array(values), reports
+
+
+def _landmarks_moved(
+    estimator: FrameEstimator,
+    landmarks: LandmarkTargets | None,
+    estimate: AnalysisState,
+    held: AnalysisState,
+) -> bool:
+    """Whether the frame's landmarks (if any) say the head moved as estimated: they fit
+    the estimate clearly better than the estimate held (EXPLAINED_BY_MOTION)."""
+    if landmarks is None:
+        return False
+    scene = estimator.scene
+    moved = landmark_misfit(landmarks, scene.vertices(estimate.params), scene.camera)
+    still = landmark_misfit(landmarks, scene.vertices(held.params), scene.camera)
+    return moved < EXPLAINED_BY_MOTION * still

@@ -336,6 +336,33 @@ def test_a_frame_hidden_by_an_occluder_is_held_and_tracking_recovers(gl, model):
     assert error[:3].max() < 0.1 and error[3:].max() < 0.025, error
 
 
+def test_landmarks_that_followed_the_head_keep_a_frame_the_pixels_would_hold(model):
+    """The divergence guard's second witness: where the frame's landmarks fit the estimate
+    clearly better than the estimate held, the head moved (not held); where they fit the
+    held one as well or better (a hand the estimate followed), or there are none, the
+    pixels decide alone."""
+    from types import SimpleNamespace
+
+    from fapcodec.analysis.landmark_rows import LandmarkTargets
+    from fapcodec.analysis.sequence import _landmarks_moved
+    from fapcodec.analysis.state import AnalysisState
+
+    scene = Scene(model, Camera.for_size(*SMALL))
+    estimator = SimpleNamespace(scene=scene)
+    layout = model.layout
+    before = AnalysisState(params_with(layout, fap49=0.0))
+    after = AnalysisState(params_with(layout, fap49=0.2, tx=5.0))
+    vertices = np.array([model.feature_points[n] for n in ("3.5", "3.6", "8.3", "8.4", "2.10")])
+
+    def seen_at(state):
+        pixels = scene.camera.project(scene.vertices(state.params))[vertices]
+        return LandmarkTargets(vertices, pixels, np.full(len(vertices), 1.0))
+
+    assert _landmarks_moved(estimator, seen_at(after), after, before)
+    assert not _landmarks_moved(estimator, seen_at(before), after, before)
+    assert not _landmarks_moved(estimator, None, after, before)
+
+
 def test_the_head_placed_on_detected_points_takes_their_pose(model):
     """Eyes and mouth centre seen at a known translation and roll: the head placed on them
     has that pose, the rest of the reference, and is lost where it started."""
