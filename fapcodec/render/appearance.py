@@ -147,12 +147,16 @@ class MouthOpening:
         """The share for rendered ``vertices`` (any rigid frame, mm)."""
         if self.depth is None:
             return 1.0
-        v = np.asarray(vertices, np.float64)
-        mouth = (v[self._corners[0]] + v[self._corners[1]]) / 2
-        up = (v[self._pupils[0]] + v[self._pupils[1]]) / 2 - mouth
+        # the six points only: this runs at every render
+        points = (*self._corners, *self._pupils, *self._lips)
+        left, right, pupil_l, pupil_r, upper, lower = np.asarray(vertices)[list(points)].astype(
+            np.float64
+        )
+        mouth = (left + right) / 2
+        up = (pupil_l + pupil_r) / 2 - mouth
         up /= np.linalg.norm(up)
-        gap = float((v[self._lips[0]] - v[self._lips[1]]) @ up)
-        width = float(np.linalg.norm(v[self._corners[0]] - v[self._corners[1]]))
+        gap = float((upper - lower) @ up)
+        width = float(np.linalg.norm(left - right))
         return opening_light(width / 2, gap / 2, self.depth)
 
 
