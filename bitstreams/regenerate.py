@@ -15,6 +15,9 @@ picture's sensitivity by rendering, so this needs GL.
   proportions (``--shape proportions``).
 - ``person-points``: version 1.3, ``person`` with a ``SHAP`` chunk: the feature points
   moved onto the face mesh's landmarks (``--shape features``, the default).
+- ``turning``: version 1.4: 12 frames of the model's head at 176x144 rolling to 0.6 rad,
+  turning to -0.45 rad and coming 350 mm closer, beyond the ranges (0.3 rad, 200 mm): the
+  head's pose within its reach.
 - ``talking-lit``: version 1.2: ``talking`` with a light that fades and comes back (the
   gain down to 0.85, the offset up to 3 levels); its CSV has the light's two columns.
 """
@@ -53,6 +56,7 @@ def main() -> None:
         "talking": encode_parameter_sequence(model, talking_30, FPS, (176, 144), every_second),
         "person": person(model, "proportions"),
         "person-points": person(model, "features"),
+        "turning": encode_parameter_sequence(model, turning(layout, 12), FPS, (176, 144)),
         "talking-lit": encode_parameter_sequence(
             model, talking_30, FPS, (176, 144), every_second, light=fading_light(30)
         ),
@@ -86,6 +90,17 @@ def person(model, shape: str):
     video = ArrayVideo.of(frames, FPS, "talking head")
     options = EncodeOptions(texture="video", max_payload_kbit_per_s=0, shape=shape)
     return encode_video(model, video, options)
+
+
+def turning(layout, frames: int) -> np.ndarray:
+    """The neutral head rolling, turning and approaching on a raised cosine, to roll 2.0,
+    yaw -1.5 (of the 0.3 rad range) and tz 350 mm at the last frame."""
+    ease = (1 - np.cos(np.pi * np.arange(frames) / (frames - 1))) / 2
+    values = layout.zeros(frames)
+    values[:, layout.fap_index(50)] = 2.0 * ease
+    values[:, layout.fap_index(49)] = -1.5 * ease
+    values[:, layout.index("tz")] = 350.0 * ease
+    return values
 
 
 def fading_light(frames: int) -> np.ndarray:

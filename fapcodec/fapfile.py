@@ -287,21 +287,23 @@ def _parse_values(fields, mask, previous, frame, line, mask_line, source):
 def parameters_from_fap(sequence: FapSequence, layout: ParameterLayout, source: str):
     """Integer FAP values -> normalised parameter vectors of ``layout`` (translation 0).
 
-    A value beyond the FAP's range (``fapcodec.params``) is an :class:`InputError` naming
-    its line, as in the parameter CSV; FAPs the layout lacks are ignored with one warning.
+    A value beyond the FAP's limit (its range times its reach, ``fapcodec.params``) is an
+    :class:`InputError` naming its line, as in the parameter CSV; FAPs the layout lacks are
+    ignored with one warning.
     """
     values = layout.zeros(len(sequence))
     low_level = [f for f in layout.faps if f not in HIGH_LEVEL_TOKENS]
     for fap in low_level:
         column, spec = fap - 1, FAPS[fap]
         units = sequence.values[:, column]
-        beyond = np.flatnonzero(np.abs(units) > spec.range)
+        largest = spec.limit * spec.range
+        beyond = np.flatnonzero(np.abs(units) > largest)
         if len(beyond):
             k = beyond[0]
             where = f"{source}:{sequence.lines[k]}" if sequence.lines else f"{source}: frame {k}"
             raise InputError(
                 f"{where}: FAP {fap} ({spec.name}) = {units[k]} is outside the model's "
-                f"range -{spec.range:g}..{spec.range:g} {spec.unit}"
+                f"limit -{largest:g}..{largest:g} {spec.unit}"
             )
         values[:, layout.fap_index(fap)] = units / spec.range
     # a high-level FAP counts once it is sent; a low-level one once it leaves neutral

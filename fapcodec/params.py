@@ -32,8 +32,17 @@ class ParameterSpec:
     # "level" (8-bit luma) for the light
     unit: str
     direction: str  # the MPEG-4 direction of positive values
-    range: float  # largest magnitude, in units of ``unit``; normalised values are value / range
+    range: float  # in units of ``unit``: normalised values are value / range
     step: int  # MPEG-4 default quantiser step, in units of ``unit``
+    # largest magnitude, in ranges: 1 but for the head's pose, a rigid motion that folds no
+    # mesh, which a person in a video call moves further (stream version 1.4; docs/FORMAT.md)
+    reach: float = 1.0
+
+    @property
+    def limit(self) -> float:
+        """The largest magnitude of its CSV value: ``reach`` times the range for a
+        translation or the light (their CSV unit), ``reach`` for a FAP (normalised)."""
+        return self.reach * (self.range if self.fap is None else 1.0)
 
     @property
     def column(self) -> str:
@@ -41,17 +50,21 @@ class ParameterSpec:
         return self.name if self.fap is None else f"fap{self.fap}"
 
 
-def _fap(number: int, name: str, unit: str, direction: str, rng: float, step: int):
-    return ParameterSpec(number, name, unit, direction, rng, step)
+def _fap(number: int, name: str, unit: str, direction: str, rng: float, step: int, reach=1.0):
+    return ParameterSpec(number, name, unit, direction, rng, step, reach)
 
 
 # Ranges are this project's choice (MPEG-4 leaves them to the application): large enough for
 # strong expressions, small enough that the generic mesh does not fold. Lips and jaw: a full
 # range is 6-20 mm; eyelids: 1024 IRISD closes the eye; rotations: 0.3 rad (17 degrees).
+# The head's pose reaches further: 250 mm across, 500 mm in depth (half the neutral
+# distance: twice or two thirds the size) and 0.9 rad (52 degrees) of turn, past which a
+# face shows too little of itself to be fitted.
+POSE_REACH, ROTATION_REACH = 2.5, 3.0
 PARAMETER_TABLE: tuple[ParameterSpec, ...] = (
-    ParameterSpec(None, "tx", "mm", "left", 100.0, 1),
-    ParameterSpec(None, "ty", "mm", "up", 100.0, 1),
-    ParameterSpec(None, "tz", "mm", "forward", 200.0, 1),
+    ParameterSpec(None, "tx", "mm", "left", 100.0, 1, POSE_REACH),
+    ParameterSpec(None, "ty", "mm", "up", 100.0, 1, POSE_REACH),
+    ParameterSpec(None, "tz", "mm", "forward", 200.0, 1, POSE_REACH),
     _fap(1, "viseme", "-", "-", 1, 1),
     _fap(2, "expression", "-", "-", 1, 1),
     _fap(3, "open_jaw", "MNS", "down", 1024, 4),
@@ -99,9 +112,9 @@ PARAMETER_TABLE: tuple[ParameterSpec, ...] = (
     _fap(45, "thrust_tongue_tip", "MW", "forward", 200, 1),
     _fap(46, "raise_tongue", "MNS", "up", 300, 1),
     _fap(47, "tongue_roll", "AU", "concave upward", 30000, 512),
-    _fap(48, "head_pitch", "AU", "down", 30000, 170),
-    _fap(49, "head_yaw", "AU", "left", 30000, 170),
-    _fap(50, "head_roll", "AU", "right", 30000, 170),
+    _fap(48, "head_pitch", "AU", "down", 30000, 170, ROTATION_REACH),
+    _fap(49, "head_yaw", "AU", "left", 30000, 170, ROTATION_REACH),
+    _fap(50, "head_roll", "AU", "right", 30000, 170, ROTATION_REACH),
     _fap(51, "lower_t_midlip_o", "MNS", "down", 300, 2),
     _fap(52, "raise_b_midlip_o", "MNS", "up", 300, 2),
     _fap(53, "stretch_l_cornerlip_o", "MW", "left", 200, 2),
@@ -203,6 +216,7 @@ class ParameterLayout:
         self.columns: tuple[str, ...] = tuple(s.column for s in self.specs)
         self._index = {c: i for i, c in enumerate(self.columns)}
         self.ranges = np.array([s.range for s in self.specs])
+        self.limits = np.array([s.limit for s in self.specs])
 
     def with_light(self, light: bool = True) -> ParameterLayout:
         """The same parameters, with the light's two columns at the end or without them."""
@@ -280,7 +294,6 @@ def read_parameter_csv(path: Path | str, layout: ParameterLayout) -> np.ndarray:
     if duplicates:
         raise InputError(f"{path}:1: column '{duplicates[0]}' appears twice")
     targets = [layout.index(c) for c in columns]
-    fap_columns = {layout.index(s.column) for s in layout.specs if s.fap is not None}
     data = []
     for line, row in enumerate(rows[1:], start=2):
         if not any(cell.strip() for cell in row):
@@ -295,7 +308,7 @@ def read_parameter_csv(path: Path | str, layout: ParameterLayout) -> np.ndarray:
         values = np.zeros(len(layout))
         for target, name, cell in zip(targets, columns, row[1:], strict=True):
             value = _number(path, line, name, cell)
-            limit = 1.0 if target in fap_columns else layout.specs[target].range
+            limit = layout.specs[target].limit
             if abs(value) > limit:
                 raise InputError(f"{path}:{line}: {name} = {value} is outside [-{limit}, {limit}]")
             values[target] = value

@@ -35,7 +35,7 @@ def random_coded(rng: np.random.Generator, count: int) -> list[CodedParameter]:
     parameters = rng.choice(len(PARAMETER_TABLE), size=count, replace=False)
     coded = []
     for parameter in parameters:
-        limit = limit_micro(PARAMETER_TABLE[parameter])
+        limit = limit_micro(PARAMETER_TABLE[parameter], reaching=False)
         indices = [e for e in range(128) if limit / 2000 <= step_micro(e) <= limit / 20]
         order = int(rng.integers(1, 3))
         coded.append(CodedParameter(int(parameter), int(rng.choice(indices)), order))
@@ -43,8 +43,9 @@ def random_coded(rng: np.random.Generator, count: int) -> list[CodedParameter]:
 
 
 def random_walk(rng: np.random.Generator, coded, frames: int) -> np.ndarray:
-    """Smooth random motion within 90 % of each parameter's limit, in micro-units."""
-    limits = np.array([limit_micro(c.spec) for c in coded], dtype=float)
+    """Smooth random motion within 90 % of each parameter's range (its limit without the
+    reach: a stream of any version), in micro-units."""
+    limits = np.array([limit_micro(c.spec, reaching=False) for c in coded], dtype=float)
     steps = np.array([c.step for c in coded], dtype=float)
     velocity = np.cumsum(rng.normal(0, 0.3, (frames, len(coded))), axis=0) * steps
     walk = np.cumsum(velocity, axis=0) + rng.uniform(-0.5, 0.5, len(coded)) * limits

@@ -130,7 +130,7 @@ class FrameEstimator:
             vec.params(self.anchor)[is_global] = (noise / spread[is_global]) ** 2
         self.centre = np.zeros(len(vec))  # of the anchors, set per frame
         self.limits = vec.join(
-            [s.range for s in TRANSLATIONS] + [1.0] * (n - len(TRANSLATIONS)),
+            layout.limits,
             [GAIN_LIMIT, OFFSET_LIMIT],
         )
         self.tolerance = vec.join(

@@ -301,8 +301,7 @@ def fit_first_frame(model: HeadModel, width: int, height: int, points: FacePoint
     predicted = _project_features(model, camera, shape, p, None, {})
     observed = np.array(points.eyes)
     error = np.sqrt(np.mean(np.sum((predicted["eyes"] - observed) ** 2, axis=1)))
-    limits = np.array([s.range for s in TRANSLATIONS])
-    if np.any(np.abs(p[:3]) > limits) or np.any(np.abs(p[rotations]) > 1.0):
+    if np.any(np.abs(p) > layout.limits):
         if points.source == "given":
             raise InputError(
                 "the face points place the face too far from the camera's centre or too "

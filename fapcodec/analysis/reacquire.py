@@ -93,7 +93,5 @@ class Reacquirer:
             )
 
         params = with_pose(gauss_newton(residuals, self.reference[unknowns], POSE_DIFFERENCES))
-        limits = np.array([s.range for s in TRANSLATIONS])
-        params[: len(TRANSLATIONS)] = np.clip(params[: len(TRANSLATIONS)], -limits, limits)
-        params[self.roll] = np.clip(params[self.roll], -1.0, 1.0)
-        return params
+        limits = self.scene.layout.limits
+        return np.clip(params, -limits, limits)

@@ -105,7 +105,9 @@ class _Options:
 
 def _options(micro: np.ndarray, spec, anchors: np.ndarray) -> _Options:
     limit = limit_micro(spec)
-    step_indices = [i for i in range(STEP_INDEX_LIMIT) if step_micro(i) <= limit]
+    # a step within the range, not just the reach, serves a stream of any version
+    narrow = limit_micro(spec, reaching=False)
+    step_indices = [i for i in range(STEP_INDEX_LIMIT) if step_micro(i) <= narrow]
     step = np.array([step_micro(i) for i in step_indices], dtype=np.int64)
     x = np.repeat(micro[:, None], len(step), axis=1)
     # Predictions lie on the step grid, so the closed loop reconstructs exactly the input

@@ -18,10 +18,12 @@ from fapcodec.errors import BitstreamError
 
 SIGNATURE = b"\x89FAP\r\n\x1a\n"
 # minor 1 adds the INTR chunk (real video), minor 2 the light's parameters (71, 72), minor 3
-# the shape's moved feature points (INTR); a stream is written with the lowest minor
-# version that holds what it carries
-MAJOR_VERSION, MINOR_VERSION = 1, 3
+# the shape's moved feature points (INTR), minor 4 the head's pose beyond its range (its
+# reach, fapcodec.params); a stream is written with the lowest minor version that holds
+# what it carries
+MAJOR_VERSION, MINOR_VERSION = 1, 4
 LIGHT_MINOR_VERSION, INTRA_MINOR_VERSION, SHAPE_POINTS_MINOR_VERSION = 2, 1, 3
+REACH_MINOR_VERSION = 4
 HEAD, INTRA, SHAPE_POINTS, PACKETS = b"HEAD", b"INTR", b"SHAP", b"PKTS"
 CHUNK_OVERHEAD = 12  # u32 length, 4-byte type, u32 CRC-32
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from fapcodec.camera import Camera
 from fapcodec.coding.bits import BitReader, BitWriter
-from fapcodec.coding.container import LIGHT_MINOR_VERSION
+from fapcodec.coding.container import LIGHT_MINOR_VERSION, REACH_MINOR_VERSION
 from fapcodec.coding.huffman import LENGTH_FIELD_BITS, HuffmanCode
 from fapcodec.coding.integrity import MAX_CHECK_BITS, segment_crc
 from fapcodec.coding.packets import ALPHABET_SIZE, read_refresh_packet, write_refresh_packet
@@ -268,9 +268,9 @@ def _coded_parameter(parameter: int, step_code: int, minor: int) -> CodedParamet
     )
     index = step_code & (STEP_INDEX_LIMIT - 1)
     order = PREDICT_LINEAR if step_code & 0x80 else PREDICT_PREVIOUS
-    coded = CodedParameter(parameter, index, order)
+    coded = CodedParameter(parameter, index, order, reaching=minor >= REACH_MINOR_VERSION)
     _require(
-        coded.step <= limit_micro(coded.spec),
+        coded.step <= limit_micro(coded.spec, coded.reaching),
         f"the step of {coded.spec.column} exceeds its range",
     )
     return coded

@@ -39,11 +39,11 @@ STREAM_PARAMETERS: tuple[ParameterSpec, ...] = PARAMETER_TABLE + LIGHT_PARAMETER
 FIRST_LIGHT_PARAMETER = len(PARAMETER_TABLE)
 
 
-def limit_micro(spec: ParameterSpec) -> int:
+def limit_micro(spec: ParameterSpec, reaching: bool = True) -> int:
     """The largest magnitude of a parameter in micro-units: its range (mm, grey levels) for
-    translations and the light, 1 (the normalised range) for FAPs; the parameter CSV
-    accepts nothing beyond."""
-    return round((spec.range if spec.fap is None else 1.0) * MICRO)
+    translations and the light, 1 (the normalised range) for FAPs, times its reach when
+    ``reaching`` (a stream of version 1.4 or more; the parameter CSV always)."""
+    return round((spec.limit if reaching else spec.limit / spec.reach) * MICRO)
 
 
 def parameter_id(column: str) -> int:
@@ -71,6 +71,7 @@ class CodedParameter:
     parameter: int  # row in STREAM_PARAMETERS
     step_index: int
     order: int = PREDICT_PREVIOUS
+    reaching: bool = True  # limited by its reach (version 1.4 on), not its range
 
     @property
     def spec(self) -> ParameterSpec:
@@ -82,7 +83,7 @@ class CodedParameter:
 
     @property
     def max_level(self) -> int:
-        return limit_micro(self.spec) // self.step
+        return limit_micro(self.spec, self.reaching) // self.step
 
 
 def layout_columns(coded: Sequence[CodedParameter], layout: ParameterLayout) -> list[int]:

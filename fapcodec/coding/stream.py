@@ -10,7 +10,7 @@ reported in ``DecodedStream.damage`` (``segments``).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import ClassVar
 
@@ -19,6 +19,7 @@ import numpy as np
 from fapcodec.coding.accounting import PacketRecord, StreamStatistics, tally
 from fapcodec.coding.container import (
     LIGHT_MINOR_VERSION,
+    REACH_MINOR_VERSION,
     container_bytes,
     read_container,
 )
@@ -137,6 +138,7 @@ def write_stream(
     if micro.shape != (header.frame_count, len(header.coded)):
         raise ValueError(f"values of shape {micro.shape} do not match the header")
     offsets = mapping_offsets(micro, [c.parameter for c in header.coded], intra)
+    header = _reaching_as_needed(header, offsets)
     indices, residuals = quantise(header, offsets)
     delta_frames = [f for f in range(header.frame_count) if f % header.refresh_interval]
     code = HuffmanCode.from_counts(symbol_counts(residuals[delta_frames]), ALPHABET_SIZE)
@@ -237,6 +239,18 @@ def _codes_light(coded: Sequence[CodedParameter]) -> bool:
     return any(c.parameter >= FIRST_LIGHT_PARAMETER for c in coded)
 
 
+def _reaching_as_needed(header: StreamHeader, offsets: np.ndarray) -> StreamHeader:
+    """``header`` with its parameters limited by their reach (version 1.4) only where an
+    offset lies beyond a range, so that a stream within them stays readable by 1.3."""
+    narrow = [replace(c, reaching=False) for c in header.coded]
+    steps = np.array([c.step for c in narrow], dtype=np.int64)
+    levels = np.abs(np.floor_divide(np.abs(offsets) + steps // 2, steps))
+    beyond = bool(np.any(levels > np.array([c.max_level for c in narrow])))
+    return replace(header, coded=tuple(replace(c, reaching=beyond) for c in header.coded))
+
+
 def _minor_version(header: StreamHeader, intra: IntraPicture | None) -> int:
     lowest = 0 if intra is None else intra.minor_version
+    if any(c.reaching for c in header.coded):
+        lowest = max(lowest, REACH_MINOR_VERSION)
     return max(lowest, LIGHT_MINOR_VERSION) if _codes_light(header.coded) else lowest

@@ -429,6 +429,21 @@ def test_hierarchy_converges_from_a_pose_offset(gl_checked, model, tracker, real
 
 
 @pytest.mark.slow
+def test_a_pose_beyond_the_ranges_is_recovered_within_the_reach(
+    gl_checked, model, tracker, real_frame
+):
+    """Roll 1.4 (24 degrees) and 260 mm towards the camera, beyond the ranges (17 degrees,
+    200 mm) that once bounded the estimate: from roll 1.3 and 250 mm, recovered within
+    0.005 and 0.2 mm."""
+    layout = model.layout
+    truth = params_with(layout, fap50=1.4, tz=260.0)
+    start = params_with(layout, fap50=1.3, tz=250.0)
+    estimate = tracker.estimate(real_frame(truth), AnalysisState(start))[0].params
+    err = errors(layout, estimate, truth)
+    assert abs(err["fap50"]) < 0.005 and abs(err["tz"]) < 0.2, err
+
+
+@pytest.mark.slow
 def test_hierarchy_matters_for_a_larger_pose_offset(gl_checked, model, small_scene, real_frame):
     """Yaw 0.8 (14 degrees), pitch -0.4, 8 mm up and sideways. With the default two levels
     the coarse one takes the offset and the finest needs few steps. The finest level alone

@@ -99,7 +99,7 @@ def test_only_bitstream_errors_and_bounded_memory(data):
         tracemalloc.stop()
     assert peak < MEMORY_LIMIT
     if decoded is not None:
-        limits = np.array([limit_micro(c.spec) for c in decoded.header.coded])
+        limits = np.array([limit_micro(c.spec, c.reaching) for c in decoded.header.coded])
         assert decoded.micro.shape == (decoded.header.frame_count, len(limits))
         assert np.all(np.abs(decoded.micro) <= limits)
 

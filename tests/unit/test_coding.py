@@ -308,6 +308,33 @@ def test_the_light_travels_in_a_version_1_2_stream(model):
     np.testing.assert_array_equal(read_stream(without.data).light(), [[1.0, 0.0]] * 2)
 
 
+def test_a_pose_beyond_its_range_travels_in_a_version_1_4_stream():
+    """Head roll to 2.4 of its range (0.72 rad) and tz to 450 mm decode exactly in a 1.4
+    stream; in a stream that claims 1.3 the same levels are damage (concealed), and a
+    stream within the ranges stays at its older version."""
+    coded = [
+        CodedParameter(parameter_id("tz"), 40),
+        CodedParameter(parameter_id("fap50"), 30),
+        CodedParameter(parameter_id("fap3"), 20),
+    ]
+    micro = np.array([[0, 0, 0], [150_000_000, 900_000, 100_000], [450_000_000, 2_400_000, 0]])
+    encoded = write_stream(header(coded, 3), micro)
+    decoded = read_stream(encoded.data)
+    assert decoded.statistics.minor_version == 4
+    assert all(c.reaching for c in decoded.header.coded)
+    np.testing.assert_array_equal(decoded.micro, encoded.micro)
+    assert np.abs(decoded.micro - micro).max() <= max(c.step for c in coded) // 2
+    older = read_stream(encoded.data[:9] + b"\x03" + encoded.data[10:])
+    assert [d.reason for d in older.damage] == ["packet leaves the parameters' ranges"]
+    np.testing.assert_array_equal(older.micro[2], older.micro[1])  # held
+    within = write_stream(header(coded, 2), micro[:2])
+    assert read_stream(within.data).statistics.minor_version == 0
+    assert not any(c.reaching for c in read_stream(within.data).header.coded)
+    # beyond the reach, the encoder clips to it
+    clipped = write_stream(header(coded, 2), np.array([[0, 0, 0], [0, 3_500_000, 0]]))
+    assert clipped.micro[1, 1] == pytest.approx(3_000_000, abs=coded[1].step)
+
+
 def test_lit_moves_the_luma_by_the_gain_and_offset():
     from fapcodec.video.colour import lit, rgb_to_luma
 
@@ -663,6 +690,14 @@ def test_info_tells_the_light_a_stream_shows_its_frames_under():
     assert units["fap3"] == "range"
     plain = stream_statistics(read_stream((BITSTREAMS / "talking.fapc").read_bytes()))
     assert plain["light"] is None
+
+
+def test_the_turning_stream_carries_a_pose_beyond_the_ranges(model):
+    turning = read_stream((BITSTREAMS / "turning.fapc").read_bytes())
+    assert stream_statistics(turning)["version"] == "1.4"
+    values = turning.values(model.layout)
+    assert values[-1, model.layout.fap_index(50)] == pytest.approx(2.0, abs=0.01)
+    assert values[-1, model.layout.index("tz")] == pytest.approx(350.0, abs=1.0)
 
 
 def test_the_sensitivity_skips_only_what_no_step_can_err_on(gl_checked, model):

@@ -55,6 +55,25 @@ def test_fap_specs_are_consistent():
     assert FAPS[50].name == "head_roll"
 
 
+def test_only_the_head_pose_reaches_beyond_its_range():
+    """The reach (stream version 1.4) is the pose's: 0.9 rad of turn, 500 mm in depth; an
+    expression stays within the range that keeps the mesh unfolded."""
+    for spec in PARAMETER_TABLE:
+        pose = spec.fap is None or spec.fap in HEAD_ROTATION_FAPS
+        assert (spec.reach > 1.0) == pose, spec.name
+        assert spec.limit == spec.reach * (spec.range if spec.fap is None else 1.0)
+    assert FAPS[50].limit * FAPS[50].range * 1e-5 == pytest.approx(0.9)  # AU: 1e-5 rad
+    assert TRANSLATIONS[2].limit == 500.0
+
+
+def test_csv_reads_a_pose_within_its_reach(tmp_path, layout):
+    path = tmp_path / "turned.csv"
+    path.write_text("frame,tz,fap50\n0,0,0\n1,480.5,-2.9\n")
+    values = read_parameter_csv(path, layout)
+    assert values[1, layout.index("tz")] == 480.5
+    assert values[1, layout.fap_index(50)] == -2.9
+
+
 def test_direction_vectors_are_the_model_axes():
     for vector in DIRECTION_VECTORS.values():
         assert np.linalg.norm(vector) == pytest.approx(1.0)
@@ -161,7 +180,8 @@ BAD_CSV = {
     "unknown column": ("frame,fap3,fap999\n0,0,0\n", 1, "fap999"),
     "fap outside range": ("frame,fap3\n0,0.5\n1,1.5\n", 3, "outside"),
     "fap below range": ("frame,fap3\n0,-1.0001\n", 2, "outside"),
-    "translation outside range": ("frame,tz\n0,250\n", 2, "outside"),
+    "translation outside reach": ("frame,tz\n0,500.5\n", 2, "outside"),
+    "head roll outside reach": ("frame,fap50\n0,2.5\n1,-3.01\n", 3, "outside"),
     "not a number": ("frame,fap3\n0,0.1\n1,abc\n", 3, "not a number"),
     "nan": ("frame,fap3\n0,nan\n", 2, "finite"),
     "infinity": ("frame,tx\n0,0\n1,inf\n", 3, "finite"),
