@@ -129,10 +129,15 @@ class FrameEstimator:
             vec.params(self.pose_is_anchored)[:] = is_global
             vec.params(self.anchor)[is_global] = (noise / spread[is_global]) ** 2
         self.centre = np.zeros(len(vec))  # of the anchors, set per frame
-        self.limits = vec.join(
-            layout.limits,
-            [GAIN_LIMIT, OFFSET_LIMIT],
+        self.reach = vec.join(layout.limits, [GAIN_LIMIT, OFFSET_LIMIT])
+        # the head's pose reaches beyond its range (ParameterSpec.reach), but one frame
+        # moves it by no more than the range (17 degrees, 100 mm, 200 mm in depth) from
+        # where the frame started: a fast nod's flow otherwise finds a minimum far off
+        self.frame_reach = vec.join(
+            np.where(translation, layout.ranges, 1.0), [GAIN_LIMIT, OFFSET_LIMIT]
         )
+        # (2, unknowns): the lower and upper bounds of the frame being estimated
+        self.limits = np.stack([-self.reach, self.reach])
         self.tolerance = vec.join(
             np.where(translation, TRANSLATION_TOLERANCE, FAP_TOLERANCE),
             [GAIN_TOLERANCE, OFFSET_TOLERANCE],
@@ -151,6 +156,15 @@ class FrameEstimator:
             levels = pyramid(real_luma, self.levels)
         initial = self.state_layout.pack(start)
         self.centre = np.where(self.pose_is_anchored, initial, 0.0)
+        reaching = self.reach > self.frame_reach
+        self.limits = np.stack(
+            [
+                np.where(
+                    reaching, np.maximum(-self.reach, initial - self.frame_reach), -self.reach
+                ),
+                np.where(reaching, np.minimum(self.reach, initial + self.frame_reach), self.reach),
+            ]
+        )
         vector = initial
         report = FrameReport()
         # only native_coarse's corrections need the start's vertices: no work per frame else
@@ -249,9 +263,7 @@ class FrameEstimator:
                     break
             update = solver.step(mu)
             vector = best.copy()
-            vector[active] = np.clip(
-                best[active] + update, -self.limits[active], self.limits[active]
-            )
+            vector[active] = np.clip(best[active] + update, *self.limits[:, active])
             if np.all(np.abs(update) <= tolerance):
                 return vector, step, best_pixels, solver.shown
         return best, step, best_pixels, solver.shown
