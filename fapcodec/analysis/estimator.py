@@ -50,6 +50,14 @@ FAR_FROM_CONVERGED, EXTRA_ITERATIONS = 0.01, 3
 PRIOR_GAIN, PRIOR_OFFSET = 0.05, 5.0
 ANCHOR_GAIN, ANCHOR_OFFSET = 0.2, 20.0  # and spreads of their absolute values
 GAIN_LIMIT, OFFSET_LIMIT = 0.5, 60.0
+# The lids' feature points and the FAP that moves each (MPEG-4: 3.1/3.2 the upper lids'
+# middles, left/right, 3.3/3.4 the lower ones). With landmarks of the lids, the lids are
+# fitted to them and not to the pixels: a blink moves a lid edge by most of the eye's
+# height within a frame, beyond what the linearised eq. (9) follows, and a lid opened
+# wider shows the eyeball's part frame 0 did not see as the lid that covered it then,
+# which mimics a closed eye, so the pixels pull a closing lid open.
+LID_FAPS = {"3.1": 19, "3.2": 20, "3.3": 21, "3.4": 22}
+LID_STEPS = 3  # Gauss-Newton steps of the lids' fit: the lid points move nearly linearly
 
 
 @dataclass
@@ -129,6 +137,7 @@ class FrameEstimator:
             vec.params(self.pose_is_anchored)[:] = is_global
             vec.params(self.anchor)[is_global] = (noise / spread[is_global]) ** 2
         self.centre = np.zeros(len(vec))  # of the anchors, set per frame
+        self._pixels_blind = None  # the unknowns the pixels' rows leave alone, per frame
         self.reach = vec.join(layout.limits, [GAIN_LIMIT, OFFSET_LIMIT])
         # the head's pose reaches beyond its range (ParameterSpec.reach), but one frame
         # moves it by no more than the range (17 degrees, 100 mm, 200 mm in depth) from
@@ -142,6 +151,12 @@ class FrameEstimator:
             np.where(translation, TRANSLATION_TOLERANCE, FAP_TOLERANCE),
             [GAIN_TOLERANCE, OFFSET_TOLERANCE],
         )
+        points = scene.model.feature_points
+        lids = {n: f for n, f in LID_FAPS.items() if n in points and f in layout.faps}
+        self.lid_vertices = np.array([points[n] for n in lids], dtype=int)
+        self.lid_mask = np.zeros(len(vec), bool)
+        for fap in lids.values():
+            vec.params(self.lid_mask)[layout.fap_index(fap)] = True
 
     def estimate(
         self,
@@ -170,17 +185,21 @@ class FrameEstimator:
         # only native_coarse's corrections need the start's vertices: no work per frame else
         at_start = self.scene.vertices(start.params) if self.settings.native_coarse else None
         self.synthetic.new_frame(start.params, at_start)
+        lids = self._lid_targets(landmarks)
+        # with the lids' landmarks, the pixels' rows do not move the lids (LID_FAPS)
+        self._pixels_blind = self.lid_mask if lids is not None else None
+        every = self.all_mask
         for level in reversed(range(self.levels)):
             # the coarsest level finds the global motion first, as in the paper
             coarsest = level == self.levels - 1
             stages = [(self.global_mask, True)] if coarsest else []
-            stages.append((self.all_mask, True))
+            stages.append((every, True))
             if level == 0 and self.synthetic.layered:
                 # the two-layer rows carry a large change of the lips, but their first-order
                 # model errs by more than what is left once the estimate is close, and
                 # steps they set then make the fit worse (see docs/ANALYSIS.md); the level
                 # ends with steps from the plain rows, judged on all rows
-                stages.append((self.all_mask, False))
+                stages.append((every, False))
             steps = 0
             for active, two_layer_steps in stages:
                 vector, used, cost, shown = self._refine(
@@ -199,9 +218,44 @@ class FrameEstimator:
                     # showed: it stays where the frame started
                     hidden = np.flatnonzero(active)[~shown]
                     vector[hidden] = initial[hidden]
+        if lids is not None:
+            vector = self._fit_lids(vector, lids)
         estimate = self.state_layout.unpack(vector)
         report.gain, report.offset = 1.0 + float(estimate.light[0]), float(estimate.light[1])
         return estimate, report
+
+    def _lid_targets(self, landmarks: LandmarkTargets | None) -> LandmarkTargets | None:
+        """The targets of the lids' feature points among ``landmarks``, if all are there."""
+        if landmarks is None or not len(self.lid_vertices):
+            return None
+        rows = [np.flatnonzero(landmarks.vertices == v) for v in self.lid_vertices]
+        if any(len(r) == 0 for r in rows):
+            return None
+        rows = np.array([r[0] for r in rows])
+        return LandmarkTargets(
+            landmarks.vertices[rows], landmarks.pixels[rows], landmarks.spread[rows]
+        )
+
+    def _fit_lids(self, vector: np.ndarray, lids: LandmarkTargets) -> np.ndarray:
+        """``vector`` with the lids' FAPs moved so that the lids' feature points fall on
+        their targets at the estimated pose, in the least squares, pulled towards neutral
+        by the expression anchor (where the settings have one) as in every step."""
+        vector = vector.copy()
+        columns = self.state_layout.params(self.lid_mask)
+        anchor = self.anchor[self.lid_mask]
+        for _ in range(LID_STEPS):
+            params = self.state_layout.unpack(vector).params
+            vertices, jacobian = vertex_jacobian(self.scene, params, columns, compact=True)
+            A, b = landmark_rows(lids, vertices, jacobian, self.scene.camera, 1.0)
+            # the rows are in the targets' spreads; the anchor is in luma-noise units
+            weight = (1.0 / self.settings.luma_noise) ** 2
+            normal = A.T @ A + weight * np.diag(anchor)
+            right = A.T @ b - weight * anchor * vector[self.lid_mask]
+            update = np.linalg.solve(normal + 1e-9 * np.eye(len(normal)), right)
+            vector[self.lid_mask] = np.clip(
+                vector[self.lid_mask] + update, *self.limits[:, self.lid_mask]
+            )
+        return vector
 
     def residual(self, real_luma: np.ndarray, state: AnalysisState) -> float:
         """The rms temporal difference on the finest level at ``state``."""
@@ -319,6 +373,10 @@ class FrameEstimator:
                 landmarks, vertices, jacobian, self.scene.camera, self.settings.luma_noise
             )
             A = np.hstack([A, np.zeros((len(A), int(active_light.sum())))])
+            if self._pixels_blind is not None:
+                pixels_a = system.A.copy()
+                pixels_a[:, np.flatnonzero(self._pixels_blind[active])] = 0.0
+                system = dataclasses.replace(system, A=pixels_a)
             system = dataclasses.replace(
                 system,
                 A=np.vstack([A, system.A]),

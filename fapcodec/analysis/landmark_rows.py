@@ -13,8 +13,9 @@ fixed offset between the two would otherwise pull every frame. Each such equatio
 the least squares as two rows (x and y), linear in the parameter change through the vertex
 Jacobian, weighted against the pixels' rows by the ratio of the luma noise to the
 landmark's spread. The rows are robust like the pixels' (Huber weights over all rows): a
-landmark that jumps is down-weighted. Pose, including pitch and yaw, the jaw, the lips and
-the lids get the points' say; the detail comes from the flow.
+landmark that jumps is down-weighted. Pose, including pitch and yaw, the jaw and the lips
+get the points' say; the detail comes from the flow. The lids come from their points
+alone (fapcodec.analysis.estimator, LID_FAPS).
 """
 
 from __future__ import annotations

@@ -91,3 +91,34 @@ def test_a_move_too_fast_for_the_flow_is_found_with_the_landmark_rows(
     assert errors[False].max() > 3.0 / 17.2
     # the landmarks take it to the truth: a tenth of a degree, a few tenths of a mm
     np.testing.assert_array_less(errors[True], [0.1 / 17.2, 0.1 / 17.2, 0.3, 0.3])
+
+
+def test_a_blink_is_fitted_to_the_lids_landmarks_not_to_the_pixels(gl, model, cif_scene):
+    """The lids' landmarks say the lids closed by 0.9 and 0.7 while the picture shows them
+    open (on a real face the pixels mislead so: a blink outruns the linearised flow, and a
+    wider lid shows what frame 0 hid as lid): with those landmarks the lids land on them,
+    within 0.05 of their range; without them the pixels keep the lids open."""
+    from fapcodec.analysis.estimator import FrameEstimator
+    from fapcodec.analysis.state import AnalysisState
+    from fapcodec.render.renderer import Renderer
+    from fapcodec.video.colour import rgb_to_luma
+
+    layout = model.layout
+    start = params_with(layout, fap19=0.05, fap20=0.05)
+    seen = params_with(layout, fap19=0.05, fap20=0.05, fap49=0.1)
+    said = params_with(layout, fap19=0.9, fap20=0.7, fap21=0.2, fap49=0.1)
+    with Renderer(model, cif_scene.camera) as renderer:
+        picture = rgb_to_luma(renderer.render_colour(cif_scene.vertices(seen)))
+    lids = ("3.1", "3.2", "3.3", "3.4")
+    lid_columns = [layout.fap_index(f) for f in (19, 20, 21, 22)]
+
+    def estimate(names):
+        vertices = np.array([model.feature_points[n] for n in names])
+        pixels = cif_scene.camera.project(cif_scene.vertices(said)[vertices])
+        targets = LandmarkTargets(vertices, pixels, np.full(len(names), 0.5))
+        found, _ = FrameEstimator(cif_scene).estimate(picture, AnalysisState(start), targets)
+        return found.params[lid_columns]
+
+    others = ("3.7", "3.8", "3.11", "3.12", "9.3", "2.2", "2.3")
+    np.testing.assert_allclose(estimate(lids + others), said[lid_columns], atol=0.05)
+    np.testing.assert_allclose(estimate(others), seen[lid_columns], atol=0.05)
