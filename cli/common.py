@@ -16,15 +16,20 @@ from fapcodec.errors import FapcodecError
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 128 + 2  # SIGINT
+EXIT_BROKEN_PIPE = 128 + 13  # SIGPIPE: what a shell reports for a reader that stopped early
 
 
 class FapcodecGroup(click.Group):
     """Every user error ends as one line on stderr and exit code 2, never a traceback;
-    Ctrl-C as one line and 130."""
+    Ctrl-C as one line and 130; a reader that stops early (``| head``) silently and 141."""
 
     def invoke(self, ctx):
         try:
             return super().invoke(ctx)
+        except BrokenPipeError:
+            # what is left to print goes nowhere, also at the interpreter's exit
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            sys.exit(EXIT_BROKEN_PIPE)
         except FapcodecError as exc:
             command = self.commands.get(ctx.invoked_subcommand or "")
             click.echo(f"fapcodec: error: {exc.describe(flag_namer(command))}", err=True)

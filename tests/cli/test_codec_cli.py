@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from fractions import Fraction
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -340,3 +341,18 @@ def test_a_terminated_command_leaves_no_temporary_file(gl_checked, tmp_path, sig
         process.kill()
         process.wait()
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_reader_that_stops_early_ends_info_silently():
+    """``fapcodec info stream | head -1``: the reader gone, the rest goes nowhere, with
+    nothing on stderr and the shell's code for SIGPIPE (141), as any command line tool."""
+    import subprocess
+
+    stream = Path(__file__).resolve().parents[2] / "bitstreams" / "person-points.fapc"
+    process = subprocess.Popen(
+        [str(FAPCODEC), "info", str(stream)], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    process.stdout.close()  # the reader stops before the first line
+    error = process.stderr.read()
+    assert process.wait(timeout=60) == 141
+    assert error == b""
