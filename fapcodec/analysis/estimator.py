@@ -188,18 +188,17 @@ class FrameEstimator:
         lids = self._lid_targets(landmarks)
         # with the lids' landmarks, the pixels' rows do not move the lids (LID_FAPS)
         self._pixels_blind = self.lid_mask if lids is not None else None
-        every = self.all_mask
         for level in reversed(range(self.levels)):
             # the coarsest level finds the global motion first, as in the paper
             coarsest = level == self.levels - 1
             stages = [(self.global_mask, True)] if coarsest else []
-            stages.append((every, True))
+            stages.append((self.all_mask, True))
             if level == 0 and self.synthetic.layered:
                 # the two-layer rows carry a large change of the lips, but their first-order
                 # model errs by more than what is left once the estimate is close, and
                 # steps they set then make the fit worse (see docs/ANALYSIS.md); the level
                 # ends with steps from the plain rows, judged on all rows
-                stages.append((every, False))
+                stages.append((self.all_mask, False))
             steps = 0
             for active, two_layer_steps in stages:
                 vector, used, cost, shown = self._refine(

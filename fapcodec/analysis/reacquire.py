@@ -73,7 +73,7 @@ class Reacquirer:
 
     def placed_on(self, points: FacePoints) -> np.ndarray:
         """``reference`` with the translation and roll that put its eyes and mouth centre
-        on ``points`` (``first_frame.gauss_newton``), within their coded ranges."""
+        on ``points`` (``first_frame.gauss_newton``), within their limits (the pose's reach)."""
         unknowns = [*range(len(TRANSLATIONS)), self.roll]
         found_eyes = np.asarray(points.eyes)
         found_mouth = np.mean(points.mouth, axis=0)

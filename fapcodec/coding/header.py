@@ -271,7 +271,7 @@ def _coded_parameter(parameter: int, step_code: int, minor: int) -> CodedParamet
     coded = CodedParameter(parameter, index, order, reaching=minor >= REACH_MINOR_VERSION)
     _require(
         coded.step <= limit_micro(coded.spec, coded.reaching),
-        f"the step of {coded.spec.column} exceeds its range",
+        f"the step of {coded.spec.column} exceeds its limit",
     )
     return coded
 

@@ -116,7 +116,8 @@ class ClosedLoop:
         return np.where(self.linear, 2 * self.previous - self.before, self.previous)
 
     def nearest_indices(self, micro: np.ndarray) -> np.ndarray:
-        """Absolute quantiser indices nearest to ``micro`` (halves round up), within the range."""
+        """Absolute quantiser indices nearest to ``micro`` (halves round up), within the
+        parameters' limits (max_levels)."""
         rounded = np.floor_divide(
             2 * np.asarray(micro, dtype=np.int64) + self.steps, 2 * self.steps
         )

@@ -240,12 +240,16 @@ def _codes_light(coded: Sequence[CodedParameter]) -> bool:
 
 
 def _reaching_as_needed(header: StreamHeader, offsets: np.ndarray) -> StreamHeader:
-    """``header`` with its parameters limited by their reach (version 1.4) only where an
-    offset lies beyond a range, so that a stream within them stays readable by 1.3."""
+    """``header`` with its parameters limited by their reach (version 1.4) only where the
+    level of an offset of a parameter that reaches further than its range (the pose) lies
+    beyond that range, so that a stream within it stays readable by 1.3."""
     narrow = [replace(c, reaching=False) for c in header.coded]
     steps = np.array([c.step for c in narrow], dtype=np.int64)
-    levels = np.abs(np.floor_divide(np.abs(offsets) + steps // 2, steps))
-    beyond = bool(np.any(levels > np.array([c.max_level for c in narrow])))
+    # the quantiser's rounding (ClosedLoop.nearest_indices: halves up), unclipped
+    levels = np.abs(np.floor_divide(2 * np.asarray(offsets, np.int64) + steps, 2 * steps))
+    reaches = np.array([c.spec.reach > 1.0 for c in narrow], dtype=bool)
+    passes = levels > np.array([c.max_level for c in narrow], dtype=np.int64)
+    beyond = bool(np.any(passes[:, reaches]))
     return replace(header, coded=tuple(replace(c, reaching=beyond) for c in header.coded))
 
 

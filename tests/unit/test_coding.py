@@ -55,6 +55,7 @@ from fapcodec.coding.packets import (
     residual_symbols,
     write_delta_packet,
 )
+from fapcodec.coding.quantiser import step_micro
 from fapcodec.coding.statistics import stream_statistics
 from fapcodec.errors import BitstreamError, InputError
 from fapcodec.params import parameter_csv_text
@@ -335,6 +336,26 @@ def test_a_pose_beyond_its_range_travels_in_a_version_1_4_stream():
     assert clipped.micro[1, 1] == pytest.approx(3_000_000, abs=coded[1].step)
 
 
+def test_only_the_pose_passing_its_range_makes_a_stream_1_4():
+    """A lid closed fully (FAP 19 at its limit, whose level rounds one past it) and a roll
+    a half step short of its range's edge, on the quantiser's rounding (halves up), keep a
+    stream at its older version; a 1.4 step beyond the range is read only from 1.4 on."""
+    lid = CodedParameter(parameter_id("fap19"), 13)
+    roll = CodedParameter(parameter_id("fap50"), 30)
+    assert round(1_000_000 / lid.step) > lid.max_level
+    edge = 1_000_000 // roll.step  # the roll's max_level without the reach
+    half_past = -(edge * roll.step + roll.step // 2)  # rounds up, to -edge
+    micro = np.array([[0, 0], [1_000_000, half_past]])
+    within = read_stream(write_stream(header([lid, roll], 2), micro).data)
+    assert within.statistics.minor_version == 0
+    wide_step = CodedParameter(parameter_id("fap50"), 60)  # 2.1 ranges
+    assert 1_000_000 < step_micro(60) <= 3_000_000
+    data = write_stream(header([wide_step], 2), np.array([[0], [2_097_152]])).data
+    assert read_stream(data).statistics.minor_version == 4
+    with pytest.raises(BitstreamError, match="exceeds its limit"):
+        read_stream(data[:9] + b"\x03" + data[10:])
+
+
 def test_lit_moves_the_luma_by_the_gain_and_offset():
     from fapcodec.video.colour import lit, rgb_to_luma
 
@@ -512,7 +533,7 @@ def test_absurd_parameter_count_and_steps(stream_bytes):
         read_stream(with_head(stream_bytes, set_byte(count_at, 200)))
     with pytest.raises(BitstreamError, match="unknown parameter"):
         read_stream(with_head(stream_bytes, set_byte(count_at + 1, 99)))
-    with pytest.raises(BitstreamError, match="exceeds its range"):
+    with pytest.raises(BitstreamError, match="exceeds its limit"):
         read_stream(with_head(stream_bytes, set_byte(count_at + 2, 127)))
 
 

@@ -225,6 +225,16 @@ MALFORMED = {
 }
 
 
+def test_the_head_turns_within_its_reach_and_not_beyond(model, tmp_path):
+    """Head roll (FAP 50) up to three ranges, 90000 AU (0.9 rad), as in a CSV; beyond it
+    an error naming the line and the limit."""
+    roll = mask_line(50)
+    values = parameters_from_text(model, tmp_path, f"2.1 a 25 1\n{roll}\n0 -90000\n")
+    assert values[0, model.layout.fap_index(50)] == -3.0
+    with pytest.raises(InputError, match=r"script\.fap:3: .*limit -90000\.\.90000"):
+        parameters_from_text(model, tmp_path, f"2.1 a 25 1\n{roll}\n0 90001\n")
+
+
 @pytest.mark.parametrize("case", sorted(MALFORMED))
 def test_malformed_file_names_the_line(model, tmp_path, case):
     text, where = MALFORMED[case]
