@@ -242,12 +242,12 @@ class FrameEstimator:
         vector = vector.copy()
         columns = self.state_layout.params(self.lid_mask)
         anchor = self.anchor[self.lid_mask]
+        # the rows are in the targets' spreads; the anchor is in luma-noise units
+        weight = (1.0 / self.settings.luma_noise) ** 2
         for _ in range(LID_STEPS):
             params = self.state_layout.unpack(vector).params
             vertices, jacobian = vertex_jacobian(self.scene, params, columns, compact=True)
             A, b = landmark_rows(lids, vertices, jacobian, self.scene.camera, 1.0)
-            # the rows are in the targets' spreads; the anchor is in luma-noise units
-            weight = (1.0 / self.settings.luma_noise) ** 2
             normal = A.T @ A + weight * np.diag(anchor)
             right = A.T @ b - weight * anchor * vector[self.lid_mask]
             update = np.linalg.solve(normal + 1e-9 * np.eye(len(normal)), right)
@@ -373,9 +373,8 @@ class FrameEstimator:
             )
             A = np.hstack([A, np.zeros((len(A), int(active_light.sum())))])
             if self._pixels_blind is not None:
-                pixels_a = system.A.copy()
-                pixels_a[:, np.flatnonzero(self._pixels_blind[active])] = 0.0
-                system = dataclasses.replace(system, A=pixels_a)
+                # in place: the system was built for this step alone
+                system.A[:, self._pixels_blind[active]] = 0.0
             system = dataclasses.replace(
                 system,
                 A=np.vstack([A, system.A]),
