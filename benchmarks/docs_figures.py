@@ -418,6 +418,9 @@ def _clip_cell(name: str, r: dict) -> str:
         notes.append(f"{r['held_frames']} held")
     if r["reacquired_frames"]:
         notes.append(f"found again in {r['reacquired_frames']}")
+    if r.get("mouth_pictures"):
+        pictures = r["mouth_pictures"]
+        notes.append(f"{pictures} mouth picture{'' if pictures == 1 else 's'}")
     return name + (f" ({', '.join(notes)})" if notes else "")
 
 

@@ -166,6 +166,8 @@ def measure_clip(clip: Path, stream_path: Path, sheet: Path) -> dict:
         "frames": len(lumas),
         "payload_kbit_per_s": stats["payload_kbit_per_s"],
         "total_kbit_per_s": stats["total_kbit_per_s"],
+        # the pictures of the open mouth the stream sends (MOUT), counted in the total
+        "mouth_pictures": len(stats["mouths"]),
         "face_box": list(box) if box is not None else None,
         "changed_pixel_share": figures["changed_pixel_share"],
         FAPCODEC_ROW: {**videos[FAPCODEC_ROW], "silhouette_psnr_db": finite(mean_psnr(silhouette))},

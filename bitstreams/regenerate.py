@@ -18,6 +18,9 @@ picture's sensitivity by rendering, so this needs GL.
 - ``turning``: version 1.4: 12 frames of the model's head at 176x144 rolling to 0.6 rad,
   turning to -0.45 rad and coming 350 mm closer, beyond the ranges (0.3 rad, 200 mm): the
   head's pose within its reach.
+- ``person-mouth``: version 1.5: ``person`` (``--shape proportions``) for 10 frames whose
+  jaw opens wide, stays open and closes again, with the ``MOUT`` chunk of the open mouth the encoder
+  sends where the opening stops growing.
 - ``talking-lit``: version 1.2: ``talking`` with a light that fades and comes back (the
   gain down to 0.85, the offset up to 3 levels); its CSV has the light's two columns.
 """
@@ -44,6 +47,7 @@ from fapcodec.video import ArrayVideo
 HERE = Path(__file__).resolve().parent
 FPS = Fraction(25, 2)
 DAMAGED_BIT = 3  # of the middle byte of the packet data
+OPENING_JAW = (0.0, 0.2, 0.5, 0.7, 0.7, 0.6, 0.6, 0.6, 0.3, 0.0)  # person-mouth's FAP 3
 
 
 def main() -> None:
@@ -56,6 +60,7 @@ def main() -> None:
         "talking": encode_parameter_sequence(model, talking_30, FPS, (176, 144), every_second),
         "person": person(model, "proportions"),
         "person-points": person(model, "features"),
+        "person-mouth": person(model, "proportions", opening_mouth(layout)),
         "turning": encode_parameter_sequence(model, turning(layout, 12), FPS, (176, 144)),
         "talking-lit": encode_parameter_sequence(
             model, talking_30, FPS, (176, 144), every_second, light=fading_light(30)
@@ -81,15 +86,27 @@ def main() -> None:
     print(f"wrote {len(files)} files to {HERE}")
 
 
-def person(model, shape: str):
-    """The talking head coded through the real-video path (fit, ``shape``, intra picture,
-    photo), uncapped: the stream exercises the format, not the rate policy."""
+def person(model, shape: str, values: np.ndarray | None = None):
+    """The talking head (6 frames, or ``values``) coded through the real-video path (fit,
+    ``shape``, intra picture, photo), uncapped: the stream exercises the format, not the
+    rate policy. Only ``values`` send pictures of the open mouth (the streams of version
+    1.1 and 1.3 stay as they were)."""
     scene = Scene(model, Camera.for_size(352, 288))
+    sequence = talking(model.layout, 6, 12.5) if values is None else values
     with Renderer(model, scene.camera) as renderer:
-        frames = [renderer.render_colour(scene.vertices(v)) for v in talking(model.layout, 6, 12.5)]
+        frames = [renderer.render_colour(scene.vertices(v)) for v in sequence]
     video = ArrayVideo.of(frames, FPS, "talking head")
-    options = EncodeOptions(texture="video", max_payload_kbit_per_s=0, shape=shape)
+    options = EncodeOptions(
+        texture="video", max_payload_kbit_per_s=0, shape=shape, mouth_picture=values is not None
+    )
     return encode_video(model, video, options)
+
+
+def opening_mouth(layout) -> np.ndarray:
+    """10 frames of the neutral head whose jaw (FAP 3) opens to 0.7, stays open and closes."""
+    values = layout.zeros(len(OPENING_JAW))
+    values[:, layout.fap_index(3)] = OPENING_JAW
+    return values
 
 
 def turning(layout, frames: int) -> np.ndarray:

@@ -168,6 +168,13 @@ def echo_damage(stream) -> None:
             "held the last good values",
             err=True,
         )
+    damaged = stream.mouths_damaged
+    if damaged:
+        click.echo(
+            f"fapcodec: warning: {damaged} picture{'' if damaged == 1 else 's'} of the open "
+            "mouth damaged (CRC-32 mismatch); the mouth shows the picture before",
+            err=True,
+        )
 
 
 def _frame_range(first: int, last: int) -> str:

@@ -45,7 +45,7 @@ from .verbose import echo_analysis_statistics, tracking_note
 
 # what only the analysis of a video uses: refused for a parameter file, not ignored
 VIDEO_ONLY_OPTIONS = ("faps_path", "input_size", "texture", "init_points", "intra_crf", "face")
-VIDEO_ONLY_OPTIONS += ("face_points", "shape", "preset")
+VIDEO_ONLY_OPTIONS += ("face_points", "shape", "preset", "mouth_picture")
 
 
 @click.command()
@@ -136,6 +136,14 @@ VIDEO_ONLY_OPTIONS += ("face_points", "shape", "preset")
     "parameters) and its feature points moved onto the first frame's face-mesh landmarks, "
     "or the proportions alone.",
 )
+@click.option(
+    "--mouth-picture/--no-mouth-picture",
+    default=True,
+    show_default=True,
+    help="In a real video, send the mouth once as a small AV1 picture the first time it "
+    "opens wide, so that the decoded mouth shows the person's teeth and cavity (stream "
+    "version 1.5).",
+)
 @preset_option(
     "The analysis' speed against its accuracy, as x264's presets: precise is the "
     "paper's analysis, fast the fewest steps; decoding does not depend on it."
@@ -161,6 +169,7 @@ def encode(
     face_points,
     face,
     shape,
+    mouth_picture,
     preset,
     model_path,
     quiet,
@@ -200,6 +209,7 @@ def encode(
         face_points=face_points,
         shape=shape,
         preset=preset,
+        mouth_picture=mouth_picture,
     )
     with contextlib.ExitStack() as outputs:
         # claimed before the slow analysis, so a bad output path fails at once

@@ -166,6 +166,7 @@ def summary_lines(path: Path | str, stats: dict) -> list[str]:
         ),
         ("header", f"{stats['header_bytes']} bytes"),
         *([("intra", _intra_text(stats["intra"]))] if stats.get("intra") else []),
+        *([("mouth", _mouth_text(stats))] if stats["mouths"] or stats["mouths_damaged"] else []),
         ("light", _light_text(stats["light"])),
     ]
     lines.append(("preset", _preset_text(stats)))
@@ -319,6 +320,21 @@ def _intra_text(intra: dict) -> str:
     moves = [np.hypot(*move) for move in intra.get("shape_points", {}).values()]
     if moves:
         text += f"; {len(moves)} feature points moved (up to {max(moves):.1f} mm)"
+    return text
+
+
+def _mouth_text(stats: dict) -> str:
+    """The pictures of the open mouth: how many, from which frames, their bytes."""
+    mouths = stats["mouths"]
+    text = (
+        f"{len(mouths)} AV1 picture{'' if len(mouths) == 1 else 's'} of the open mouth, "
+        + ", ".join(
+            f"from frame {m['frame']} ({m['box'][2]}x{m['box'][3]}, {m['picture_bytes']} bytes)"
+            for m in mouths
+        )
+    )
+    if stats["mouths_damaged"]:
+        text += f"; {stats['mouths_damaged']} damaged (concealed: the picture before shows)"
     return text
 
 

@@ -37,6 +37,7 @@ def track(
     progress: Callable[[int], None] | None = None,
     reacquirer: Reacquirer | None = None,
     observer: LandmarkObserver | None = None,
+    after_frame: Callable[[int, np.ndarray], None] | None = None,
 ) -> tuple[np.ndarray, list[FrameReport]]:
     """Estimate every frame from the previous estimate; the first from ``initial``, under
     frame 0's light. With an ``observer`` every frame's landmarks join its estimate
@@ -56,12 +57,15 @@ def track(
     After ``MAX_HELD`` held frames in a row the estimate is taken again and the residuals
     start anew: the picture has changed for good (the head moved on behind the hand, a
     new shot), and holding on would never catch up.
+
+    ``after_frame(k, params)``, if given, hears each frame's parameters as tracked (``k``
+    counts the frames given, from 0) before the next frame is estimated.
     """
     values, reports = [], []
     state = AnalysisState(np.asarray(initial, dtype=float), np.array(FRAME_0_LIGHT))
     recent: list[float] = []
     held = 0
-    for frame in frames:
+    for k, frame in enumerate(frames):
         landmarks = observer(frame) if observer else None
         estimate, report = estimator.estimate(frame, state, landmarks)
         restart = reacquirer.restart(frame, estimate.params) if reacquirer else None
@@ -99,6 +103,8 @@ def track(
             recent = [*recent, report.residual][-DIVERGENCE_HISTORY:]
         values.append(state.params)
         reports.append(report)
+        if after_frame:
+            after_frame(k, state.params)
         if progress:
             progress(1)
     return np.array(values), reports

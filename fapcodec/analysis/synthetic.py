@@ -92,6 +92,18 @@ class SyntheticFrames:
         self._start: tuple[np.ndarray, np.ndarray] | None = None
         self._corrections: dict[int, np.ndarray] = {}
 
+    def show_mouth(self, atlas: np.ndarray) -> None:
+        """From now on the renderers that show the person show the mouth's interior as
+        ``atlas`` (``InteriorTexture.atlas``) has it, as the decoder does from the frame
+        whose stream sends the picture that painted it."""
+        for renderer in self.renderers:
+            if renderer.shows_photo:
+                renderer.show_mouth(atlas)
+        # what was drawn before shows the interior without it
+        self._rendered.clear()
+        self._corrections = {}
+        self._layers_drawn_at = None
+
     def level(
         self, level: int, params: np.ndarray, vertices: np.ndarray
     ) -> tuple[RenderedFrame, np.ndarray]:

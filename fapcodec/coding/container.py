@@ -19,12 +19,12 @@ from fapcodec.errors import BitstreamError
 SIGNATURE = b"\x89FAP\r\n\x1a\n"
 # minor 1 adds the INTR chunk (real video), minor 2 the light's parameters (71, 72), minor 3
 # the shape's moved feature points (INTR), minor 4 the head's pose beyond its range (its
-# reach, fapcodec.params); a stream is written with the lowest minor version that holds
-# what it carries
-MAJOR_VERSION, MINOR_VERSION = 1, 4
+# reach, fapcodec.params), minor 5 the picture of the open mouth (MOUT); a stream is
+# written with the lowest minor version that holds what it carries
+MAJOR_VERSION, MINOR_VERSION = 1, 5
 LIGHT_MINOR_VERSION, INTRA_MINOR_VERSION, SHAPE_POINTS_MINOR_VERSION = 2, 1, 3
-REACH_MINOR_VERSION = 4
-HEAD, INTRA, SHAPE_POINTS, PACKETS = b"HEAD", b"INTR", b"SHAP", b"PKTS"
+REACH_MINOR_VERSION, MOUTH_MINOR_VERSION = 4, 5
+HEAD, INTRA, SHAPE_POINTS, MOUTH, PACKETS = b"HEAD", b"INTR", b"SHAP", b"MOUT", b"PKTS"
 CHUNK_OVERHEAD = 12  # u32 length, 4-byte type, u32 CRC-32
 
 
@@ -45,9 +45,10 @@ def container_bytes(
     packets: bytes,
     ancillary: tuple[tuple[bytes, bytes], ...] = (),
     shape_points: bytes | None = None,
+    mouths: tuple[bytes, ...] = (),
 ) -> bytes:
     """A whole stream: signature, version, then the HEAD, INTR and SHAP (if any), the
-    ``ancillary`` chunks ((type, data) each) and PKTS chunks."""
+    ``mouths`` (MOUT chunks), the ``ancillary`` chunks ((type, data) each) and PKTS."""
     return b"".join(
         [
             SIGNATURE,
@@ -55,6 +56,7 @@ def container_bytes(
             chunk(HEAD, head),
             b"" if intra is None else chunk(INTRA, intra),
             b"" if shape_points is None else chunk(SHAPE_POINTS, shape_points),
+            *(chunk(MOUTH, mouth) for mouth in mouths),
             *(chunk(chunk_type, data) for chunk_type, data in ancillary),
             chunk(PACKETS, packets),
         ]
@@ -65,8 +67,9 @@ def container_bytes(
 class Container:
     """The checked chunks of a stream: HEAD with a good CRC, the INTR and SHAP data if the
     version has them, PKTS (damage inside is found per segment), the ``encr`` chunks as
-    found (data, CRC matches: an ancillary chunk's damage is its reader's to judge), and
-    the other ancillary chunks skipped."""
+    found (data, CRC matches: an ancillary chunk's damage is its reader's to judge), the
+    MOUT chunks (data, CRC matches: a damaged one is concealed, not refused), and the
+    other ancillary chunks skipped."""
 
     minor: int
     head: bytes
@@ -75,6 +78,7 @@ class Container:
     skipped: tuple[str, ...]
     presets: tuple[tuple[bytes, bool], ...] = ()
     shape_points: bytes | None = None
+    mouths: tuple[tuple[bytes, bool], ...] = ()
 
 
 def read_container(data: bytes) -> Container:
@@ -90,7 +94,7 @@ def read_container(data: bytes) -> Container:
             f"{MAJOR_VERSION}.x)"
         )
     head = packets = intra = shape_points = None
-    skipped, presets = [], []
+    skipped, presets, mouths = [], [], []
     for chunk_type, chunk_data, crc_ok in _chunks(data, len(SIGNATURE) + 2):
         name = chunk_type.decode("ascii")
         if head is None and chunk_type != HEAD:
@@ -117,6 +121,10 @@ def read_container(data: bytes) -> Container:
             if not crc_ok:
                 raise BitstreamError("the shape's feature points are damaged (CRC-32 mismatch)")
             shape_points = chunk_data
+        elif chunk_type == MOUTH and minor >= MOUTH_MINOR_VERSION:
+            if intra is None:
+                raise BitstreamError("a 'MOUT' chunk must follow the 'INTR' chunk")
+            mouths.append((chunk_data, crc_ok))
         elif chunk_type[:1].isupper():
             raise BitstreamError(
                 f"unsupported critical chunk '{name}' (stream version {major}.{minor})"
@@ -125,7 +133,16 @@ def read_container(data: bytes) -> Container:
             skipped.append(name)
     if packets is None:
         raise BitstreamError("the stream is truncated: no packet data")
-    return Container(minor, head, intra, packets, tuple(skipped), tuple(presets), shape_points)
+    return Container(
+        minor,
+        head,
+        intra,
+        packets,
+        tuple(skipped),
+        tuple(presets),
+        shape_points,
+        tuple(mouths),
+    )
 
 
 def _chunks(data: bytes, offset: int) -> Iterator[tuple[bytes, bytes, bool]]:

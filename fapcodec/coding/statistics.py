@@ -92,6 +92,18 @@ def stream_statistics(stream: EncodedStream | DecodedStream) -> dict:
             # the moved feature points (SHAP): name -> [dx, dy] in mm
             "shape_points": {name: [dx, dy] for name, dx, dy in stream.intra.shape_points()},
         },
+        # the pictures of the open mouth (MOUT): the frame each shows from, its box in the
+        # frame (x, y, width, height) and its bytes; and how many were damaged (concealed)
+        "mouths": [
+            {
+                "frame": m.frame,
+                "box": [m.x, m.y, m.width, m.height],
+                "picture_bytes": len(m.picture),
+                "mapping_parameters": len(m.mapping),
+            }
+            for m in stream.mouths
+        ],
+        "mouths_damaged": stream.mouths_damaged,
         # the gain and offset (grey levels) the frames are shown under, least and most
         "light": _light_ranges(stream) if stream.codes_light else None,
     }

@@ -9,6 +9,7 @@ reported in ``DecodedStream.damage`` (``segments``).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -19,6 +20,7 @@ import numpy as np
 from fapcodec.coding.accounting import PacketRecord, StreamStatistics, tally
 from fapcodec.coding.container import (
     LIGHT_MINOR_VERSION,
+    MOUTH_MINOR_VERSION,
     REACH_MINOR_VERSION,
     container_bytes,
     read_container,
@@ -32,6 +34,7 @@ from fapcodec.coding.intra import (
     pack_shape_points,
     unpack_intra,
 )
+from fapcodec.coding.mouth import MouthPicture, pack_mouth, unpack_mouth
 from fapcodec.coding.packets import ALPHABET_SIZE, symbol_counts
 from fapcodec.coding.preset_chunk import (
     ABSENT,
@@ -75,6 +78,10 @@ class Reconstruction:
     # what the reader found of that chunk (fapcodec.coding.preset_chunk)
     preset: str | None = None
     preset_chunk: str = ABSENT
+    # the pictures of the open mouth (MOUT chunks), by frame, but for damaged ones, which
+    # a decoder conceals by showing the picture before (their count)
+    mouths: tuple[MouthPicture, ...] = ()
+    mouths_damaged: int = 0
 
     def values(self, layout: ParameterLayout) -> np.ndarray:
         """(frames, parameters) in ``layout``'s columns; parameters not coded are 0, or
@@ -128,15 +135,21 @@ def write_stream(
     micro: np.ndarray,
     intra: IntraPicture | None = None,
     preset: str | None = None,
+    mouths: Sequence[MouthPicture] = (),
 ) -> EncodedStream:
     """Code ``micro`` ((frames, coded) absolute values in micro-units, header.coded order),
     with the intra picture of a real video if given (the packets then code the offsets
-    from its mapping) and the name of the analysis preset that made it if given (an
-    ``encr`` chunk)."""
+    from its mapping), the name of the analysis preset that made it if given (an
+    ``encr`` chunk) and the pictures of the open mouth (``MOUT`` chunks, only with an
+    intra picture, frames increasing)."""
     micro = np.asarray(micro, dtype=np.int64)
     check_header(header)
     if micro.shape != (header.frame_count, len(header.coded)):
         raise ValueError(f"values of shape {micro.shape} do not match the header")
+    mouths = tuple(mouths)
+    frames = [0, *(m.frame for m in mouths), header.frame_count]
+    if mouths and (intra is None or np.any(np.diff(frames) <= 0)):
+        raise ValueError("mouth pictures need an intra picture and increasing frames after 0")
     offsets = mapping_offsets(micro, [c.parameter for c in header.coded], intra)
     header = _reaching_as_needed(header, offsets)
     indices, residuals = quantise(header, offsets)
@@ -147,7 +160,7 @@ def write_stream(
         write_segment(header, code, indices, residuals, frames, records)
         for frames in header.segments()
     ]
-    minor = _minor_version(header, intra)
+    minor = _minor_version(header, intra, bool(mouths))
     packets = b"".join(segments)
     data = container_bytes(
         minor,
@@ -156,6 +169,7 @@ def write_stream(
         packets,
         () if preset is None else ((PRESET_CHUNK, pack_preset(preset)),),
         None if intra is None else pack_shape_points(intra),
+        tuple(pack_mouth(mouth) for mouth in mouths),
     )
     micro, statistics = _values_and_statistics(
         header, code, indices, records, len(data), len(packets), minor
@@ -167,6 +181,7 @@ def write_stream(
         intra,
         preset,
         ABSENT if preset is None else PRESENT,
+        mouths,
         data=data,
     )
 
@@ -206,7 +221,27 @@ def read_stream(data: bytes) -> DecodedStream:
         container.skipped,
     )
     preset, found = read_preset(container.presets)
-    return DecodedStream(header, micro, statistics, intra, preset, found, damage=damage)
+    mouths = _mouth_pictures(header, container.mouths)
+    damaged = sum(not crc_ok for _, crc_ok in container.mouths)
+    return DecodedStream(
+        header, micro, statistics, intra, preset, found, mouths, damaged, damage=damage
+    )
+
+
+def _mouth_pictures(
+    header: StreamHeader, chunks: Sequence[tuple[bytes, bool]]
+) -> tuple[MouthPicture, ...]:
+    """The intact MOUT chunks ((data, CRC matches) each), checked; their frames must
+    increase."""
+    camera = header.camera
+    mouths = tuple(
+        unpack_mouth(data, header.frame_count, camera.width, camera.height)
+        for data, crc_ok in chunks
+        if crc_ok
+    )
+    if any(b.frame <= a.frame for a, b in itertools.pairwise(mouths)):
+        raise BitstreamError("the mouth pictures' frames do not increase")
+    return mouths
 
 
 def _values_and_statistics(
@@ -253,8 +288,10 @@ def _reaching_as_needed(header: StreamHeader, offsets: np.ndarray) -> StreamHead
     return replace(header, coded=tuple(replace(c, reaching=beyond) for c in header.coded))
 
 
-def _minor_version(header: StreamHeader, intra: IntraPicture | None) -> int:
+def _minor_version(header: StreamHeader, intra: IntraPicture | None, mouths: bool) -> int:
     lowest = 0 if intra is None else intra.minor_version
+    if mouths:
+        lowest = max(lowest, MOUTH_MINOR_VERSION)
     if any(c.reaching for c in header.coded):
         lowest = max(lowest, REACH_MINOR_VERSION)
     return max(lowest, LIGHT_MINOR_VERSION) if _codes_light(header.coded) else lowest

@@ -7,7 +7,7 @@ depends on the GL implementation and is not.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +18,7 @@ from fapcodec.errors import BitstreamError
 from fapcodec.model import HeadModel
 from fapcodec.model.shape import Shape
 from fapcodec.pipeline.sequence import render_sequence
-from fapcodec.render.appearance import Photo, photographed_scene
+from fapcodec.render.appearance import InteriorTexture, Photo, photographed_scene
 from fapcodec.render.renderer import Renderer
 from fapcodec.scene import Scene
 from fapcodec.video.colour import lit
@@ -46,20 +46,34 @@ def check_model(header: StreamHeader, model: HeadModel) -> None:
         )
 
 
-@dataclass(frozen=True)
+@dataclass
 class DecodedScene:
     """What the decoder renders: the scene and, for a real video, the person's photo and
-    the backdrop (both from the stream's intra picture)."""
+    the backdrop (both from the stream's intra picture) and the pictures of the open
+    mouth by the first frame that shows each (MOUT chunks)."""
 
     scene: Scene
     photo: Photo | None = None
     backdrop: np.ndarray | None = None
+    # frame -> (the decoded picture, its top left pixel, its mapping parameters)
+    mouths: dict[int, tuple[np.ndarray, tuple[int, int], np.ndarray]] = field(default_factory=dict)
+    interior: InteriorTexture | None = None  # what the mouths painted by the last frame
 
     def renderer(self) -> Renderer:
         """A renderer of this scene; the caller releases it."""
         return Renderer(
             self.scene.model, self.scene.camera, photo=self.photo, backdrop=self.backdrop
         )
+
+    def before_frame(self, renderer: Renderer, frame: int) -> None:
+        """Prepare ``renderer`` (of this scene) to render ``frame``: from a mouth
+        picture's frame on, the interior shows what the pictures so far painted."""
+        if frame in self.mouths:
+            if frame == min(self.mouths) or self.interior is None:
+                # a sequence renders from its first frame: paint from a clean interior
+                self.interior = InteriorTexture(self.scene, self.photo)
+            self.interior.paint(*self.mouths[frame], renderer)
+            renderer.show_mouth(self.interior.atlas)
 
 
 def decoded_scene(stream: DecodedStream, model: HeadModel) -> DecodedScene:
@@ -72,7 +86,15 @@ def decoded_scene(stream: DecodedStream, model: HeadModel) -> DecodedScene:
     picture = decode_picture(intra.picture, camera.width, camera.height)
     mapping = intra.mapping_values(model.layout)
     scene, photo = photographed_scene(model, camera, decoded_shape(intra), mapping, picture)
-    return DecodedScene(scene, photo, picture)
+    mouths = {
+        mouth.frame: (
+            decode_picture(mouth.picture, mouth.width, mouth.height, "mouth picture"),
+            mouth.origin,
+            mouth.mapping_values(model.layout),
+        )
+        for mouth in stream.mouths
+    }
+    return DecodedScene(scene, photo, picture, mouths)
 
 
 def render_decoded(
@@ -86,7 +108,14 @@ def render_decoded(
     values = stream.values(model.layout)
     with shown.renderer() as renderer:
         render_sequence(
-            shown.scene, values, output, stream.header.fps, progress, renderer, stream.light()
+            shown.scene,
+            values,
+            output,
+            stream.header.fps,
+            progress,
+            renderer,
+            stream.light(),
+            shown.before_frame,
         )
 
 
@@ -100,7 +129,9 @@ def decoded_pictures(stream: DecodedStream, model: HeadModel) -> Iterator[Decode
     """Every decoded frame as shown, with the facial area it covers (for quality figures)."""
     shown = decoded_scene(stream, model)
     with shown.renderer() as renderer:
-        for row, light in zip(stream.values(model.layout), stream.light(), strict=True):
+        rows = zip(stream.values(model.layout), stream.light(), strict=True)
+        for k, (row, light) in enumerate(rows):
+            shown.before_frame(renderer, k)
             frame = renderer.render(shown.scene.vertices(row))
             yield DecodedPicture(rgb=lit(frame.colour_uint8(), *light), face=frame.silhouette)
 

@@ -10,8 +10,9 @@ the sensitivity render, so encoding needs GL.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -39,6 +40,7 @@ from fapcodec.coding.allocation import allocate, target_mse
 from fapcodec.coding.header import MAX_REFRESH_INTERVAL, check_header
 from fapcodec.coding.integrity import DEFAULT_CHECK_BITS
 from fapcodec.coding.intra import IntraPicture, mapping_offsets
+from fapcodec.coding.mouth import MouthPicture
 from fapcodec.coding.quantiser import layout_columns, parameter_id
 from fapcodec.coding.statistics import stream_statistics
 from fapcodec.errors import InputError
@@ -46,6 +48,7 @@ from fapcodec.landmarks import FaceLandmarker
 from fapcodec.model import HeadModel
 from fapcodec.model.shape import Shape
 from fapcodec.pipeline.decoder import decoded_shape
+from fapcodec.pipeline.mouth import MouthWatch
 from fapcodec.pipeline.sensitivity import image_sensitivity
 from fapcodec.quality import psnr
 from fapcodec.render.appearance import Photo, photographed_scene
@@ -215,9 +218,11 @@ def analyse(
     frames_luma: Iterable[np.ndarray],
     progress: Callable[[int], None] | None = None,
     settings: AnalysisSettings | None = None,
+    mouth: MouthWatch | None = None,
 ) -> tuple[np.ndarray, list[FrameReport]]:
     """The unquantised parameter estimates of every frame and how the analysis of each
-    frame went (``settings``: default those of ``start``).
+    frame went (``settings``: default those of ``start``); with a ``mouth`` watch (a real
+    video), the picture of the open mouth is taken on the way and shown from then on.
 
     In a real video frame 0 is the intra picture itself, mapped onto the model at
     ``start.initial``: it is not estimated (the estimate could only move away from the
@@ -241,7 +246,10 @@ def analyse(
     else:
         locate = detect_face_points
     reacquirer = Reacquirer(start.scene, start.initial, locate)
-    values, reports = track(tracker, frames, start.initial, progress, reacquirer, observer)
+    after_frame = None if mouth is None else mouth.watching(tracker)
+    values, reports = track(
+        tracker, frames, start.initial, progress, reacquirer, observer, after_frame
+    )
     values = np.vstack([start.initial[None], values.reshape(-1, len(start.initial))])
     return values, [FrameReport(estimated=False), *reports]
 
@@ -261,11 +269,12 @@ def encode_parameters(
     intra: IntraPicture | None = None,
     light: np.ndarray | None = None,
     preset: str | None = None,
+    mouths: Sequence[MouthPicture] = (),
 ) -> EncodedStream:
     """Quantise and code ``values`` ((frames, parameters) in the scene's layout), with the
-    intra picture of a real video and the light of every frame (:func:`light_of`) if given;
-    the allocation codes the light only where it pays. ``preset``: the analysis preset the
-    stream names (None: it names none).
+    intra picture of a real video, the light of every frame (:func:`light_of`) and the
+    pictures of the open mouth if given; the allocation codes the light only where it
+    pays. ``preset``: the analysis preset the stream names (None: it names none).
 
     ``sensitivity`` (per parameter, see ``image_sensitivity``) is measured by rendering
     unless given. The result holds the stream and the exact values a decoder will get.
@@ -295,7 +304,7 @@ def encode_parameters(
         coded = allocate(offsets, layout, sensitivity, mse, header.refresh_interval)
         columns = layout_columns(coded, layout)
         stream = write_stream(
-            dataclasses.replace(header, coded=coded), micro[:, columns], intra, preset
+            dataclasses.replace(header, coded=coded), micro[:, columns], intra, preset, mouths
         )
         cap = settings.max_payload_kbit_per_s
         if cap is None or quality <= MIN_QUALITY_DB or payload_kbit_per_s(stream) <= cap:
@@ -370,6 +379,8 @@ class EncodeOptions:
     face_points: str = "haar"  # or "mesh" (start_analysis)
     shape: str = "features"  # or "proportions" (start_analysis)
     preset: str = DEFAULT_PRESET  # the analysis' (fapcodec.analysis.presets)
+    # a real video sends pictures of the open mouth (fapcodec.pipeline.mouth)
+    mouth_picture: bool = True
 
     def encoder_settings(self, real_video: bool) -> EncoderSettings:
         cap = self.max_payload_kbit_per_s
@@ -432,7 +443,11 @@ def encode_video(
     )
     settings = options.encoder_settings(real_video=start.photo is not None)
     analysis = preset_settings(start.settings, options.preset)
-    values, reports = analyse(start, video.frames_luma(), progress, analysis)
+    watch = None
+    if start.photo is not None and options.mouth_picture:
+        watch = MouthWatch(start.scene, start.photo, video, options.intra_crf)
+    with watch or contextlib.nullcontext():
+        values, reports = analyse(start, video.frames_luma(), progress, analysis, watch)
     stream = encode_parameters(
         start.scene,
         values,
@@ -441,6 +456,7 @@ def encode_video(
         intra=start.intra,
         light=light_of(reports),
         preset=options.preset,
+        mouths=() if watch is None else watch.pictures,
     )
     return EncodedVideo(
         stream, values, reports, start.scene, video.fps, settings, start.faces, start.face

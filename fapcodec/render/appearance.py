@@ -33,6 +33,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from fapcodec.camera import Camera
@@ -49,6 +50,10 @@ INTERIOR_OBJECTS = ("teeth_upper", "teeth_lower", "mouth_cavity")
 # scales with any face, and short of the eyes on any face (a mouth is narrower than its
 # distance to the eyes)
 INTERIOR_REFERENCE_MOUTH_WIDTHS = 1.0
+# a point of the interior is the one a render shows at its pixel when their depths agree
+# this closely: far less than the teeth's depth behind each other or the cavity's behind
+# the teeth, more than a depth's change across a pixel on a surface seen at a slant
+SAME_POINT_MM = 2.0
 
 
 @dataclass(frozen=True)
@@ -77,22 +82,168 @@ def photo_from_frame(scene: Scene, params: np.ndarray, image: np.ndarray) -> Pho
     with Renderer(scene.model, camera) as renderer:
         frame = renderer.render(vertices)
     model = scene.model
-    # the interior's objects share no vertex with the others (the analysis hides the outer
-    # surface by its vertices and checks as much), so every corner of a triangle agrees
-    is_interior = np.isin(model.object_names, INTERIOR_OBJECTS)
-    triangle_interior = np.where(is_interior, np.arange(len(is_interior)) + 1, 0)
-    triangle_interior = triangle_interior[model.rendered_object].astype(np.uint8)
-    vertex_interior = np.zeros(len(vertices), np.uint8)
-    vertex_interior[model.basis.triangles.reshape(-1)] = np.repeat(triangle_interior, 3)
-    shown = np.maximum(frame.triangle, 0)
+    triangle_interior, vertex_interior = _interior_objects(model)
     return Photo(
         image=np.ascontiguousarray(image, dtype=np.uint8),
         vertex_uv=uv.astype(np.float32),
         vertex_camera=np.asarray(vertices, np.float64),
         vertex_interior=vertex_interior,
-        seen_interior=np.where(frame.triangle >= 0, triangle_interior[shown], 0).astype(np.uint8),
+        seen_interior=_seen_interior(frame.triangle, triangle_interior),
         interior_gain=_interior_gain(frame, model, image),
     )
+
+
+def _interior_objects(model: HeadModel) -> tuple[np.ndarray, np.ndarray]:
+    """Per rendered triangle and per rendered vertex (uint8): 1 + the index of its object
+    in INTERIOR_OBJECTS, else 0."""
+    # the interior's objects share no vertex with the others (the analysis hides the outer
+    # surface by its vertices and checks as much), so every corner of a triangle agrees
+    number = {name: k + 1 for k, name in enumerate(INTERIOR_OBJECTS)}
+    triangle_interior = np.array([number.get(name, 0) for name in model.object_names], np.uint8)
+    triangle_interior = triangle_interior[model.rendered_object]
+    vertex_interior = np.zeros(len(model.neutral_vertices), np.uint8)
+    vertex_interior[model.basis.triangles.reshape(-1)] = np.repeat(triangle_interior, 3)
+    return triangle_interior, vertex_interior
+
+
+def _seen_interior(triangle: np.ndarray, triangle_interior: np.ndarray) -> np.ndarray:
+    """Per pixel of a render's triangle map: the interior object it shows (as
+    _interior_objects), 0 elsewhere."""
+    shown = triangle_interior[np.maximum(triangle, 0)]
+    return np.where(triangle >= 0, shown, 0).astype(np.uint8)
+
+
+class InteriorTexture:
+    """The mouth's interior as pictures of the open mouth showed it, built up picture by
+    picture: what the teeth and cavity look like where frame 0 showed the lips over them.
+
+    One layer per interior object (INTERIOR_OBJECTS), each in frame 0's picture space: a
+    pixel of layer ``o`` stands for the point of object ``o`` that projects there at the
+    photo's mapping with every other object hidden (its texture coordinate is the
+    photo's). ``paint`` gives that point the colour a picture shows at its projection
+    where the model at the picture's mapping shows that very point (the same object, at
+    its depth); a later picture paints over what an earlier one showed. A point of the
+    interior that frame 0 does not show shows its layer's colour where painted, as it was
+    lit then: the model's opening already decides how much of the interior shows (a
+    light scaled by the opening now over then, ``MouthOpening``, measured worse:
+    docs/ANALYSIS.md, "Pictures of the open mouth"). Where no picture painted it, the
+    model's own colour stands in.
+    Building it renders: it needs GL."""
+
+    def __init__(self, scene: Scene, photo: Photo):
+        from fapcodec.render.renderer import Renderer  # see photo_from_frame
+
+        self.scene, self.photo = scene, photo
+        model, camera = scene.model, scene.camera
+        _, vertex_interior = _interior_objects(model)
+        self.atlas = np.zeros((camera.height, len(INTERIOR_OBJECTS) * camera.width, 4), np.uint8)
+        # per layer: its pixels (flat indices), the corners and barycentrics of their points
+        self._layers = []
+        with Renderer(model, camera) as renderer:
+            for layer in range(len(INTERIOR_OBJECTS)):
+                others = np.flatnonzero(vertex_interior != layer + 1)
+                frame = renderer.render(photo.vertex_camera, colour=False, hidden=others)
+                pixels = np.flatnonzero(frame.triangle.ravel() >= 0)
+                corners = model.basis.triangles[frame.triangle.ravel()[pixels]]
+                weights = frame.barycentric.reshape(-1, 3)[pixels].astype(np.float64)
+                self._layers.append((pixels, corners, weights))
+
+    def paint(self, picture: np.ndarray, origin, params: np.ndarray, renderer=None) -> int:
+        """Paint the points ``picture`` shows (RGB uint8, the part of a frame whose top left
+        pixel is ``origin``, (x, y)) with the model at ``params``; drawn by ``renderer``
+        (of the scene's model and camera) if given. Returns how many texels it painted."""
+        from fapcodec.render.renderer import Renderer  # see photo_from_frame
+
+        scene, camera = self.scene, self.scene.camera
+        if renderer is None:
+            with Renderer(scene.model, camera) as own:
+                return self.paint(picture, origin, params, own)
+        height, width = picture.shape[:2]
+        x0, y0 = origin
+        if x0 < 0 or y0 < 0 or x0 + width > camera.width or y0 + height > camera.height:
+            raise ValueError(f"a mouth picture of {width}x{height} at {origin} leaves the picture")
+        vertices = scene.vertices(params)
+        frame = renderer.render(vertices, colour=False)
+        shown = interior_map(scene.model, frame)
+        painted = 0
+        layers = self.atlas.reshape(camera.height, len(INTERIOR_OBJECTS), camera.width, 4)
+        for layer, (pixels, corners, weights) in enumerate(self._layers):
+            points = np.einsum("nc,ncd->nd", weights, vertices[corners])
+            at = camera.project(points)
+            column, row = np.rint(at).astype(np.int64).T
+            inside = (column >= x0) & (column < x0 + width) & (row >= y0) & (row < y0 + height)
+            column, row = np.where(inside, column, 0), np.where(inside, row, 0)
+            # the very point shows there: its object, at its depth
+            sees = inside & (shown[row, column] == layer + 1)
+            sees &= np.abs(frame.depth[row, column] - points[:, 2]) < SAME_POINT_MM
+            if not sees.any():
+                continue
+            local = (at[sees] - [x0, y0]).astype(np.float32)
+            colour = cv2.remap(
+                np.asarray(picture, np.float32),
+                local[:, 0:1],
+                local[:, 1:2],
+                cv2.INTER_LINEAR,
+                borderMode=cv2.BORDER_REPLICATE,
+            )[:, 0]
+            rows, columns = np.divmod(pixels[sees], camera.width)
+            layers[rows, layer, columns, :3] = np.clip(np.rint(colour), 0, 255)
+            layers[rows, layer, columns, 3] = 255
+            painted += int(sees.sum())
+        return painted
+
+    def unshown(self, frame) -> np.ndarray:
+        """(H, W) bool: the pixels of ``frame`` (a render's geometry of the scene) where the
+        model shows its mouth's interior and neither frame 0's photo nor a painted texel
+        shows that point (the nearest texel, as the colour shader decides), so that the
+        model's own colour stands in for it."""
+        model, camera = self.scene.model, self.scene.camera
+        seen = interior_map(model, frame)
+        inside = seen > 0
+        corners = model.basis.triangles[frame.triangle[inside]]
+        weights = frame.barycentric[inside].astype(np.float64)
+        uv = np.einsum("nc,ncd->nd", weights, self.photo.vertex_uv[corners])
+        column = np.clip(np.floor(uv[:, 0] * camera.width), 0, camera.width - 1).astype(int)
+        row = np.clip(np.floor(uv[:, 1] * camera.height), 0, camera.height - 1).astype(int)
+        objects = seen[inside]
+        shown = self.photo.seen_interior[row, column] == objects
+        shown |= self.atlas[row, (objects.astype(int) - 1) * camera.width + column, 3] > 0
+        unshown = np.zeros(seen.shape, bool)
+        unshown[inside] = ~shown
+        return unshown
+
+
+def interior_seen(scene: Scene, params: np.ndarray, renderer=None) -> np.ndarray:
+    """(H, W) uint8: the mouth's interior object the model at ``params`` shows at each pixel
+    (1 + its index), 0 where it shows another or none; drawn by ``renderer`` (of the
+    scene's model and camera) if given."""
+    from fapcodec.render.renderer import Renderer  # see photo_from_frame
+
+    if renderer is None:
+        with Renderer(scene.model, scene.camera) as own:
+            return interior_seen(scene, params, own)
+    return interior_map(scene.model, renderer.render(scene.vertices(params), colour=False))
+
+
+def interior_map(model: HeadModel, frame) -> np.ndarray:
+    """(H, W) uint8: the mouth's interior object a render (``frame``, of ``model``) shows
+    at each pixel (1 + its index), 0 where it shows another or none."""
+    return _seen_interior(frame.triangle, _interior_objects(model)[0])
+
+
+def interior_box(seen: np.ndarray, margin: int) -> tuple[int, int, int, int]:
+    """(x, y, width, height) of the pixels of ``seen`` (interior_seen) that show the
+    interior, grown by ``margin`` pixels, on even pixels (a 4:2:0 picture's chroma pairs)
+    and inside the picture; (0, 0, 0, 0) where none does."""
+    rows, columns = np.nonzero(seen)
+    if not len(rows):
+        return 0, 0, 0, 0
+    height, width = seen.shape
+    x0 = max(int(columns.min()) - margin, 0) // 2 * 2
+    y0 = max(int(rows.min()) - margin, 0) // 2 * 2
+    x1 = min(-(-(int(columns.max()) + 1 + margin) // 2) * 2, width // 2 * 2)
+    y1 = min(-(-(int(rows.max()) + 1 + margin) // 2) * 2, height // 2 * 2)
+    return x0, y0, x1 - x0, y1 - y0
 
 
 def photographed_scene(

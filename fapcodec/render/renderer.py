@@ -30,7 +30,7 @@ import numpy as np
 
 from fapcodec.camera import Camera
 from fapcodec.model.assets import HeadModel
-from fapcodec.render.appearance import MouthOpening, Photo
+from fapcodec.render.appearance import INTERIOR_OBJECTS, MouthOpening, Photo
 from fapcodec.render.context import gl_context
 from fapcodec.render.surround import Surround, rigid_vertices, seam_weight, skin_vertices
 
@@ -191,12 +191,13 @@ class Renderer:
         self._mouth = MouthOpening(model) if photo is not None else None
         colour_program["albedo"].value = 0
         colour_program["photo"].value = 1
-        self._photo = ctx.texture(
-            (photo_image.shape[1], photo_image.shape[0]), 4, photo_image.tobytes()
-        )
-        # the photo is mapped about 1:1 onto the picture: no mipmaps needed
-        self._photo.filter = (moderngl.LINEAR, moderngl.LINEAR)
-        self._photo.repeat_x = self._photo.repeat_y = False
+        colour_program["mouth"].value = 2
+        self._photo = self._picture_texture(photo_image)
+        # the mouth's interior as pictures of the open mouth painted it (show_mouth)
+        self._mouth_texture = self._picture_texture(np.zeros((1, 1, 4), np.uint8))
+        colour_program["use_mouth"].value = False
+        colour_program["mouth_layers"].value = len(INTERIOR_OBJECTS)
+        self._photo_size = photo_image.shape[:2]
         arrays = (uv, shade, photo_uv, interior)
         self._buffers = [ctx.buffer(a.tobytes()) for a in arrays]
         self._vertex_arrays = {
@@ -247,13 +248,44 @@ class Renderer:
             id(f): f for f in (self._colour_drawn, self._colour_resolved, self._geometry)
         }
         owned = [*self._vertex_arrays.values(), *self._programs.values(), *self._buffers]
-        owned += [self._positions, self._texture, self._photo]
+        owned += [self._positions, self._texture, self._photo, self._mouth_texture]
         for framebuffer in framebuffers.values():
             owned += [framebuffer, *framebuffer.color_attachments, framebuffer.depth_attachment]
         for gl_object in owned:
             if gl_object is not None:
                 gl_object.release()
         self._vertex_arrays = {}
+
+    def _picture_texture(self, rgba: np.ndarray):
+        """A picture mapped about 1:1 onto the drawn one (no mipmaps needed), its alpha an
+        object's index, read unfiltered."""
+        import moderngl  # loaded by __init__ already; local for the reason given there
+
+        rgba = np.ascontiguousarray(rgba, np.uint8)
+        texture = self._ctx.texture((rgba.shape[1], rgba.shape[0]), 4, rgba.tobytes())
+        texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        texture.repeat_x = texture.repeat_y = False
+        return texture
+
+    @property
+    def shows_photo(self) -> bool:
+        """Whether this renderer shows a person's photo (and can show a mouth picture)."""
+        return self._mouth is not None
+
+    def show_mouth(self, atlas: np.ndarray) -> None:
+        """From now on the mouth's interior shows ``atlas`` (``InteriorTexture.atlas``,
+        fapcodec.render.appearance) where frame 0's photo does not show it and the atlas
+        is painted; only with a photo."""
+        if self._mouth is None:
+            raise ValueError("a picture of the mouth needs a person's photo")
+        height, width = self._photo_size
+        if atlas.shape != (height, len(INTERIOR_OBJECTS) * width, 4):
+            raise ValueError(f"a mouth atlas of shape {atlas.shape} does not fit the photo")
+        self._mouth_texture.release()
+        # premultiplied by alpha (0 or 255 a texel), so that filtering blends painted
+        # texels only (the colour shader divides by the filtered alpha)
+        self._mouth_texture = self._picture_texture(np.where(atlas[..., 3:] > 0, atlas, 0))
+        self._programs["colour"]["use_mouth"].value = True
 
     def render(
         self, vertices_camera: np.ndarray, colour: bool = True, hidden: np.ndarray | None = None
@@ -321,6 +353,7 @@ class Renderer:
         if view == "colour":
             self._texture.use(0)
             self._photo.use(1)
+            self._mouth_texture.use(2)
         self._vertex_arrays[view].render(moderngl.TRIANGLES)
 
     def _read_colour(self) -> np.ndarray:

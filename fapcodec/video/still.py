@@ -38,15 +38,16 @@ def encode_picture(rgb: np.ndarray, crf: int = DEFAULT_INTRA_CRF) -> bytes:
     return b"".join(bytes(p) for p in packets)
 
 
-def decode_picture(data: bytes, width: int, height: int) -> np.ndarray:
-    """The RGB picture of an AV1 intra frame; BitstreamError unless it is one of that size."""
+def decode_picture(data: bytes, width: int, height: int, what: str = "intra picture") -> np.ndarray:
+    """The RGB picture of an AV1 intra frame; BitstreamError (naming ``what`` it is)
+    unless it is one of that size."""
     try:
         context = av.CodecContext.create("libdav1d", "r")
         frames = [*context.decode(av.Packet(data)), *context.decode(None)]
     except av.FFmpegError as exc:
-        raise BitstreamError(f"the intra picture does not decode: {exc}") from None
+        raise BitstreamError(f"the {what} does not decode: {exc}") from None
     if len(frames) != 1 or (frames[0].width, frames[0].height) != (width, height):
-        raise BitstreamError(f"the intra picture is not one {width}x{height} picture")
+        raise BitstreamError(f"the {what} is not one {width}x{height} picture")
     picture = frames[0].reformat(format="yuv420p", dst_color_range="MPEG").to_ndarray()
     Y = picture[:height]
     chroma = picture[height:].reshape(2, height // 2, width // 2)

@@ -5,10 +5,16 @@
 // only where frame 0 showed that object at the point's projection (the photo's alpha,
 // the same index), elsewhere the model's own colour brought to the person's: there the
 // photo holds only what covered the point, the lips (fapcodec/render/appearance.py),
-// lit by the share of the light the lips' opening lets in (interior_light).
+// lit by the share of the light the lips' opening lets in (interior_light); or, once the
+// stream has sent pictures of the open mouth (use_mouth), the colour they painted the
+// point with (fapcodec/render/appearance.py, InteriorTexture): the object's layer of the
+// mouth atlas at the photo's texture coordinate, painted where its alpha is.
 uniform sampler2D albedo;
 uniform sampler2D photo;
+uniform sampler2D mouth;  // the layers side by side, premultiplied by alpha
+uniform int mouth_layers;  // one per interior object
 uniform bool use_photo;
+uniform bool use_mouth;
 uniform float interior_gain;
 uniform float interior_light;
 centroid in float v_shade;
@@ -16,19 +22,29 @@ centroid in vec2 v_uv;
 in vec2 v_photo_uv;
 flat in int v_interior;
 out vec4 out_colour;
+// the interior object a picture's alpha names at its nearest pixel, unfiltered: an
+// object's index does not blend
+int seen_in(sampler2D picture, vec2 uv) {
+    ivec2 size = textureSize(picture, 0);
+    ivec2 pixel = clamp(ivec2(floor(uv * vec2(size))), ivec2(0), size - 1);
+    return int(round(texelFetch(picture, pixel, 0).a * 255.0));
+}
 void main() {
     vec3 own = texture(albedo, v_uv).rgb * v_shade;
     vec3 colour = own;
     if (use_photo) {
         // outside frame 0's picture the photo's nearest edge (clamped) is the best guess
         colour = texture(photo, v_photo_uv).rgb;
-        if (v_interior > 0) {
-            // the nearest pixel, unfiltered: an object's index does not blend
-            ivec2 size = textureSize(photo, 0);
-            ivec2 pixel = clamp(ivec2(floor(v_photo_uv * vec2(size))), ivec2(0), size - 1);
-            int seen = int(round(texelFetch(photo, pixel, 0).a * 255.0));
-            if (seen != v_interior) {
-                colour = own * (interior_gain * interior_light);
+        if (v_interior > 0 && seen_in(photo, v_photo_uv) != v_interior) {
+            colour = own * (interior_gain * interior_light);
+            if (use_mouth) {
+                // within the object's own layer; bilinear over painted texels only
+                vec2 size = vec2(textureSize(photo, 0));
+                vec2 uv = clamp(v_photo_uv, 0.5 / size, 1.0 - 0.5 / size);
+                vec4 painted = texture(mouth, vec2((uv.x + float(v_interior - 1)) / float(mouth_layers), uv.y));
+                if (painted.a > 0.5) {
+                    colour = painted.rgb / painted.a;
+                }
             }
         }
     }
