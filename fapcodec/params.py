@@ -191,6 +191,23 @@ def shape_points_problem(points) -> str | None:
 
 FAPS: dict[int, ParameterSpec] = {p.fap: p for p in PARAMETER_TABLE if p.fap is not None}
 HEAD_ROTATION_FAPS = (48, 49, 50)
+
+
+def _mirrored(name: str) -> str:
+    """The FAP name of the face's other side ("close_t_l_eyelid" -> "close_t_r_eyelid")."""
+    parts = name.split("_")
+    swap = {"l": "r", "r": "l", "lm": "rm", "rm": "lm"}
+    return "_".join(swap.get(part, part) for part in parts)
+
+
+# FAP -> the same FAP on the face's other side, for the FAPs that have one (the lids, the
+# lip corners and the lips' left and right middles, the brows, the eyeballs, ...)
+MIRROR_FAPS: dict[int, int] = {
+    fap: other
+    for fap, spec in FAPS.items()
+    for other, mirrored in FAPS.items()
+    if other != fap and mirrored.name == _mirrored(spec.name)
+}
 # Unit vectors of the MPEG-4 directions in the model frame (x = face's left, y up, z forward).
 DIRECTION_VECTORS: dict[str, tuple[float, float, float]] = {
     "left": (1.0, 0.0, 0.0),

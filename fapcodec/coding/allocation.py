@@ -10,6 +10,12 @@ empirical entropy of its residual symbols plus the Exp-Golomb bits of its absolu
 quantiser indices, the distortion is ``sensitivity * squared error`` summed over frames, and one
 multiplier, found by bisection, meets the requested distortion at the least total rate.
 A parameter whose best choice is never to move is not coded at all.
+
+The two sides of a face are chosen together: a FAP and its mirror (``MIRROR_FAPS``: the
+left and right lids, lip corners, brows, ...) get the one step that is best for the two,
+so that neither is coded without the other. Chosen apart, a blink whose one lid moves a
+few pixels more than the other came out as a wink, the one lid coded and the other
+left open; a person's two sides move alike far more often than not.
 """
 
 from __future__ import annotations
@@ -29,7 +35,7 @@ from fapcodec.coding.quantiser import (
     parameter_id,
     step_micro,
 )
-from fapcodec.params import ParameterLayout
+from fapcodec.params import MIRROR_FAPS, ParameterLayout
 
 PEAK = 255.0
 _BISECTIONS = 60
@@ -57,12 +63,15 @@ def allocate(
     options = [_options(micro[:, k], spec, anchors) for k, spec in enumerate(layout.specs)]
     distortion = [o.squared_error * g for o, g in zip(options, sensitivity, strict=True)]
     budget = mse * len(micro)
+    groups = _mirror_groups(layout, options, np.any(micro != 0, axis=0))
 
     def choose(log_lambda: float) -> tuple[list[int], float]:
         weight = 10**log_lambda
-        picks = [
-            int(np.argmin(o.rate + weight * d)) for o, d in zip(options, distortion, strict=True)
-        ]
+        picks = [0] * len(options)
+        for group in groups:
+            cost = sum(options[c].rate + weight * distortion[c] for c in group)
+            for column in group:
+                picks[column] = int(np.argmin(cost))
         return picks, sum(d[k] for d, k in zip(distortion, picks, strict=True))
 
     low, high = _LOG_LAMBDA_RANGE
@@ -89,6 +98,31 @@ def allocate(
         )
         for o, k, column in chosen
     )
+
+
+def _mirror_groups(
+    layout: ParameterLayout, options: list, moves: np.ndarray
+) -> list[tuple[int, ...]]:
+    """The columns chosen together: a FAP with its mirror when the layout has both, both
+    move (``moves``, per column; one that never moves is never worth coding) and their
+    candidate steps agree; every other column alone."""
+    groups, grouped = [], set()
+    for column, spec in enumerate(layout.specs):
+        if column in grouped:
+            continue
+        other = MIRROR_FAPS.get(spec.fap) if spec.fap is not None else None
+        mirror = layout.columns.index(f"fap{other}") if f"fap{other}" in layout.columns else None
+        if (
+            mirror is not None
+            and moves[column]
+            and moves[mirror]
+            and np.array_equal(options[column].step_index, options[mirror].step_index)
+        ):
+            groups.append((column, mirror))
+            grouped.add(mirror)
+        else:
+            groups.append((column,))
+    return groups
 
 
 @dataclass(frozen=True)

@@ -740,3 +740,32 @@ def test_the_sensitivity_skips_only_what_no_step_can_err_on(gl_checked, model):
     measured = encode_parameters(scene, values, Fraction(25, 2))
     given_all = encode_parameters(scene, values, Fraction(25, 2), sensitivity=everything)
     assert measured.data == given_all.data
+
+
+def test_allocation_codes_a_fap_and_its_mirror_together(model):
+    """A blink whose right lid shows less than the left: chosen apart, the left lid alone
+    would be coded (a wink); chosen together, both are, at one step."""
+    from fapcodec.coding import allocation
+
+    layout = model.layout
+    t = np.arange(50) / 12.5
+    values = layout.zeros(50)
+    blink = 0.8 * np.exp(-(((t - 2.0) / 0.15) ** 2))
+    values[:, layout.fap_index(19)] = blink
+    values[:, layout.fap_index(20)] = 0.9 * blink
+    values[:, layout.fap_index(3)] = 0.2 * np.sin(2 * np.pi * 1.5 * t) ** 2
+    sensitivity = np.ones(len(layout)) * 5000.0
+    sensitivity[layout.fap_index(20)] = 50.0  # the right lid barely shows
+    micro = to_micro(np.round(values, 6))
+    mse = target_mse(40.0)
+    coded = {c.spec.column: c.step for c in allocate(micro, layout, sensitivity, mse, 25)}
+    assert "fap19" in coded and coded.get("fap20") == coded["fap19"]
+    # the same allocation with the sides apart leaves the right lid out
+    alone = [(k,) for k in range(len(layout))]
+    original = allocation._mirror_groups
+    try:
+        allocation._mirror_groups = lambda *_args: alone
+        apart = {c.spec.column for c in allocate(micro, layout, sensitivity, mse, 25)}
+    finally:
+        allocation._mirror_groups = original
+    assert "fap19" in apart and "fap20" not in apart
