@@ -326,13 +326,12 @@ def _intra_text(intra: dict) -> str:
 def _mouth_text(stats: dict) -> str:
     """The pictures of the open mouth: how many, from which frames, their bytes."""
     mouths = stats["mouths"]
-    text = (
-        f"{len(mouths)} AV1 picture{'' if len(mouths) == 1 else 's'} of the open mouth, "
-        + ", ".join(
+    text = f"{len(mouths)} AV1 picture{'' if len(mouths) == 1 else 's'} of the open mouth"
+    if mouths:
+        text += ", " + ", ".join(
             f"from frame {m['frame']} ({m['box'][2]}x{m['box'][3]}, {m['picture_bytes']} bytes)"
             for m in mouths
         )
-    )
     if stats["mouths_damaged"]:
         text += f"; {stats['mouths_damaged']} damaged (concealed: the picture before shows)"
     return text

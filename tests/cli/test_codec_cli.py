@@ -162,6 +162,31 @@ def test_damaged_packets_are_concealed_with_a_warning(model, model_stream, tmp_p
     assert exported.exit_code == 0 and exported.stderr.strip() == warnings[0]
 
 
+def test_a_damaged_mouth_picture_is_concealed_with_a_warning(gl_checked, tmp_path):
+    """bitstreams/person-mouth.fapc with one byte of its MOUT picture flipped: decoded
+    with one warning, the parameters as the whole stream's; info says what it holds."""
+    stream = Path(__file__).resolve().parents[2] / "bitstreams" / "person-mouth.fapc"
+    whole = info(stream)
+    assert_ok(whole)
+    assert "version 1.5" in whole.stdout
+    assert "1 AV1 picture of the open mouth, from frame" in whole.stdout
+    data = bytearray(stream.read_bytes())
+    at = data.index(b"MOUT") + 40  # inside the picture, past the frame and the mapping
+    data[at] ^= 0x10
+    damaged = tmp_path / "damaged.fapc"
+    damaged.write_bytes(bytes(data))
+    out, faps = tmp_path / "decoded.y4m", tmp_path / "decoded.csv"
+    result = run("decode", damaged, "-o", out, "--faps", faps)
+    assert result.exit_code == 0, result.output
+    assert result.stderr.strip() == (
+        "fapcodec: warning: 1 picture of the open mouth damaged (CRC-32 mismatch); "
+        "the mouth shows the picture before"
+    )
+    expected = stream.with_suffix(".csv").read_text()
+    assert faps.read_text() == expected and out.stat().st_size > 0
+    assert "1 damaged (concealed" in info(damaged).stdout
+
+
 def test_commands_have_examples():
     for command in ("encode", "decode", "info"):
         result = CliRunner().invoke(main, [command, "--help"])
