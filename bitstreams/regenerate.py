@@ -2,7 +2,10 @@
 
 Each ``NAME.fapc`` was written by the encoder from a synthetic sequence; ``NAME.csv`` is
 its decoded parameters, which every decoder must reproduce bit for bit, and SHA256SUMS
-holds the checksums of both (``sha256sum -c SHA256SUMS``). Encoding measures the
+holds the checksums of both (``sha256sum -c SHA256SUMS``). A stream stays as it was first
+written: a later encoder's choices (its steps, its analysis) change the bytes this
+writes, not what a decoder must reproduce from the stream that is there, so a new
+stream is added by writing all and keeping only the new files. Encoding measures the
 picture's sensitivity by rendering, so this needs GL.
 
 - ``table1``: the paper's Table 1 pair (neutral, then ten parameters changed), CIF.

@@ -159,8 +159,9 @@ def frames_phrase(count: int) -> str:
     return f"{count} frame" if count == 1 else f"{count} frames"
 
 
-def echo_damage(stream) -> None:
-    """On stderr, one warning per damaged run of frames of a decoded stream."""
+def echo_damage(stream, pictures: bool = True) -> None:
+    """On stderr, one warning per damaged run of frames of a decoded stream and, with
+    ``pictures`` (the video is shown), one for its damaged pictures of the open mouth."""
     for damage in stream.damage:
         click.echo(
             f"fapcodec: warning: {_frame_range(damage.first, damage.last)} damaged "
@@ -169,10 +170,10 @@ def echo_damage(stream) -> None:
             err=True,
         )
     damaged = stream.mouths_damaged
-    if damaged:
+    if damaged and pictures:
         click.echo(
             f"fapcodec: warning: {damaged} picture{'' if damaged == 1 else 's'} of the open "
-            "mouth damaged (CRC-32 mismatch); the mouth shows the picture before",
+            "mouth damaged (CRC-32 mismatch); decoded as without it",
             err=True,
         )
 

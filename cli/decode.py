@@ -52,7 +52,7 @@ def decode(stream_path: Path, output, faps_path, model_path, quiet):
     check_outputs([output, faps_path], [stream_path])
     model = load_model(model_path)
     stream = open_stream(stream_path, model)
-    echo_damage(stream)
+    echo_damage(stream, pictures=output is not None)
     header = stream.header
     with contextlib.ExitStack() as outputs:
         faps_tmp = outputs.enter_context(atomic_output(faps_path)) if faps_path else None

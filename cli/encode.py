@@ -140,9 +140,9 @@ VIDEO_ONLY_OPTIONS += ("face_points", "shape", "preset", "mouth_picture")
     "--mouth-picture/--no-mouth-picture",
     default=True,
     show_default=True,
-    help="In a real video, send the mouth once as a small AV1 picture the first time it "
-    "opens wide, so that the decoded mouth shows the person's teeth and cavity (stream "
-    "version 1.5).",
+    help="In a real video, send the mouth as a small AV1 picture where it opens wider than "
+    "before, so that the decoded mouth shows the person's teeth and cavity (stream "
+    "version 1.5; at most 0.25 kbit/s).",
 )
 @preset_option(
     "The analysis' speed against its accuracy, as x264's presets: precise is the "
@@ -260,6 +260,7 @@ def refuse_video_only_options(context: click.Context) -> None:
     for option in context.command.params:
         given = context.get_parameter_source(option.name)
         if option.name in VIDEO_ONLY_OPTIONS and given != click.core.ParameterSource.DEFAULT:
-            raise InputError(
-                f"{option.opts[-1]} is for a video INPUT; a parameter file is not analysed"
-            )
+            flag = option.opts[-1]
+            if getattr(option, "secondary_opts", None) and context.params[option.name] is False:
+                flag = option.secondary_opts[-1]  # the --no- form was given
+            raise InputError(f"{flag} is for a video INPUT; a parameter file is not analysed")

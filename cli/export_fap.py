@@ -62,7 +62,7 @@ def export_fap(source: Path, output: Path, name, fps: Fraction | None, model_pat
     model = load_model(model_path)
     if kind == ".fapc":
         stream = open_stream(source, model)
-        echo_damage(stream)
+        echo_damage(stream, pictures=False)
         values, fps = stream.values(model.layout), stream.header.fps
     else:
         values, fps = read_parameter_csv(source, model.layout), fps or DEFAULT_FPS

@@ -333,7 +333,7 @@ def _mouth_text(stats: dict) -> str:
             for m in mouths
         )
     if stats["mouths_damaged"]:
-        text += f"; {stats['mouths_damaged']} damaged (concealed: the picture before shows)"
+        text += f"; {stats['mouths_damaged']} damaged (concealed: decoded as without it)"
     return text
 
 

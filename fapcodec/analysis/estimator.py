@@ -158,6 +158,12 @@ class FrameEstimator:
         for fap in lids.values():
             vec.params(self.lid_mask)[layout.fap_index(fap)] = True
 
+    def show_mouth(self, atlas: np.ndarray) -> None:
+        """From the next frame on the synthetic frames show the mouth's interior as
+        ``atlas`` has it (``fapcodec.render.appearance.InteriorTexture``), as the decoder
+        does from the frame whose stream sends the picture that painted it."""
+        self.synthetic.show_mouth(atlas)
+
     def estimate(
         self,
         real_luma: np.ndarray,

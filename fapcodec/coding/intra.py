@@ -49,7 +49,12 @@ class IntraPicture:
         """From the shape's values and moved points (name, dx, dy), the parameters frame 0
         was mapped at (``layout``) and the picture; values are rounded to micro-units, as
         the decoder will see them."""
-        pairs = mapping_pairs(mapping, layout)
+        micro = to_micro(mapping)
+        pairs = tuple(
+            (parameter_id(column), int(value))
+            for column, value in zip(layout.columns, micro, strict=True)
+            if value
+        )
         points = tuple(
             (*_fdp_numbers(name), *(round(v / POINT_UNIT) for v in (dx, dy)))
             for name, dx, dy in points
@@ -75,7 +80,13 @@ class IntraPicture:
 
     def mapping_micro(self, layout: ParameterLayout) -> np.ndarray:
         """The mapping parameters in ``layout``'s columns, micro-units (int64)."""
-        return mapping_micro(self.mapping, layout, "intra picture")
+        micro = np.zeros(len(layout), np.int64)
+        for number, value in self.mapping:
+            column = PARAMETER_TABLE[number].column
+            if column not in layout.columns:
+                raise BitstreamError(f"the intra picture is mapped with {column}, not in the model")
+            micro[layout.index(column)] = value
+        return micro
 
     def mapping_values(self, layout: ParameterLayout) -> np.ndarray:
         return from_micro(self.mapping_micro(layout))
@@ -85,47 +96,6 @@ class IntraPicture:
         any not in the mapping (the light never is)."""
         mapping = dict(self.mapping)
         return np.array([mapping.get(number, 0) for number in parameters], dtype=np.int64)
-
-
-def mapping_pairs(values: np.ndarray, layout: ParameterLayout) -> tuple[tuple[int, int], ...]:
-    """(parameter number, micro-units) of the non-zero ``values`` (``layout``'s columns),
-    rounded to micro-units as a decoder sees them."""
-    micro = to_micro(np.asarray(values, float))
-    return tuple(
-        (parameter_id(column), int(value))
-        for column, value in zip(layout.columns, micro, strict=True)
-        if value
-    )
-
-
-def mapping_micro(
-    pairs: Sequence[tuple[int, int]], layout: ParameterLayout, what: str
-) -> np.ndarray:
-    """The (parameter number, micro-units) ``pairs`` of a chunk (``what`` it maps) in
-    ``layout``'s columns, micro-units (int64); 0 where none is given."""
-    micro = np.zeros(len(layout), np.int64)
-    for number, value in pairs:
-        column = PARAMETER_TABLE[number].column
-        if column not in layout.columns:
-            raise BitstreamError(f"the {what} is mapped with {column}, not in the model")
-        micro[layout.index(column)] = value
-    return micro
-
-
-def pack_mapping(pairs: Sequence[tuple[int, int]]) -> bytes:
-    """M, then M x (u8 number, i32 value) (docs/FORMAT.md, "INTR")."""
-    if len(pairs) > MAX_MAPPING_PARAMETERS:
-        raise ValueError("too many mapping parameters")
-    return struct.pack(">B", len(pairs)) + b"".join(struct.pack(">Bi", *p) for p in pairs)
-
-
-def unpack_mapping(reader: ChunkReader) -> tuple[tuple[int, int], ...]:
-    """The mapping ``pack_mapping`` wrote, checked: numbers known, none repeated."""
-    mapping = tuple(reader.unpack(">Bi") for _ in range(reader.unpack(">B")[0]))
-    numbers = [number for number, _ in mapping]
-    if len(set(numbers)) != len(numbers) or not all(n < len(PARAMETER_TABLE) for n in numbers):
-        raise BitstreamError(f"the {reader.what}'s mapping parameters are unknown or repeated")
-    return mapping
 
 
 def mapping_offsets(
@@ -141,11 +111,14 @@ def mapping_offsets(
 
 def pack_intra(intra: IntraPicture) -> bytes:
     """The ``INTR`` chunk's data (layout in docs/FORMAT.md)."""
+    if len(intra.mapping) > MAX_MAPPING_PARAMETERS:
+        raise ValueError("too many mapping parameters")
     parts = [
         struct.pack(">B", len(intra.shape)),
         struct.pack(f">{len(intra.shape)}i", *intra.shape),
-        pack_mapping(intra.mapping),
     ]
+    parts.append(struct.pack(">B", len(intra.mapping)))
+    parts += [struct.pack(">Bi", number, value) for number, value in intra.mapping]
     parts.append(struct.pack(">B", intra.codec))
     parts.append(intra.picture)
     return b"".join(parts)
@@ -172,7 +145,10 @@ def unpack_intra(data: bytes, shape_points: bytes | None = None) -> IntraPicture
         )
     shape = reader.unpack(f">{count}i")
     points = () if shape_points is None else _unpack_points(shape_points)
-    mapping = unpack_mapping(reader)
+    mapping = tuple(reader.unpack(">Bi") for _ in range(reader.unpack(">B")[0]))
+    numbers = [number for number, _ in mapping]
+    if len(set(numbers)) != len(numbers) or not all(n < len(PARAMETER_TABLE) for n in numbers):
+        raise BitstreamError("the intra chunk's mapping parameters are unknown or repeated")
     problem = shape_problem(from_micro(np.array(shape)))
     if problem:
         raise BitstreamError(f"the intra chunk's {problem}")
@@ -208,6 +184,9 @@ def _fdp_numbers(name: str) -> tuple[int, int]:
 
 
 class ChunkReader:
+    """Reads a chunk's fields in order; BitstreamError (naming ``what`` it reads) when the
+    data ends first."""
+
     def __init__(self, data: bytes, what: str = "intra chunk"):
         self.data, self.offset, self.what = data, 0, what
 

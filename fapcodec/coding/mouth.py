@@ -1,11 +1,12 @@
-"""The ``MOUT`` chunk (version 1.5): a picture of the open mouth, sent once.
+"""The ``MOUT`` chunk (version 1.5): a picture of the open mouth.
 
-Frame 0 mostly shows the mouth closed, so the intra picture holds nothing of the teeth,
-tongue and cavity an opening mouth shows. The first time the mouth opens wide the encoder
-sends that part of the frame as a still picture (``fapcodec.video.still``), with the
-parameters at which it is mapped onto the model's mouth interior; from that frame on
-the decoder shows it there (``fapcodec.render.appearance.MouthPhoto``). This module packs
-and checks the chunk; it never decodes the picture.
+Frame 0 mostly shows the mouth closed, so the intra picture holds nothing of the teeth
+and cavity an opening mouth shows. Where the mouth opens wider than the pictures so far
+show, the encoder sends that part of the frame as a still picture
+(``fapcodec.video.still``) with the parameters at which it is mapped onto the model's
+mouth interior; from the chunk's frame on the decoder shows what it paints there
+(``fapcodec.render.appearance.InteriorTexture``). This module packs and checks the chunk;
+it never decodes the picture.
 """
 
 from __future__ import annotations
@@ -21,9 +22,9 @@ from fapcodec.errors import BitstreamError
 from fapcodec.params import PARAMETER_TABLE, ParameterLayout, ParameterSpec
 
 # the mapping's unit: this part of a parameter's range (its CSV unit for a translation,
-# the range itself for a FAP), a 25th of a micro-unit's precision and far below what
-# moves the picture by a hundredth of a pixel (a 0.3 rad rotation's 1/8192 turns a
-# face by 0.04 mm); in an i16 within any parameter's reach (3 ranges at most)
+# the range itself for a FAP): 0.012 mm of tx or ty, 3.7e-5 rad of a head rotation (0.004
+# mm at the lips, 100 mm from the pivot), far below a pixel's 2 mm at the mouth's
+# distance; an i16 holds any parameter's reach (3 ranges at most) in it
 MAPPING_LEVELS = 8192
 
 

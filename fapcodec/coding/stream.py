@@ -78,8 +78,8 @@ class Reconstruction:
     # what the reader found of that chunk (fapcodec.coding.preset_chunk)
     preset: str | None = None
     preset_chunk: str = ABSENT
-    # the pictures of the open mouth (MOUT chunks), by frame, but for damaged ones, which
-    # a decoder conceals by showing the picture before (their count)
+    # the pictures of the open mouth (MOUT chunks), by frame, but for damaged ones, which a
+    # decoder conceals by showing the stream as without them (their count)
     mouths: tuple[MouthPicture, ...] = ()
     mouths_damaged: int = 0
 

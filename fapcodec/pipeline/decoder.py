@@ -46,18 +46,17 @@ def check_model(header: StreamHeader, model: HeadModel) -> None:
         )
 
 
-@dataclass
+@dataclass(frozen=True)
 class DecodedScene:
     """What the decoder renders: the scene and, for a real video, the person's photo and
-    the backdrop (both from the stream's intra picture) and the pictures of the open
-    mouth by the first frame that shows each (MOUT chunks)."""
+    the backdrop (both from the stream's intra picture) and the mouth's interior as the
+    pictures of the open mouth (MOUT chunks) have painted it by each one's frame."""
 
     scene: Scene
     photo: Photo | None = None
     backdrop: np.ndarray | None = None
-    # frame -> (the decoded picture, its top left pixel, its mapping parameters)
-    mouths: dict[int, tuple[np.ndarray, tuple[int, int], np.ndarray]] = field(default_factory=dict)
-    interior: InteriorTexture | None = None  # what the mouths painted by the last frame
+    # the first frame that shows each picture -> the interior's atlas painted by then
+    mouths: dict[int, np.ndarray] = field(default_factory=dict)
 
     def renderer(self) -> Renderer:
         """A renderer of this scene; the caller releases it."""
@@ -66,14 +65,11 @@ class DecodedScene:
         )
 
     def before_frame(self, renderer: Renderer, frame: int) -> None:
-        """Prepare ``renderer`` (of this scene) to render ``frame``: from a mouth
-        picture's frame on, the interior shows what the pictures so far painted."""
+        """Prepare ``renderer`` (of this scene, rendering the frames in order) to render
+        ``frame``: from a mouth picture's frame on, the interior shows what the pictures
+        so far have painted."""
         if frame in self.mouths:
-            if frame == min(self.mouths) or self.interior is None:
-                # a sequence renders from its first frame: paint from a clean interior
-                self.interior = InteriorTexture(self.scene, self.photo)
-            self.interior.paint(*self.mouths[frame], renderer)
-            renderer.show_mouth(self.interior.atlas)
+            renderer.show_mouth(self.mouths[frame])
 
 
 def decoded_scene(stream: DecodedStream, model: HeadModel) -> DecodedScene:
@@ -86,15 +82,24 @@ def decoded_scene(stream: DecodedStream, model: HeadModel) -> DecodedScene:
     picture = decode_picture(intra.picture, camera.width, camera.height)
     mapping = intra.mapping_values(model.layout)
     scene, photo = photographed_scene(model, camera, decoded_shape(intra), mapping, picture)
-    mouths = {
-        mouth.frame: (
-            decode_picture(mouth.picture, mouth.width, mouth.height, "mouth picture"),
-            mouth.origin,
-            mouth.mapping_values(model.layout),
-        )
-        for mouth in stream.mouths
-    }
-    return DecodedScene(scene, photo, picture, mouths)
+    return DecodedScene(scene, photo, picture, painted_interiors(scene, photo, stream, model))
+
+
+def painted_interiors(
+    scene: Scene, photo: Photo, stream: DecodedStream, model: HeadModel
+) -> dict[int, np.ndarray]:
+    """The interior's atlas (``InteriorTexture``) as the stream's pictures of the open
+    mouth have painted it, by the first frame that shows each."""
+    if not stream.mouths:
+        return {}
+    interior, atlases = InteriorTexture(scene, photo), {}
+    with Renderer(scene.model, scene.camera) as renderer:
+        for mouth in stream.mouths:
+            inside = decode_picture(mouth.picture, mouth.width, mouth.height, "mouth picture")
+            mapping = mouth.mapping_values(model.layout)
+            interior.paint(inside, mouth.origin, mapping, renderer)
+            atlases[mouth.frame] = interior.atlas.copy()
+    return atlases
 
 
 def render_decoded(

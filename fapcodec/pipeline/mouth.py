@@ -13,8 +13,6 @@ as before sends nothing more.
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 
 from fapcodec.analysis.estimator import FrameEstimator
@@ -70,6 +68,12 @@ class MouthWatch:
         self._last: tuple[int, np.ndarray, np.ndarray, bool] | None = None
         self._bucket = BUCKET_KBIT * 1000  # bits
         self._fill = RATE_KBIT_PER_S * 1000 / float(video.fps)  # bits a frame
+        # the bits of a picture the bucket could not take: none is coded again before the
+        # bucket holds as many (a mouth that stays open would be coded every other frame)
+        self._refused_bits = 0
+        # the video's RGB frames, read beside the analysis' luma: the last two of them
+        self._frames, self._next = None, 0
+        self._recent: dict[int, np.ndarray] = {}
 
     def __enter__(self) -> MouthWatch:
         return self
@@ -99,6 +103,7 @@ class MouthWatch:
         missing = np.count_nonzero(unshown)
         wide = missing >= max(UNSHOWN_PIXELS, UNSHOWN_SHARE * np.count_nonzero(interior))
         self._bucket = min(self._bucket + self._fill, BUCKET_KBIT * 1000)
+        self._read_to(frame)
         last, self._last = self._last, (frame, np.array(params), interior, wide)
         if last is None or not last[3] or frame + 1 >= self.video.frame_count:
             return
@@ -111,20 +116,33 @@ class MouthWatch:
         """Code frame ``taken``'s mouth (the model at ``params`` shows ``interior`` there),
         shown from frame ``shown_from`` on."""
         scene = self.scene
+        if self._bucket < self._refused_bits:
+            return
         box = x, y, w, h = interior_box(interior, MARGIN)
-        rgb = next(itertools.islice(self.video.frames_rgb(), taken, None))
+        rgb = self._recent[taken]
         data = encode_picture(np.ascontiguousarray(rgb[y : y + h, x : x + w]), self.crf)
         mapping = _mouth_mapping(scene, params, box)
         picture = MouthPicture.create(shown_from, mapping, scene.layout, box, data)
         bits = 8 * (len(pack_mouth(picture)) + CHUNK_OVERHEAD)
         if bits > self._bucket:
+            self._refused_bits = bits
             return
         self._bucket -= bits
+        self._refused_bits = 0
         decoded = decode_picture(data, w, h, "mouth picture")
         mapping = picture.mapping_values(scene.layout)
         self.interior.paint(decoded, (x, y), mapping, self._renderer)
         self.pictures.append(picture)
-        estimator.synthetic.show_mouth(self.interior.atlas)
+        estimator.show_mouth(self.interior.atlas)
+
+    def _read_to(self, frame: int) -> None:
+        """Read the video's RGB frames up to ``frame``, keeping it and the one before."""
+        if self._frames is None:
+            self._frames = iter(self.video.frames_rgb())
+        while self._next <= frame:
+            self._recent[self._next] = next(self._frames)
+            self._recent.pop(self._next - 2, None)
+            self._next += 1
 
 
 def _mouth_mapping(scene: Scene, params: np.ndarray, box) -> np.ndarray:

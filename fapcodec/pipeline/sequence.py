@@ -31,7 +31,7 @@ def render_sequence(
     ``k`` if given (``DecodedScene.before_frame``)."""
     if renderer is None:
         with Renderer(scene.model, scene.camera) as own:
-            render_sequence(scene, values, output, fps, progress, own, light)
+            render_sequence(scene, values, output, fps, progress, own, light, before_frame)
         return
     with open_video_writer(output, scene.camera.width, scene.camera.height, fps) as writer:
         for k, row in enumerate(values):

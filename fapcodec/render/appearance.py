@@ -33,7 +33,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from fapcodec.camera import Camera
@@ -117,18 +116,16 @@ class InteriorTexture:
     """The mouth's interior as pictures of the open mouth showed it, built up picture by
     picture: what the teeth and cavity look like where frame 0 showed the lips over them.
 
-    One layer per interior object (INTERIOR_OBJECTS), each in frame 0's picture space: a
-    pixel of layer ``o`` stands for the point of object ``o`` that projects there at the
-    photo's mapping with every other object hidden (its texture coordinate is the
-    photo's). ``paint`` gives that point the colour a picture shows at its projection
-    where the model at the picture's mapping shows that very point (the same object, at
-    its depth); a later picture paints over what an earlier one showed. A point of the
-    interior that frame 0 does not show shows its layer's colour where painted, as it was
-    lit then: the model's opening already decides how much of the interior shows (a
-    light scaled by the opening now over then, ``MouthOpening``, measured worse:
-    docs/ANALYSIS.md, "Pictures of the open mouth"). Where no picture painted it, the
-    model's own colour stands in.
-    Building it renders: it needs GL."""
+    One layer per interior object (INTERIOR_OBJECTS), each in frame 0's picture space,
+    stacked from the top in ``atlas``: a pixel of layer ``o`` stands for the point of
+    object ``o`` that projects there at the photo's mapping with every other object
+    hidden (its texture coordinate is the photo's). ``paint`` gives that point the colour
+    a picture shows at its projection where the model at the picture's mapping shows that
+    very point (the same object, at its depth); a later picture paints over what an
+    earlier one showed. A point of the interior that frame 0 does not show shows its
+    layer's colour where the nearest texel is painted, as it was lit then: the model's
+    opening already decides how much of the interior shows. Where no picture painted it,
+    the model's own colour stands in. Building it renders: it needs GL."""
 
     def __init__(self, scene: Scene, photo: Photo):
         from fapcodec.render.renderer import Renderer  # see photo_from_frame
@@ -136,11 +133,12 @@ class InteriorTexture:
         self.scene, self.photo = scene, photo
         model, camera = scene.model, scene.camera
         _, vertex_interior = _interior_objects(model)
-        self.atlas = np.zeros((camera.height, len(INTERIOR_OBJECTS) * camera.width, 4), np.uint8)
+        layers = len(INTERIOR_OBJECTS)
+        self.atlas = np.zeros((layers * camera.height, camera.width, 4), np.uint8)
         # per layer: its pixels (flat indices), the corners and barycentrics of their points
         self._layers = []
         with Renderer(model, camera) as renderer:
-            for layer in range(len(INTERIOR_OBJECTS)):
+            for layer in range(layers):
                 others = np.flatnonzero(vertex_interior != layer + 1)
                 frame = renderer.render(photo.vertex_camera, colour=False, hidden=others)
                 pixels = np.flatnonzero(frame.triangle.ravel() >= 0)
@@ -166,7 +164,6 @@ class InteriorTexture:
         frame = renderer.render(vertices, colour=False)
         shown = interior_map(scene.model, frame)
         painted = 0
-        layers = self.atlas.reshape(camera.height, len(INTERIOR_OBJECTS), camera.width, 4)
         for layer, (pixels, corners, weights) in enumerate(self._layers):
             points = np.einsum("nc,ncd->nd", weights, vertices[corners])
             at = camera.project(points)
@@ -178,25 +175,19 @@ class InteriorTexture:
             sees &= np.abs(frame.depth[row, column] - points[:, 2]) < SAME_POINT_MM
             if not sees.any():
                 continue
-            local = (at[sees] - [x0, y0]).astype(np.float32)
-            colour = cv2.remap(
-                np.asarray(picture, np.float32),
-                local[:, 0:1],
-                local[:, 1:2],
-                cv2.INTER_LINEAR,
-                borderMode=cv2.BORDER_REPLICATE,
-            )[:, 0]
+            colour = _bilinear(picture, at[sees] - [x0, y0])
             rows, columns = np.divmod(pixels[sees], camera.width)
-            layers[rows, layer, columns, :3] = np.clip(np.rint(colour), 0, 255)
-            layers[rows, layer, columns, 3] = 255
+            rows = rows + layer * camera.height
+            self.atlas[rows, columns, :3] = np.clip(np.rint(colour), 0, 255)
+            self.atlas[rows, columns, 3] = 255
             painted += int(sees.sum())
         return painted
 
     def unshown(self, frame) -> np.ndarray:
         """(H, W) bool: the pixels of ``frame`` (a render's geometry of the scene) where the
         model shows its mouth's interior and neither frame 0's photo nor a painted texel
-        shows that point (the nearest texel, as the colour shader decides), so that the
-        model's own colour stands in for it."""
+        shows that point (the nearest texel of each, as the colour shader decides), so
+        that the model's own colour stands in for it."""
         model, camera = self.scene.model, self.scene.camera
         seen = interior_map(model, frame)
         inside = seen > 0
@@ -207,22 +198,27 @@ class InteriorTexture:
         row = np.clip(np.floor(uv[:, 1] * camera.height), 0, camera.height - 1).astype(int)
         objects = seen[inside]
         shown = self.photo.seen_interior[row, column] == objects
-        shown |= self.atlas[row, (objects.astype(int) - 1) * camera.width + column, 3] > 0
+        layer_row = (objects.astype(int) - 1) * camera.height + row
+        shown |= self.atlas[layer_row, column, 3] > 0
         unshown = np.zeros(seen.shape, bool)
         unshown[inside] = ~shown
         return unshown
 
 
-def interior_seen(scene: Scene, params: np.ndarray, renderer=None) -> np.ndarray:
-    """(H, W) uint8: the mouth's interior object the model at ``params`` shows at each pixel
-    (1 + its index), 0 where it shows another or none; drawn by ``renderer`` (of the
-    scene's model and camera) if given."""
-    from fapcodec.render.renderer import Renderer  # see photo_from_frame
-
-    if renderer is None:
-        with Renderer(scene.model, scene.camera) as own:
-            return interior_seen(scene, params, own)
-    return interior_map(scene.model, renderer.render(scene.vertices(params), colour=False))
+def _bilinear(picture: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """(n, 3) float64: ``picture`` (H, W, 3) sampled bilinearly at ``at`` ((n, 2) x, y in
+    pixels, pixel centres on integers), its nearest edge beyond it."""
+    height, width = picture.shape[:2]
+    x = np.clip(at[:, 0], 0.0, width - 1.0)
+    y = np.clip(at[:, 1], 0.0, height - 1.0)
+    x0 = np.floor(x).astype(np.int64)
+    y0 = np.floor(y).astype(np.int64)
+    x1, y1 = np.minimum(x0 + 1, width - 1), np.minimum(y0 + 1, height - 1)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    p = np.asarray(picture, np.float64)
+    top = p[y0, x0] * (1 - fx) + p[y0, x1] * fx
+    bottom = p[y1, x0] * (1 - fx) + p[y1, x1] * fx
+    return top * (1 - fy) + bottom * fy
 
 
 def interior_map(model: HeadModel, frame) -> np.ndarray:
@@ -232,7 +228,7 @@ def interior_map(model: HeadModel, frame) -> np.ndarray:
 
 
 def interior_box(seen: np.ndarray, margin: int) -> tuple[int, int, int, int]:
-    """(x, y, width, height) of the pixels of ``seen`` (interior_seen) that show the
+    """(x, y, width, height) of the pixels of ``seen`` (interior_map) that show the
     interior, grown by ``margin`` pixels, on even pixels (a 4:2:0 picture's chroma pairs)
     and inside the picture; (0, 0, 0, 0) where none does."""
     rows, columns = np.nonzero(seen)

@@ -257,8 +257,7 @@ class Renderer:
         self._vertex_arrays = {}
 
     def _picture_texture(self, rgba: np.ndarray):
-        """A picture mapped about 1:1 onto the drawn one (no mipmaps needed), its alpha an
-        object's index, read unfiltered."""
+        """A picture mapped about 1:1 onto the drawn one: no mipmaps needed."""
         import moderngl  # loaded by __init__ already; local for the reason given there
 
         rgba = np.ascontiguousarray(rgba, np.uint8)
@@ -279,7 +278,7 @@ class Renderer:
         if self._mouth is None:
             raise ValueError("a picture of the mouth needs a person's photo")
         height, width = self._photo_size
-        if atlas.shape != (height, len(INTERIOR_OBJECTS) * width, 4):
+        if atlas.shape != (len(INTERIOR_OBJECTS) * height, width, 4):
             raise ValueError(f"a mouth atlas of shape {atlas.shape} does not fit the photo")
         self._mouth_texture.release()
         # premultiplied by alpha (0 or 255 a texel), so that filtering blends painted

@@ -171,7 +171,7 @@ def test_a_damaged_mouth_picture_is_concealed_with_a_warning(gl_checked, tmp_pat
     assert "version 1.5" in whole.stdout
     assert "1 AV1 picture of the open mouth, from frame" in whole.stdout
     data = bytearray(stream.read_bytes())
-    at = data.index(b"MOUT") + 40  # inside the picture, past the frame and the mapping
+    at = data.index(b"MOUT") + 40  # in the mapping: its CRC-32 fails
     data[at] ^= 0x10
     damaged = tmp_path / "damaged.fapc"
     damaged.write_bytes(bytes(data))
@@ -180,11 +180,14 @@ def test_a_damaged_mouth_picture_is_concealed_with_a_warning(gl_checked, tmp_pat
     assert result.exit_code == 0, result.output
     assert result.stderr.strip() == (
         "fapcodec: warning: 1 picture of the open mouth damaged (CRC-32 mismatch); "
-        "the mouth shows the picture before"
+        "decoded as without it"
     )
     expected = stream.with_suffix(".csv").read_text()
     assert faps.read_text() == expected and out.stat().st_size > 0
     assert "1 damaged (concealed" in info(damaged).stdout
+    # the parameters alone need no picture: no warning
+    exported = run("decode", damaged, "--faps", tmp_path / "again.csv")
+    assert exported.exit_code == 0 and not exported.stderr.strip()
 
 
 def test_commands_have_examples():

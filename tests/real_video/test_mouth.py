@@ -21,7 +21,6 @@ from fapcodec.coding.mouth import MouthPicture, pack_mouth, unpack_mouth
 from fapcodec.errors import BitstreamError
 from fapcodec.model.shape import Shape
 from fapcodec.scene import Scene
-from fapcodec.video.still import decode_picture
 
 CIF = (352, 288)
 FRAMES = 8
@@ -81,8 +80,14 @@ def test_the_writer_refuses_mouth_pictures_it_cannot_order(model):
         (dict(x=171), "not even"),
         (dict(width=0), "not even"),
         (dict(x=340), "inside"),
+        (dict(height=5), "not even"),
+        (dict(y=280), "inside"),
         (dict(codec=2), "not AV1"),
         (dict(picture=b""), "no picture"),
+        (dict(mapping=((71, 10),)), "unknown"),  # the light is never mapped
+        (dict(mapping=((5, 10), (5, 11))), "repeated"),
+        (dict(mapping=((5, 8193),)), "too large"),  # a FAP's reach is one range
+        (dict(mapping=((2, 3 * 8192),)), "too large"),  # tz reaches 2.5 ranges
     ],
 )
 def test_the_reader_refuses_bad_mouth_chunks(model, change, message):
@@ -187,7 +192,7 @@ def test_the_encoder_sends_the_mouth_once_where_its_opening_stops_growing(model,
     frames = [person.truth(p) for p in params]
     video = ArrayVideo.of(frames, Fraction(25, 2), "opening mouth")
     shown = []
-    estimator = SimpleNamespace(synthetic=SimpleNamespace(show_mouth=shown.append))
+    estimator = SimpleNamespace(show_mouth=lambda atlas: shown.append(atlas.copy()))
     with MouthWatch(person.scene, person.photo, video, crf=40) as watch:
         after_frame = watch.watching(estimator)
         for k, p in enumerate(params[1:]):
@@ -196,20 +201,49 @@ def test_the_encoder_sends_the_mouth_once_where_its_opening_stops_growing(model,
     # same opening again at frames 7-8 shows nothing new
     assert [m.frame for m in watch.pictures] == [5] and len(shown) == 1
     (picture,) = watch.pictures
+    assert (picture.x, picture.y) == interior_origin(model, person, params[3])
     mapping = picture.mapping_values(model.layout)
     assert mapping[model.layout.fap_index(3)] == pytest.approx(0.6, abs=1 / 8192)
-    # what the analysis shows is what a decoder builds from the chunk
-    from fapcodec.pipeline.decoder import DecodedScene
+
+
+def interior_origin(model, person, params) -> tuple[int, int]:
+    """The top left pixel of the box a picture of the mouth at ``params`` takes."""
+    from fapcodec.pipeline.mouth import MARGIN
+    from fapcodec.render.appearance import interior_box, interior_map
     from fapcodec.render.renderer import Renderer
 
+    with Renderer(model, person.scene.camera) as renderer:
+        frame = renderer.render(person.scene.vertices(params), colour=False)
+    x, y, _, _ = interior_box(interior_map(model, frame), MARGIN)
+    return x, y
+
+
+def test_the_analysis_shows_what_the_decoder_paints_picture_by_picture(model, person, monkeypatch):
+    """Two pictures, the second of a wider opening painting over the first: after each,
+    the atlas the analysis was given is the decoder's, built from the stream alone."""
+    from fapcodec.pipeline import mouth
+    from fapcodec.pipeline.decoder import painted_interiors
+    from fapcodec.video import ArrayVideo
+
+    jaw = [0.0, 0.3, 0.3, 0.0, 0.0, 0.6, 0.6, 0.0]
+    params = [params_with(model.layout, fap3=value) for value in jaw]
+    video = ArrayVideo.of([person.truth(p) for p in params], Fraction(25, 2), "opening mouth")
+    shown = []
+    estimator = SimpleNamespace(show_mouth=lambda atlas: shown.append(atlas.copy()))
+    monkeypatch.setattr(mouth, "BUCKET_KBIT", 40.0)  # room for both
+    with mouth.MouthWatch(person.scene, person.photo, video, crf=40) as watch:
+        after_frame = watch.watching(estimator)
+        for k, p in enumerate(params[1:]):
+            after_frame(k, p)
+    assert [m.frame for m in watch.pictures] == [3, 7]
     stream = read_stream(_stream_with(model, watch.pictures, len(jaw)))
-    (sent,) = stream.mouths
-    decoded = decode_picture(sent.picture, sent.width, sent.height)
-    mouths = {sent.frame: (decoded, sent.origin, sent.mapping_values(model.layout))}
-    decoder = DecodedScene(person.scene, person.photo, person.frame0, mouths)
-    with Renderer(model, person.scene.camera, photo=person.photo) as renderer:
-        decoder.before_frame(renderer, sent.frame)
-    assert np.array_equal(decoder.interior.atlas, shown[0])
+    decoded = painted_interiors(person.scene, person.photo, stream, model)
+    assert sorted(decoded) == [3, 7]
+    assert np.array_equal(decoded[3], shown[0]) and np.array_equal(decoded[7], shown[1])
+    # the second painted more, and over some of what the first painted
+    first, second = (a[..., 3] > 0 for a in shown)
+    assert second.sum() > first.sum() and (first & second).any()
+    assert not np.array_equal(shown[0][first & second], shown[1][first & second])
 
 
 def test_the_pictures_keep_to_their_rate(model, person, monkeypatch):
@@ -221,7 +255,7 @@ def test_the_pictures_keep_to_their_rate(model, person, monkeypatch):
     jaw = [0.0, 0.3, 0.3, 0.0, 0.0, 0.6, 0.6, 0.0]  # a mouth that opens, then wider
     params = [params_with(model.layout, fap3=value) for value in jaw]
     video = ArrayVideo.of([person.truth(p) for p in params], Fraction(25, 2), "opening mouth")
-    estimator = SimpleNamespace(synthetic=SimpleNamespace(show_mouth=lambda atlas: None))
+    estimator = SimpleNamespace(show_mouth=lambda atlas: None)
 
     def sent(bucket_kbit: float, rate_kbit_per_s: float) -> list:
         monkeypatch.setattr(mouth, "BUCKET_KBIT", bucket_kbit)
@@ -253,7 +287,10 @@ def test_the_conformance_stream_decodes_the_persons_open_mouth(model, person):
     path = Path(__file__).resolve().parents[2] / "bitstreams" / "person-mouth.fapc"
     stream = read_stream(path.read_bytes())
     assert stream.statistics.minor_version == MOUTH_MINOR_VERSION and len(stream.mouths) == 1
-    k = stream.mouths[0].frame  # the first frame that shows it, the mouth still open
+    (sent,) = stream.mouths  # the chunk's fields, as written
+    assert (sent.frame, sent.x, sent.y, sent.width, sent.height) == (6, 154, 150, 44, 30)
+    assert (len(sent.mapping), len(sent.picture)) == (28, 323)
+    k = sent.frame  # the first frame that shows it, the mouth still open
     jaw = (0.0, 0.2, 0.5, 0.7, 0.7, 0.6, 0.6, 0.6, 0.3, 0.0)  # regenerate.py, OPENING_JAW
     assert jaw[k] >= 0.6
     opened = params_with(model.layout, fap3=jaw[k])
@@ -274,3 +311,28 @@ def test_the_conformance_stream_decodes_the_persons_open_mouth(model, person):
     # the person is the generic head here, so the model's own interior, at the light the
     # opening lets in, is already close; the picture is closer still
     assert error_with < 0.7 * error_without
+
+
+@pytest.mark.slow
+def test_an_encode_sends_the_open_mouth_unless_told_not_to(model, person):
+    """The generic head coded as a person (the real-video path) whose jaw opens wide:
+    version 1.5 with a picture of the mouth, or without it version 1.3 or below, the
+    analysis alike up to the frame the picture shows from."""
+    from fapcodec.pipeline.encoder import EncodeOptions, encode_video
+    from fapcodec.video import ArrayVideo
+
+    jaw = [0.0, 0.4, 0.7, 0.7, 0.7, 0.7]
+    frames = [person.truth(params_with(model.layout, fap3=value)) for value in jaw]
+    video = ArrayVideo.of(frames, Fraction(25, 2), "opening mouth")
+    options = EncodeOptions(texture="video", shape="proportions", max_payload_kbit_per_s=0)
+    sent = encode_video(model, video, options)
+    mouths = sent.stream.mouths
+    assert sent.stream.statistics.minor_version == MOUTH_MINOR_VERSION and len(mouths) == 1
+    options = EncodeOptions(
+        texture="video", shape="proportions", max_payload_kbit_per_s=0, mouth_picture=False
+    )
+    plain = encode_video(model, video, options)
+    assert b"MOUT" not in plain.stream.data and plain.stream.statistics.minor_version <= 3
+    # the analysis is the same up to the frame that first shows the picture
+    shown_from = mouths[0].frame
+    assert np.array_equal(plain.values[:shown_from], sent.values[:shown_from])

@@ -11,7 +11,7 @@
 // mouth atlas at the photo's texture coordinate, painted where its alpha is.
 uniform sampler2D albedo;
 uniform sampler2D photo;
-uniform sampler2D mouth;  // the layers side by side, premultiplied by alpha
+uniform sampler2D mouth;  // the layers stacked from the top, premultiplied by alpha
 uniform int mouth_layers;  // one per interior object
 uniform bool use_photo;
 uniform bool use_mouth;
@@ -38,11 +38,15 @@ void main() {
         if (v_interior > 0 && seen_in(photo, v_photo_uv) != v_interior) {
             colour = own * (interior_gain * interior_light);
             if (use_mouth) {
-                // within the object's own layer; bilinear over painted texels only
+                // in the object's own layer (stacked from the top): where its nearest texel
+                // is painted, the bilinear mean of the painted texels (premultiplied)
                 vec2 size = vec2(textureSize(photo, 0));
                 vec2 uv = clamp(v_photo_uv, 0.5 / size, 1.0 - 0.5 / size);
-                vec4 painted = texture(mouth, vec2((uv.x + float(v_interior - 1)) / float(mouth_layers), uv.y));
-                if (painted.a > 0.5) {
+                uv.y = (uv.y + float(v_interior - 1)) / float(mouth_layers);
+                ivec2 atlas = textureSize(mouth, 0);
+                ivec2 texel = clamp(ivec2(floor(uv * vec2(atlas))), ivec2(0), atlas - 1);
+                if (texelFetch(mouth, texel, 0).a > 0.5) {
+                    vec4 painted = textureLod(mouth, uv, 0.0);
                     colour = painted.rgb / painted.a;
                 }
             }
