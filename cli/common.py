@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import sys
@@ -12,7 +13,7 @@ import click
 
 from fapcodec.analysis.first_frame import parse_init_points
 from fapcodec.analysis.presets import DEFAULT_PRESET, PRESET_NAMES
-from fapcodec.errors import FapcodecError
+from fapcodec.errors import BitstreamError, FapcodecError
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 128 + 2  # SIGINT
@@ -180,3 +181,13 @@ def echo_damage(stream, pictures: bool = True) -> None:
 
 def _frame_range(first: int, last: int) -> str:
     return f"frame {first}" if first == last else f"frames {first}-{last}"
+
+
+@contextlib.contextmanager
+def stream_named(path):
+    """Errors of a stream found only while it is shown (its pictures, decoded then) name
+    the stream's file, as those its reader finds do."""
+    try:
+        yield
+    except BitstreamError as exc:
+        raise BitstreamError(f"{path}: {exc.message}", exc.options) from None

@@ -14,7 +14,15 @@ from fapcodec.model import load_model
 from fapcodec.params import parameter_csv_text
 from fapcodec.pipeline.decoder import open_stream, render_decoded
 
-from .common import OutputPath, echo_damage, frames_phrase, model_option, progress_bar, quiet_option
+from .common import (
+    OutputPath,
+    echo_damage,
+    frames_phrase,
+    model_option,
+    progress_bar,
+    quiet_option,
+    stream_named,
+)
 
 
 @click.command()
@@ -57,7 +65,8 @@ def decode(stream_path: Path, output, faps_path, model_path, quiet):
     with contextlib.ExitStack() as outputs:
         faps_tmp = outputs.enter_context(atomic_output(faps_path)) if faps_path else None
         if output is not None:
-            with progress_bar(header.frame_count, "rendering", quiet) as bar:
+            bar = outputs.enter_context(progress_bar(header.frame_count, "rendering", quiet))
+            with stream_named(stream_path):
                 render_decoded(stream, model, output, progress=bar.update)
         if faps_tmp is not None:
             # with the light's columns when the stream codes it: every decoded value

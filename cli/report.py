@@ -16,7 +16,7 @@ from fapcodec.pipeline.decoder import open_stream
 from fapcodec.reporting import reference_quality, report_lines, write_plot
 from fapcodec.video import open_video
 
-from .common import OutputPath, model_option, parse_size, progress_bar, quiet_option
+from .common import OutputPath, model_option, parse_size, progress_bar, quiet_option, stream_named
 
 
 @click.command()
@@ -96,7 +96,9 @@ def report(stream_path: Path, reference_path, input_size, json_path, plot_path, 
         plot_tmp = files.enter_context(atomic_output(plot_path)) if plot_path else None
         if reference is not None:
             with progress_bar(stream.header.frame_count, "measuring", quiet) as bar:
-                figures["quality"] = reference_quality(stream, model, reference, bar.update)
+                with stream_named(stream_path):
+                    quality = reference_quality(stream, model, reference, bar.update)
+                figures["quality"] = quality
         if json_tmp is not None:
             json_tmp.write_text(json.dumps({"stream": str(stream_path), **figures}, indent=2))
         if plot_tmp is not None:

@@ -48,6 +48,10 @@ def decode_picture(data: bytes, width: int, height: int, what: str = "intra pict
         raise BitstreamError(f"the {what} does not decode: {exc}") from None
     if len(frames) != 1 or (frames[0].width, frames[0].height) != (width, height):
         raise BitstreamError(f"the {what} is not one {width}x{height} picture")
+    if frames[0].format.name != "yuv420p":
+        raise BitstreamError(
+            f"the {what} is {frames[0].format.name}, not an 8-bit 4:2:0 picture (yuv420p)"
+        )
     picture = frames[0].reformat(format="yuv420p", dst_color_range="MPEG").to_ndarray()
     Y = picture[:height]
     chroma = picture[height:].reshape(2, height // 2, width // 2)

@@ -3,6 +3,7 @@ kind of bad input ending as one line and exit code 2 with nothing left behind.""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from fractions import Fraction
 from pathlib import Path
@@ -188,6 +189,27 @@ def test_a_damaged_mouth_picture_is_concealed_with_a_warning(gl_checked, tmp_pat
     # the parameters alone need no picture: no warning
     exported = run("decode", damaged, "--faps", tmp_path / "again.csv")
     assert exported.exit_code == 0 and not exported.stderr.strip()
+
+
+def test_a_mouth_picture_that_does_not_decode_is_an_error_naming_the_stream(gl_checked, tmp_path):
+    """A MOUT chunk whose CRC holds but whose picture is no 8-bit AV1 picture of its box
+    (checked when decoded, as INTR's): one line naming the file, exit 2, no video."""
+    from fapcodec.coding.mouth import pack_mouth, unpack_mouth
+
+    stream = Path(__file__).resolve().parents[2] / "bitstreams" / "person-mouth.fapc"
+    chunks = split(stream.read_bytes())
+    version = tuple(stream.read_bytes()[8:10])
+    mouth = unpack_mouth(dict(chunks)[b"MOUT"], 10, 352, 288)
+    garbage = dataclasses.replace(mouth, picture=b"\x12\x00" + bytes(range(40)))
+    bad = tmp_path / "bad.fapc"
+    bad.write_bytes(
+        join([(t, pack_mouth(garbage) if t == b"MOUT" else d) for t, d in chunks], version)
+    )
+    out = tmp_path / "decoded.y4m"
+    result = run("decode", bad, "-o", out)
+    assert_user_error(result)
+    assert result.output.startswith(f"fapcodec: error: {bad}: the mouth picture")
+    assert not out.exists()
 
 
 def test_commands_have_examples():

@@ -336,3 +336,20 @@ def test_an_encode_sends_the_open_mouth_unless_told_not_to(model, person):
     # the analysis is the same up to the frame that first shows the picture
     shown_from = mouths[0].frame
     assert np.array_equal(plain.values[:shown_from], sent.values[:shown_from])
+
+
+def test_a_picture_of_more_than_8_bits_is_refused():
+    """The format's pictures are 8-bit 4:2:0; a 10-bit AV1 frame of the right size is not
+    one, whatever the decoder could make of it."""
+    import av
+
+    from fapcodec.video.still import decode_picture
+
+    context = av.CodecContext.create("libsvtav1", "w")
+    context.width, context.height = 44, 30
+    context.pix_fmt, context.time_base = "yuv420p10le", Fraction(1, 25)
+    frame = av.VideoFrame.from_ndarray(np.zeros((30, 44, 3), np.uint8), format="rgb24")
+    frame = frame.reformat(format="yuv420p10le")
+    data = b"".join(bytes(p) for p in [*context.encode(frame), *context.encode(None)])
+    with pytest.raises(BitstreamError, match="not an 8-bit 4:2:0 picture"):
+        decode_picture(data, 44, 30, "mouth picture")
