@@ -142,7 +142,7 @@ VIDEO_ONLY_OPTIONS += ("face_points", "shape", "preset", "mouth_picture")
     show_default=True,
     help="In a real video, send the mouth as a small AV1 picture where it opens wider than "
     "before, so that the decoded mouth shows the person's teeth and cavity (stream "
-    "version 1.5; at most 0.25 kbit/s).",
+    "version 1.5; 4 kbit of them at once, then at most 0.25 kbit/s).",
 )
 @preset_option(
     "The analysis' speed against its accuracy, as x264's presets: precise is the "
