@@ -24,6 +24,7 @@ import numpy as np
 
 from fapcodec.analysis.jacobian import vertex_jacobian
 from fapcodec.analysis.landmark_rows import LandmarkTargets, landmark_rows
+from fapcodec.analysis.light import matched_light
 from fapcodec.analysis.pyramid import auto_levels, pyramid
 from fapcodec.analysis.settings import AnalysisSettings
 from fapcodec.analysis.solve import ObservableSolver, huber_weights, prior_weights
@@ -114,7 +115,9 @@ class FrameEstimator:
         vec.params(self.global_mask)[translation] = True
         for fap in HEAD_ROTATION_FAPS:
             vec.params(self.global_mask)[layout.fap_index(fap)] = True
-        vec.light(self.global_mask)[:] = settings.illumination
+        # the rows' light is solved for with the head's motion; the quantiles' light is
+        # set once the motion is found (self._quantile_light)
+        vec.light(self.global_mask)[:] = settings.illumination and settings.light_fit == "rows"
         self.all_mask = self.global_mask.copy()
         if not settings.global_only:
             vec.params(self.all_mask)[:] = True
@@ -188,6 +191,12 @@ class FrameEstimator:
         )
         vector = initial
         report = FrameReport()
+        quantile_light = self.settings.illumination and self.settings.light_fit == "quantiles"
+        if quantile_light:
+            # a change of exposure shows at the start's pose already (the grey levels'
+            # distribution hardly depends on where the head is), and the motion is found
+            # under it; the render is mostly the previous frame's last one, kept
+            vector = self._quantile_light(levels[0], vector)
         # only native_coarse's corrections need the start's vertices: no work per frame else
         at_start = self.scene.vertices(start.params) if self.settings.native_coarse else None
         self.synthetic.new_frame(start.params, at_start)
@@ -225,6 +234,8 @@ class FrameEstimator:
                     vector[hidden] = initial[hidden]
         if lids is not None:
             vector = self._fit_lids(vector, lids)
+        if quantile_light:
+            vector = self._quantile_light(levels[0], vector)
         estimate = self.state_layout.unpack(vector)
         report.gain, report.offset = 1.0 + float(estimate.light[0]), float(estimate.light[1])
         return estimate, report
@@ -260,6 +271,17 @@ class FrameEstimator:
             vector[self.lid_mask] = np.clip(
                 vector[self.lid_mask] + update, *self.limits[:, self.lid_mask]
             )
+        return vector
+
+    def _quantile_light(self, real: np.ndarray, vector: np.ndarray) -> np.ndarray:
+        """``vector`` with the light that maps the grey levels of the finest synthetic
+        picture at it onto those of ``real`` (fapcodec.analysis.light)."""
+        params = self.state_layout.params(vector)
+        _, synthetic = self.synthetic.level(0, params, self.scene.vertices(params))
+        vector = vector.copy()
+        light = self.state_layout.light(vector)
+        reach = self.state_layout.light(self.reach)
+        light[:] = np.clip(matched_light(real, synthetic), -reach, reach)
         return vector
 
     def residual(self, real_luma: np.ndarray, state: AnalysisState) -> float:

@@ -23,6 +23,10 @@ class AnalysisSettings:
     stall: float = 1e-3
     global_only: bool = False
     illumination: bool = True  # estimate a gain and offset of the face's luma per frame
+    # how: "rows", as two more unknowns of eq. (9), exact where the model is; "quantiles",
+    # from the whole picture's grey levels once the frame's motion is found, which a
+    # model that sits on a face only roughly cannot bias (fapcodec.analysis.light)
+    light_fit: str = "rows"
     # rms luma difference (grey levels) the model cannot explain even at the right
     # parameters: a rendering of the model itself leaves little, a real face far more
     luma_noise: float = LUMA_NOISE
@@ -60,4 +64,5 @@ REAL_VIDEO_SETTINGS = AnalysisSettings(
     motion_anchor=(3.0, 0.02),
     gradient_smoothing=0.8,
     landmark_rows=True,
+    light_fit="quantiles",
 )

@@ -262,9 +262,11 @@ def test_the_photo_reproduces_frame_0_and_the_mouth_opens_on_the_models_interior
 
 
 @pytest.mark.slow
-def test_a_brightness_ramp_is_not_read_as_motion(gl, model):
-    """Luma gains 12 % and 6 levels over 5 frames of a still head: with the illumination
-    unknowns the FAPs stay put; without them the same frames move them."""
+@pytest.mark.parametrize("light_fit", ["rows", "quantiles"])
+def test_a_brightness_ramp_is_not_read_as_motion(gl, model, light_fit):
+    """Luma gains 12 % and 6 levels over 5 frames of a still head: with the light found,
+    as unknowns of eq. (9) or from the grey levels' quantiles, the FAPs stay put; without
+    it the same frames move them."""
     from fapcodec.analysis.estimator import FrameEstimator
     from fapcodec.analysis.sequence import track
     from fapcodec.analysis.settings import AnalysisSettings
@@ -277,7 +279,8 @@ def test_a_brightness_ramp_is_not_read_as_motion(gl, model):
     )
     frames = [np.clip(still * (1 + 0.03 * k) + 1.5 * k, 0, 255) for k in range(5)]
     start = model.layout.zeros()
-    compensated, reports = track(FrameEstimator(scene), frames, start)
+    settings = AnalysisSettings(light_fit=light_fit)
+    compensated, reports = track(FrameEstimator(scene, settings), frames, start)
     assert reports[-1].gain == pytest.approx(1.12, abs=0.01)
     assert np.max(np.abs(compensated[:, 3:])) < 0.01
     fooled, _ = track(FrameEstimator(scene, AnalysisSettings(illumination=False)), frames, start)

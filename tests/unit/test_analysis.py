@@ -607,3 +607,33 @@ def test_two_layer_rows_follow_the_mouths_edge(gl_checked, model, scene, rendere
         row = with_layers.A[edge, k]
         explained = 1.0 - np.sum((change - row) ** 2) / np.sum(change**2)
         assert explained > 0.5, (fap, explained)
+
+
+# --- the light from the grey levels' distribution (fapcodec.analysis.light) ------------------
+
+
+def _texture(seed: int = 3) -> np.ndarray:
+    """A smooth grey picture with detail at a few pixels' scale, as a face's."""
+    noise = np.random.default_rng(seed).normal(size=(144, 176)).astype(np.float32)
+    return np.clip(128.0 + 400.0 * cv2.GaussianBlur(noise, (0, 0), 2.0), 16, 235)
+
+
+def test_quantile_light_is_not_biased_by_a_misfit():
+    """Real = the synthetic picture moved by a few pixels, 10 % brighter and 4 levels up:
+    the quantiles find that light, where the least-squares slope, which a misfit
+    decorrelates, falls far below it."""
+    from fapcodec.analysis.light import matched_light
+
+    synthetic = _texture()
+    real = np.roll(synthetic, (3, 4), axis=(0, 1)) * 1.1 + 4.0
+    gain, offset = matched_light(real, synthetic)
+    assert gain == pytest.approx(0.1, abs=0.01)
+    assert offset == pytest.approx(4.0, abs=1.0)
+    slope = np.polyfit(synthetic.ravel(), real.ravel(), 1)[0]
+    assert slope < 0.8
+
+
+def test_quantile_light_of_a_flat_picture_is_an_offset():
+    from fapcodec.analysis.light import matched_light
+
+    assert matched_light(np.full((8, 8), 130.0), np.full((8, 8), 120.0)) == (0.0, 10.0)
