@@ -29,12 +29,20 @@ int seen_in(sampler2D picture, vec2 uv) {
     ivec2 pixel = clamp(ivec2(floor(uv * vec2(size))), ivec2(0), size - 1);
     return int(round(texelFetch(picture, pixel, 0).a * 255.0));
 }
+// outside frame 0's picture, the picture mirrored about its edge pixels (as the surround
+// shows it, fapcodec/render/surround.py): hair and walls continue, where the nearest edge
+// repeated draws streaks, a band across a head that moved in from beyond the picture
+vec2 mirrored(vec2 uv, vec2 size) {
+    vec2 pixel = uv * size - 0.5;  // pixel centres on integers
+    vec2 last = size - 1.0;
+    pixel = last - abs(last - abs(pixel));
+    return (clamp(pixel, vec2(0.0), last) + 0.5) / size;
+}
 void main() {
     vec3 own = texture(albedo, v_uv).rgb * v_shade;
     vec3 colour = own;
     if (use_photo) {
-        // outside frame 0's picture the photo's nearest edge (clamped) is the best guess
-        colour = texture(photo, v_photo_uv).rgb;
+        colour = texture(photo, mirrored(v_photo_uv, vec2(textureSize(photo, 0)))).rgb;
         if (v_interior > 0 && seen_in(photo, v_photo_uv) != v_interior) {
             colour = own * (interior_gain * interior_light);
             if (use_mouth) {
