@@ -7,8 +7,9 @@ part of the frame where the model shows its interior is coded as a still picture
 ``MOUT`` chunk, docs/FORMAT.md) and mapped onto the interior at that frame's parameters;
 it paints the points it shows (``fapcodec.render.appearance.InteriorTexture``) over what
 earlier ones painted. The analysis shows them from the chunk's frame on, as the decoder
-will. A mouth that shows more of its interior than before is sent again; one that opens
-as before sends nothing more.
+will. A mouth that shows more of its interior than before is sent again, and so is one
+that opens far wider than when its inside was painted (a slit's shadowed teeth would
+stand for a wide mouth's lit ones); one that opens as before sends nothing more.
 """
 
 from __future__ import annotations
@@ -18,7 +19,13 @@ import numpy as np
 from fapcodec.analysis.estimator import FrameEstimator
 from fapcodec.coding.container import CHUNK_OVERHEAD
 from fapcodec.coding.mouth import MouthPicture, pack_mouth
-from fapcodec.render.appearance import InteriorTexture, Photo, interior_box, interior_map
+from fapcodec.render.appearance import (
+    InteriorTexture,
+    MouthOpening,
+    Photo,
+    interior_box,
+    interior_map,
+)
 from fapcodec.render.renderer import Renderer
 from fapcodec.scene import Scene
 from fapcodec.video import Video
@@ -29,6 +36,12 @@ from fapcodec.video.still import decode_picture, encode_picture
 # of the face (the model's own interior, dimmed by the opening's light, stands in for
 # the unshown); a slit's line of a few pixels is left to it
 UNSHOWN_PIXELS = 40
+# ... and only where the lips' opening lets in at least this share of the light outside
+# (MouthOpening): 0.08 at the generic head's slit, 0.4 at a gap of a fifth of the mouth's
+# width. Behind a narrower one the inside is in shadow in any face, and what frame 0
+# showed at its own slit sets its colour; a picture of it would spend the pictures' bits
+# (BUCKET_KBIT) that the wide opening after it needs
+MIN_OPENING_LIGHT = 0.2
 # ... and at least this share of the interior it shows: a mouth the pictures so far show
 # for the most part is not sent again for its edges
 UNSHOWN_SHARE = 0.25
@@ -38,6 +51,9 @@ UNSHOWN_SHARE = 0.25
 # the mouth wide open costs at most RATE beyond the first two
 RATE_KBIT_PER_S = 0.25
 BUCKET_KBIT = 4.0
+# an interior that shows this share more pixels than the frame before is still opening;
+# less is the estimate's jitter about an opening that has stopped (a pixel or two)
+STILL_GROWING = 0.05
 # pixels around the interior the picture also holds: what sampling it bilinearly reads
 MARGIN = 2
 # the parameters that move what the picture's box shows by less than this (pixels), all
@@ -62,6 +78,7 @@ class MouthWatch:
         self.scene, self.photo, self.video, self.crf = scene, photo, video, crf
         self.pictures: list[MouthPicture] = []
         self.interior: InteriorTexture | None = None  # as the pictures sent painted it
+        self._opening = MouthOpening(scene.model)
         self._renderer: Renderer | None = None
         # the last frame looked at: its number, parameters, interior map and whether it
         # showed enough of the interior unshown
@@ -97,17 +114,20 @@ class MouthWatch:
             self._renderer = Renderer(scene.model, scene.camera)
         if self.interior is None:
             self.interior = InteriorTexture(scene, self.photo)
-        geometry = self._renderer.render(scene.vertices(params), colour=False)
+        vertices = scene.vertices(params)
+        geometry = self._renderer.render(vertices, colour=False)
         interior = interior_map(scene.model, geometry)
-        unshown = self.interior.unshown(geometry)
+        light = self._opening.light(vertices)
+        unshown = self.interior.unshown(geometry, light)
         missing = np.count_nonzero(unshown)
         wide = missing >= max(UNSHOWN_PIXELS, UNSHOWN_SHARE * np.count_nonzero(interior))
+        wide &= light >= MIN_OPENING_LIGHT
         self._bucket = min(self._bucket + self._fill, BUCKET_KBIT * 1000)
         self._read_to(frame)
         last, self._last = self._last, (frame, np.array(params), interior, wide)
         if last is None or not last[3] or frame + 1 >= self.video.frame_count:
             return
-        if np.count_nonzero(interior) > np.count_nonzero(last[2]):
+        if np.count_nonzero(interior) > (1.0 + STILL_GROWING) * np.count_nonzero(last[2]):
             return  # still opening
         self._send(*last[:3], frame + 1, estimator)
         self._last = None

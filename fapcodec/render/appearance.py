@@ -53,6 +53,10 @@ INTERIOR_REFERENCE_MOUTH_WIDTHS = 1.0
 # this closely: far less than the teeth's depth behind each other or the cavity's behind
 # the teeth, more than a depth's change across a pixel on a surface seen at a slant
 SAME_POINT_MM = 2.0
+# A texel a picture of the open mouth painted under this many times less light through
+# the lips' opening than a frame lets in shows that frame's inside at half its brightness
+# or less (a slit's shadowed teeth in a mouth now wide open): an encoder sends it again
+LIGHTER_REPAINTED = 2.0
 
 
 @dataclass(frozen=True)
@@ -135,6 +139,9 @@ class InteriorTexture:
         _, vertex_interior = _interior_objects(model)
         layers = len(INTERIOR_OBJECTS)
         self.atlas = np.zeros((layers * camera.height, camera.width, 4), np.uint8)
+        # per texel, the light through the lips' opening (MouthOpening) of the picture
+        # that painted it last, NaN where none did: what an encoder judges it by
+        self.painted_light = np.full(self.atlas.shape[:2], np.nan, np.float32)
         # per layer: its pixels (flat indices), the corners and barycentrics of their points
         self._layers = []
         with Renderer(model, camera) as renderer:
@@ -156,6 +163,7 @@ class InteriorTexture:
         if renderer is None:
             with Renderer(scene.model, camera) as own:
                 return self.paint(picture, origin, params, own)
+        light = MouthOpening(scene.model).light(scene.vertices(params))
         height, width = picture.shape[:2]
         x0, y0 = origin
         if x0 < 0 or y0 < 0 or x0 + width > camera.width or y0 + height > camera.height:
@@ -180,14 +188,17 @@ class InteriorTexture:
             rows = rows + layer * camera.height
             self.atlas[rows, columns, :3] = np.clip(np.rint(colour), 0, 255)
             self.atlas[rows, columns, 3] = 255
+            self.painted_light[rows, columns] = light
             painted += int(sees.sum())
         return painted
 
-    def unshown(self, frame) -> np.ndarray:
+    def unshown(self, frame, light: float | None = None) -> np.ndarray:
         """(H, W) bool: the pixels of ``frame`` (a render's geometry of the scene) where the
         model shows its mouth's interior and neither frame 0's photo nor a painted texel
         shows that point (the nearest texel of each, as the colour shader decides), so
-        that the model's own colour stands in for it."""
+        that the model's own colour stands in for it. With ``light``, the light through
+        the lips' opening at ``frame``, texels painted under less than 1/LIGHTER_REPAINTED
+        of it count as unshown too: they show the inside darker than it now is."""
         model, camera = self.scene.model, self.scene.camera
         seen = interior_map(model, frame)
         inside = seen > 0
@@ -199,7 +210,11 @@ class InteriorTexture:
         objects = seen[inside]
         shown = self.photo.seen_interior[row, column] == objects
         layer_row = (objects.astype(int) - 1) * camera.height + row
-        shown |= self.atlas[layer_row, column, 3] > 0
+        painted = self.atlas[layer_row, column, 3] > 0
+        if light is not None:
+            with np.errstate(invalid="ignore"):
+                painted &= ~(self.painted_light[layer_row, column] * LIGHTER_REPAINTED < light)
+        shown |= painted
         unshown = np.zeros(seen.shape, bool)
         unshown[inside] = ~shown
         return unshown

@@ -121,8 +121,9 @@ def test_the_reader_refuses_a_truncated_mouth_chunk_and_frames_out_of_order(mode
 
 @pytest.fixture(scope="module")
 def person(gl, model):
-    """The generic head seen by the CIF camera, its own render at neutral as frame 0 (the
-    mouth closed), and a renderer of that photo with the model's own colours."""
+    """The generic head seen by the CIF camera, its own render with the lips pressed
+    together as frame 0 (none of the interior shows; the neutral head shows its teeth
+    through a slit), and a renderer of that photo with the model's own colours."""
     from fapcodec.render.appearance import photographed_scene
     from fapcodec.render.renderer import Renderer
 
@@ -133,9 +134,9 @@ def person(gl, model):
     def truth(params):
         return own.render_colour(plain.vertices(params))
 
-    neutral = model.layout.zeros()
-    frame0 = truth(neutral)
-    scene, photo = photographed_scene(model, camera, Shape(), neutral, frame0)
+    pressed = params_with(model.layout, fap4=0.2, fap5=0.2)
+    frame0 = truth(pressed)
+    scene, photo = photographed_scene(model, camera, Shape(), pressed, frame0)
     return SimpleNamespace(scene=scene, photo=photo, frame0=frame0, truth=truth)
 
 
@@ -204,6 +205,42 @@ def test_the_encoder_sends_the_mouth_once_where_its_opening_stops_growing(model,
     assert (picture.x, picture.y) == interior_origin(model, person, params[3])
     mapping = picture.mapping_values(model.layout)
     assert mapping[model.layout.fap_index(3)] == pytest.approx(0.6, abs=1 / 8192)
+
+
+def test_texels_painted_in_a_slits_shadow_count_as_unshown_in_a_wide_mouth(model, person):
+    """A picture of a slit paints the inside it shows as dim as the slit lets it be; the
+    mouth then wide open, those texels stand for an inside several times brighter: judged
+    with the frame's light through the opening, they count as unshown (sent again), and
+    judged without it, as shown."""
+    from fapcodec.render.appearance import (
+        LIGHTER_REPAINTED,
+        InteriorTexture,
+        MouthOpening,
+        interior_box,
+        interior_map,
+    )
+    from fapcodec.render.renderer import Renderer
+
+    slit, wide = (params_with(model.layout, fap3=value) for value in (0.15, 0.6))
+    opening = MouthOpening(model)
+    light_slit = opening.light(person.scene.vertices(slit))
+    light_wide = opening.light(person.scene.vertices(wide))
+    assert light_wide > LIGHTER_REPAINTED * light_slit
+    interior = InteriorTexture(person.scene, person.photo)
+    with Renderer(model, person.scene.camera) as renderer:
+        at_slit = renderer.render(person.scene.vertices(slit), colour=False)
+        x, y, w, h = interior_box(interior_map(model, at_slit), 2)
+        crop = np.ascontiguousarray(person.truth(slit)[y : y + h, x : x + w])
+        assert interior.paint(crop, (x, y), slit, renderer) > 0
+        at_wide = renderer.render(person.scene.vertices(wide), colour=False)
+    painted = interior.painted_light[~np.isnan(interior.painted_light)]
+    assert painted == pytest.approx(light_slit)
+    # the texels the slit painted that the wide mouth shows
+    unjudged = interior.unshown(at_wide).sum()
+    judged = interior.unshown(at_wide, light_wide).sum()
+    assert judged > unjudged + 20
+    # under the slit's own light they are shown, as without a light
+    assert interior.unshown(at_wide, light_slit).sum() == unjudged
 
 
 def interior_origin(model, person, params) -> tuple[int, int]:
