@@ -58,6 +58,9 @@ GAIN_LIMIT, OFFSET_LIMIT = 0.5, 60.0
 # wider shows the eyeball's part frame 0 did not see as the lid that covered it then,
 # which mimics a closed eye, so the pixels pull a closing lid open.
 LID_FAPS = {"3.1": 19, "3.2": 20, "3.3": 21, "3.4": 22}
+# the eyeballs' yaw (left, right) and pitch: MPEG-4 turns both eyes the same way for the
+# same value (fapcodec.params), so a gaze is the pair equal
+GAZE_PAIRS = ((23, 24), (25, 26))
 LID_STEPS = 3  # Gauss-Newton steps of the lids' fit: the lid points move nearly linearly
 
 
@@ -122,6 +125,12 @@ class FrameEstimator:
         if not settings.global_only:
             vec.params(self.all_mask)[:] = True
         self.patch_corners = scene.model.triangles[scene.model.basis.patch]
+        # the eyeballs' FAPs that turn together, as state indices (settings.gaze_spread)
+        self.gaze_pairs = [
+            (layout.fap_index(a), layout.fap_index(b))
+            for a, b in GAZE_PAIRS
+            if f"fap{a}" in layout.columns and f"fap{b}" in layout.columns
+        ]
         noise = settings.luma_noise
         light_prior = (noise / np.array([PRIOR_GAIN * 128.0, PRIOR_OFFSET])) ** 2
         self.prior = vec.join(prior_weights(len(TRANSLATIONS), n, noise), light_prior)
@@ -326,6 +335,7 @@ class FrameEstimator:
                     limit = min(limit + 1, EXTRA_ITERATIONS * self.settings.max_iterations)
                 best, best_cost, best_pixels = vector, cost, candidate.pixel_cost
                 weights = huber_weights(candidate)
+                weights[: candidate.priors] = 1.0
                 if not two_layer_steps:
                     weights[len(weights) - candidate.two_layer :] = 0.0
                 with self.timer("solve"):
@@ -393,20 +403,45 @@ class FrameEstimator:
                 shown = smooth[system.rows, system.cols]
                 light = np.stack([shown, np.ones_like(shown)], axis=1)[:, active_light]
                 system = dataclasses.replace(system, A=np.hstack([system.A, light]))
-            if landmarks is None or not len(system.b):
+            if not len(system.b):
                 return system, jacobian
-            # the landmarks' rows first, in the full picture's pixels on every level
-            A, b = landmark_rows(
-                landmarks, vertices, jacobian, self.scene.camera, self.settings.luma_noise
-            )
-            A = np.hstack([A, np.zeros((len(A), int(active_light.sum())))])
-            if self._pixels_blind is not None:
-                # in place: the system was built for this step alone
-                system.A[:, self._pixels_blind[active]] = 0.0
+            rows = self._gaze_rows(vector, active)
+            priors = len(rows)
+            if landmarks is not None:
+                # the landmarks' rows first, in the full picture's pixels on every level
+                A, b = landmark_rows(
+                    landmarks, vertices, jacobian, self.scene.camera, self.settings.luma_noise
+                )
+                rows.append((np.hstack([A, np.zeros((len(A), int(active_light.sum())))]), b))
+                if self._pixels_blind is not None:
+                    # in place: the system was built for this step alone
+                    system.A[:, self._pixels_blind[active]] = 0.0
+            if not rows:
+                return system, jacobian
+            A = np.vstack([a for a, _ in rows])
+            b = np.concatenate([b for _, b in rows])
             system = dataclasses.replace(
                 system,
                 A=np.vstack([A, system.A]),
                 b=np.concatenate([b, system.b]),
                 observed=len(b),
+                priors=priors,
             )
             return system, jacobian
+
+    def _gaze_rows(self, vector: np.ndarray, active: np.ndarray) -> list:
+        """One row per eyeball pair (GAZE_PAIRS) whose both FAPs are active, in the
+        system's columns: the pull of the settings' gaze_spread on their difference's
+        change since frame 0, weighted against the pixels' rows by the luma noise."""
+        spread = self.settings.gaze_spread
+        if spread is None:
+            return []
+        columns = np.cumsum(active) - 1  # state index -> the system's column
+        weight = self.settings.luma_noise / spread
+        rows = []
+        for left, right in self.gaze_pairs:
+            if active[left] and active[right]:
+                row = np.zeros(int(active.sum()))
+                row[columns[left]], row[columns[right]] = weight, -weight
+                rows.append((row[None], np.array([-weight * (vector[left] - vector[right])])))
+        return rows

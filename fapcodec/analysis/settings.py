@@ -43,6 +43,10 @@ class AnalysisSettings:
     # every frame's face-mesh landmarks as observations beside the pixels (real video;
     # fapcodec.analysis.landmark_rows)
     landmark_rows: bool = False
+    # spread (range units) of the change of the two eyeballs' difference in yaw and in
+    # pitch since frame 0: the eyes turn together (fapcodec.analysis.estimator,
+    # GAZE_PAIRS); None: each eye on its own, as for video of the model, which is exact
+    gaze_spread: float | None = None
     # the vertex Jacobian of a level's stage taken at its first step and kept for its
     # later ones (a chord step for the geometry; the pixels' gradients stay fresh)
     jacobian_once: bool = False
@@ -51,6 +55,13 @@ class AnalysisSettings:
     # drawn and halved at every step (fapcodec.analysis.synthetic)
     native_coarse: bool = False
 
+
+# The eyes turn together (conjugate gaze): what differs between them is their vergence,
+# which a talking person looking at one screen or camera keeps. A change of a degree
+# (0.06 of the eyeball FAPs' 17 degrees) is already a cross-eyed look on the model; a
+# real face's eyes, tracked by pixels, would otherwise turn one at a time (one eye
+# looking sideways, the eyeball's white showing in a crescent)
+GAZE_SPREAD = 0.05
 
 # Real video: the generic head with a photo matches a face only roughly, so the luma noise
 # is that of the fit's remaining error and an expression must be clearly seen; a camera's
@@ -65,4 +76,5 @@ REAL_VIDEO_SETTINGS = AnalysisSettings(
     gradient_smoothing=0.8,
     landmark_rows=True,
     light_fit="quantiles",
+    gaze_spread=GAZE_SPREAD,
 )

@@ -67,6 +67,9 @@ class LinearSystem:
     cols: np.ndarray
     two_layer: int = 0  # the last rows are this many two-layer rows (Layers)
     observed: int = 0  # the first rows are this many landmark rows (not pixels)
+    # ... of which the first are this many pulls of a prior (the eyes' gaze), not
+    # observations: never down-weighted as outliers
+    priors: int = 0
 
     @property
     def pixel_cost(self) -> float:

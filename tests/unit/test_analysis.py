@@ -372,6 +372,27 @@ def test_recovers_a_single_fap(gl_checked, model, small_scene, real_frame, fap):
         assert abs(err[column]) < 0.005, (column, err[column])
 
 
+@pytest.mark.slow
+def test_the_eyes_turn_together_with_a_gaze_spread(gl_checked, model, small_scene, real_frame):
+    """One eyeball turned alone by 0.1 of its range: on its own each eye is recovered as
+    it is; with a gaze spread the two turn alike, and a gaze (both eyes turned alike) is
+    still recovered."""
+    layout = model.layout
+    truth = params_with(layout, fap23=0.1)
+    left, right = layout.fap_index(23), layout.fap_index(24)
+    apart = FrameEstimator(small_scene, AnalysisSettings(max_iterations=8))
+    estimate = apart.estimate(real_frame(truth), AnalysisState(layout.zeros()))[0].params
+    assert estimate[left] == pytest.approx(0.1, abs=0.02)
+    assert abs(estimate[right]) < 0.02
+    # the render is exact, so its pixels say far more than a real face's: a tighter pull
+    together = FrameEstimator(small_scene, AnalysisSettings(max_iterations=8, gaze_spread=0.005))
+    estimate = together.estimate(real_frame(truth), AnalysisState(layout.zeros()))[0].params
+    assert abs(estimate[left] - estimate[right]) < 0.02
+    gaze = params_with(layout, fap23=0.1, fap24=0.1)
+    estimate = together.estimate(real_frame(gaze), AnalysisState(layout.zeros()))[0].params
+    assert estimate[[left, right]] == pytest.approx([0.1, 0.1], abs=0.03)
+
+
 @pytest.fixture(scope="module")
 def several_faps(gl, model, tracker, real_frame):
     layout = model.layout
