@@ -346,6 +346,7 @@ class FrameEstimator:
                         prior,
                         self.anchor[active],
                         (vector - self.centre)[active],
+                        candidate.priors,
                     )
                 mu = max(mu / 3.0, MU_START)
             else:
@@ -431,8 +432,9 @@ class FrameEstimator:
 
     def _gaze_rows(self, vector: np.ndarray, active: np.ndarray) -> list:
         """One row per eyeball pair (GAZE_PAIRS) whose both FAPs are active, in the
-        system's columns: the pull of the settings' gaze_spread on their difference's
-        change since frame 0, weighted against the pixels' rows by the luma noise."""
+        system's columns: the pull of the settings' gaze_spread on their difference (its
+        change since frame 0, whose eyeball FAPs are 0), weighted against the pixels'
+        rows by the luma noise."""
         spread = self.settings.gaze_spread
         if spread is None:
             return []

@@ -23,6 +23,9 @@ import numpy as np
 # The quantiles the line is fitted through: all but the extremes, where clipping at black
 # and white and a few bright or dark pixels that come and go (a window, a shadow) decide
 QUANTILES = np.linspace(0.05, 0.95, 19)
+# a synthetic picture whose quantiles span less than this (grey levels) shows no contrast
+# to scale: only the offset is seen
+FLAT_LEVELS = 1.0
 
 
 def matched_light(real: np.ndarray, synthetic: np.ndarray) -> tuple[float, float]:
@@ -31,7 +34,7 @@ def matched_light(real: np.ndarray, synthetic: np.ndarray) -> tuple[float, float
     shown = np.quantile(np.asarray(synthetic, np.float64), QUANTILES)
     seen = np.quantile(np.asarray(real, np.float64), QUANTILES)
     spread = shown - shown.mean()
-    if not np.any(spread):
-        return 0.0, float(seen.mean() - shown.mean())  # a flat picture: only the offset shows
+    if shown[-1] - shown[0] < FLAT_LEVELS:
+        return 0.0, float(seen.mean() - shown.mean())
     gain = float(spread @ (seen - seen.mean()) / (spread @ spread))
     return gain - 1.0, float(seen.mean() - gain * shown.mean())

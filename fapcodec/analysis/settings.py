@@ -4,6 +4,7 @@ video (``REAL_VIDEO_SETTINGS``)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 from fapcodec.analysis.solve import LUMA_NOISE
 from fapcodec.analysis.system import GRADIENT_SMOOTHING
@@ -25,8 +26,8 @@ class AnalysisSettings:
     illumination: bool = True  # estimate a gain and offset of the face's luma per frame
     # how: "rows", as two more unknowns of eq. (9), exact where the model is; "quantiles",
     # from the whole picture's grey levels once the frame's motion is found, which a
-    # model that sits on a face only roughly cannot bias (fapcodec.analysis.light)
-    light_fit: str = "rows"
+    # model that sits on a face only roughly hardly biases (fapcodec.analysis.light)
+    light_fit: Literal["rows", "quantiles"] = "rows"
     # rms luma difference (grey levels) the model cannot explain even at the right
     # parameters: a rendering of the model itself leaves little, a real face far more
     luma_noise: float = LUMA_NOISE
@@ -54,6 +55,10 @@ class AnalysisSettings:
     # pyramid's difference from it at the frame's start, instead of the full-size colour
     # drawn and halved at every step (fapcodec.analysis.synthetic)
     native_coarse: bool = False
+
+    def __post_init__(self) -> None:
+        if self.light_fit not in ("rows", "quantiles"):
+            raise ValueError(f"light_fit {self.light_fit!r} is not 'rows' or 'quantiles'")
 
 
 # The eyes turn together (conjugate gaze): what differs between them is their vergence,

@@ -62,8 +62,11 @@ class ObservableSolver:
         prior: np.ndarray,
         anchor: np.ndarray | None = None,
         state: np.ndarray | None = None,
+        priors: int = 0,
     ):
-        self._A = A  # for ``shown``, asked when a stage ends, not every step
+        # for ``shown``, asked when a stage ends, not every step; the first ``priors``
+        # rows are pulls of a prior (LinearSystem.priors), which show nothing
+        self._A = A[priors:]
         Aw = A * weights[:, None]
         normal, right = Aw.T @ A, Aw.T @ b
         if anchor is not None:

@@ -66,7 +66,7 @@ class LinearSystem:
     rows: np.ndarray  # (pixels,) image row and column of each equation
     cols: np.ndarray
     two_layer: int = 0  # the last rows are this many two-layer rows (Layers)
-    observed: int = 0  # the first rows are this many landmark rows (not pixels)
+    observed: int = 0  # the first rows are this many rows of landmarks or priors (not pixels)
     # ... of which the first are this many pulls of a prior (the eyes' gaze), not
     # observations: never down-weighted as outliers
     priors: int = 0

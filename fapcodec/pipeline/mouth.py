@@ -37,8 +37,9 @@ from fapcodec.video.still import decode_picture, encode_picture
 # the unshown); a slit's line of a few pixels is left to it
 UNSHOWN_PIXELS = 40
 # ... and only where the lips' opening lets in at least this share of the light outside
-# (MouthOpening): 0.08 at the generic head's slit, 0.4 at a gap of a fifth of the mouth's
-# width. Behind a narrower one the inside is in shadow in any face, and what frame 0
+# (MouthOpening): 0.08 at the generic head's slit, 0.2 at a gap of a twelfth of the
+# mouth's width, 0.4 at a fifth (the gap over the width, so for any face). Behind a
+# narrower one the inside is in shadow in any face, and what frame 0
 # showed at its own slit sets its colour; a picture of it would spend the pictures' bits
 # (BUCKET_KBIT) that the wide opening after it needs
 MIN_OPENING_LIGHT = 0.2
@@ -52,7 +53,9 @@ UNSHOWN_SHARE = 0.25
 RATE_KBIT_PER_S = 0.25
 BUCKET_KBIT = 4.0
 # an interior that shows this share more pixels than the frame before is still opening;
-# less is the estimate's jitter about an opening that has stopped (a pixel or two)
+# less is the estimate's jitter about an opening that has stopped: man_grey's mouth held
+# wide open over frames 30-38 varied by up to 4.4 % between frames (1070-1117 pixels),
+# its lips' edges moving by about a pixel; a share, so it holds for a mouth of any size
 STILL_GROWING = 0.05
 # pixels around the interior the picture also holds: what sampling it bilinearly reads
 MARGIN = 2

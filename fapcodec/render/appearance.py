@@ -55,7 +55,9 @@ INTERIOR_REFERENCE_MOUTH_WIDTHS = 1.0
 SAME_POINT_MM = 2.0
 # A texel a picture of the open mouth painted under this many times less light through
 # the lips' opening than a frame lets in shows that frame's inside at half its brightness
-# or less (a slit's shadowed teeth in a mouth now wide open): an encoder sends it again
+# or less (a slit's shadowed teeth in a mouth now wide open), a mouth a viewer sees as
+# dark: an encoder sends it again. Two, not less: the few frames of one opening that
+# widens differ by less, and each would cost a picture
 LIGHTER_REPAINTED = 2.0
 
 

@@ -243,6 +243,46 @@ def test_texels_painted_in_a_slits_shadow_count_as_unshown_in_a_wide_mouth(model
     assert interior.unshown(at_wide, light_slit).sum() == unjudged
 
 
+def _watched(model, person, jaw, monkeypatch=None, **constants):
+    """The pictures MouthWatch sends for the generic head's jaw at ``jaw`` frame by frame,
+    with ``constants`` of fapcodec.pipeline.mouth replaced."""
+    from fapcodec.pipeline import mouth
+    from fapcodec.video import ArrayVideo
+
+    for name, value in constants.items():
+        monkeypatch.setattr(mouth, name, value)
+    params = [params_with(model.layout, fap3=value) for value in jaw]
+    video = ArrayVideo.of([person.truth(p) for p in params], Fraction(25, 2), "mouth")
+    estimator = SimpleNamespace(show_mouth=lambda atlas: None)
+    with mouth.MouthWatch(person.scene, person.photo, video, crf=40) as watch:
+        after_frame = watch.watching(estimator)
+        for k, p in enumerate(params[1:]):
+            after_frame(k, p)
+    return watch.pictures
+
+
+def test_no_picture_is_sent_behind_a_slit(model, person, monkeypatch):
+    """A slit that shows enough of the interior unshown, but lets in less light than
+    MIN_OPENING_LIGHT: sent without the rule, not with it."""
+    from fapcodec.pipeline.mouth import MIN_OPENING_LIGHT
+    from fapcodec.render.appearance import MouthOpening
+
+    jaw = [0.0, 0.06, 0.06, 0.06, 0.0]
+    slit = person.scene.vertices(params_with(model.layout, fap3=jaw[1]))
+    assert MouthOpening(model).light(slit) < MIN_OPENING_LIGHT
+    assert _watched(model, person, jaw) == []
+    assert len(_watched(model, person, jaw, monkeypatch, MIN_OPENING_LIGHT=0.0)) == 1
+
+
+def test_a_wide_mouth_whose_estimate_creeps_is_sent(model, person, monkeypatch):
+    """Held wide open to the clip's end, the estimate's lips creep open by a few per cent
+    of the interior a frame: the opening has stopped growing, and the mouth is sent;
+    taken for growth, it would never be."""
+    jaw = [0.0, 0.3, 0.6, 0.61, 0.62, 0.63, 0.64, 0.65]
+    assert len(_watched(model, person, jaw)) == 1
+    assert _watched(model, person, jaw, monkeypatch, STILL_GROWING=0.0) == []
+
+
 def interior_origin(model, person, params) -> tuple[int, int]:
     """The top left pixel of the box a picture of the mouth at ``params`` takes."""
     from fapcodec.pipeline.mouth import MARGIN

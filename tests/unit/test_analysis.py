@@ -501,17 +501,20 @@ def test_hidden_eyeballs_stay_put(gl_checked, model, tracker, real_frame):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("gaze_spread", [None, 0.05])
 def test_eyeballs_the_closing_lids_hide_stay_where_the_frame_started(
-    gl_checked, model, scene, renderer
+    gl_checked, model, scene, renderer, gaze_spread
 ):
     """The Table 1 pair closes the lids to 0.9 and 0.7 within one frame: the eyeballs still
     show in the early steps, where the lids' mismatch pushes them, and once hidden nothing
     pulls them back; what the finest level
-    does not show at the estimate therefore keeps its start value."""
+    does not show at the estimate therefore keeps its start value. The eyes' gaze prior
+    shows no eyeball: with it too they keep theirs."""
     layout = model.layout
     truth = table1(layout)
     real = synthetic_luma(renderer.render(scene.vertices(truth[1])))
-    estimate = FrameEstimator(scene).estimate(real, AnalysisState(truth[0]))[0].params
+    estimator = FrameEstimator(scene, AnalysisSettings(gaze_spread=gaze_spread))
+    estimate = estimator.estimate(real, AnalysisState(truth[0]))[0].params
     for fap in (23, 24, 25, 26):
         assert estimate[layout.fap_index(fap)] == truth[1, layout.fap_index(fap)], fap
     for fap in (19, 20):

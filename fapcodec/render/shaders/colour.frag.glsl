@@ -35,7 +35,7 @@ int seen_in(sampler2D picture, vec2 uv) {
 vec2 mirrored(vec2 uv, vec2 size) {
     vec2 pixel = uv * size - 0.5;  // pixel centres on integers
     vec2 last = size - 1.0;
-    pixel = last - abs(last - abs(pixel));
+    pixel = last - abs(last - mod(pixel, 2.0 * last));  // reflected again and again
     return (clamp(pixel, vec2(0.0), last) + 0.5) / size;
 }
 void main() {
