@@ -657,6 +657,27 @@ def test_quantile_light_is_not_biased_by_a_misfit():
     assert slope < 0.8
 
 
+def test_quantile_light_of_a_head_moved_over_its_background():
+    """A textured head (a disc a third of the picture wide) moved by 8 pixels over a
+    background of other grey levels, which it uncovers on one side and covers on the
+    other, under a light 10 % brighter and 4 levels up: the grey levels' distribution
+    changes a little, the light found by no more."""
+    from fapcodec.analysis.light import matched_light
+
+    background, face = 0.6 * _texture(5) + 30.0, _texture(3)
+    rows, columns = np.mgrid[:144, :176]
+
+    def head_at(x):
+        picture = background.copy()
+        inside = (columns - x) ** 2 + (rows - 72) ** 2 < 30**2
+        picture[inside] = face[inside]
+        return picture
+
+    gain, offset = matched_light(head_at(96) * 1.1 + 4.0, head_at(88))
+    assert gain == pytest.approx(0.1, abs=0.02)
+    assert offset == pytest.approx(4.0, abs=2.0)
+
+
 def test_quantile_light_of_a_flat_picture_is_an_offset():
     from fapcodec.analysis.light import matched_light
 

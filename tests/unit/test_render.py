@@ -453,3 +453,26 @@ def test_closing_lids_show_lid_skin(gl_checked, model, scene, renderer):
     shown_luma, truth_luma = rgb_to_luma(shown.colour)[eyes], rgb_to_luma(truth.colour)[eyes]
     # the lids differ from the eyes by several times what they differ from the truth
     assert np.abs(shown_luma - truth_luma).mean() < 8.0 < np.abs(shown_luma - open_eyes).mean()
+
+
+def test_beyond_frame_0s_edge_the_photo_is_mirrored(gl_checked, model, scene, renderer):
+    """Frame 0 with the head's crown beyond the picture's top; the head then lower: the
+    crown shows the picture mirrored about its top row (as the surround does), not the
+    top row repeated. The picture brightens row by row, so the two differ."""
+    raised = _params(model.layout, ty=60.0)
+    height, width = scene.camera.height, scene.camera.width
+    rows = np.arange(height, dtype=np.float64)[:, None, None]
+    picture = np.broadcast_to(40.0 + 0.5 * rows, (height, width, 3)).astype(np.uint8)
+    photographed, photo = _photographed(model, scene, renderer, raised, picture)
+    with photographed:
+        lowered = photographed.render(scene.vertices(model.layout.zeros()))
+    on_head = lowered.triangle >= 0
+    corners = model.basis.triangles[lowered.triangle[on_head]]
+    uv = np.einsum("nc,ncd->nd", lowered.barycentric[on_head], photo.vertex_uv[corners])
+    row = uv[:, 1] * height - 0.5  # frame 0's row the point was at
+    beyond = row < -4.0  # well beyond the top: the two rules differ by more than 2 levels
+    assert beyond.sum() > 100
+    shown = lowered.colour[on_head][beyond, 1]
+    mirrored = 40.0 + 0.5 * np.abs(row[beyond])
+    assert np.abs(shown - mirrored).mean() < 1.5
+    assert np.abs(shown - 40.0).mean() > 3.0  # the top row repeated
