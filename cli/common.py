@@ -38,6 +38,14 @@ class FapcodecGroup(click.Group):
         except OSError as exc:
             click.echo(f"fapcodec: error: {exc.strerror or exc}: {exc.filename or ''}", err=True)
             sys.exit(EXIT_BAD_INPUT)
+        except click.exceptions.NoArgsIsHelpError:
+            raise  # a command given nothing shows its help
+        except click.UsageError as exc:
+            # one line, as fapcodec's own errors, where click's usage block takes four
+            where = exc.ctx.command_path if exc.ctx is not None else ctx.command_path
+            message = exc.format_message()
+            click.echo(f"fapcodec: error: {message} ('{where} --help' lists the options)", err=True)
+            sys.exit(exc.exit_code)
         except KeyboardInterrupt:
             # the outputs being written are gone by now; the shell's code for Ctrl-C
             click.echo("fapcodec: interrupted", err=True)

@@ -26,18 +26,14 @@ def assert_ok(result):
 
 
 def assert_user_error(result, *words):
-    """Exit code 2 and one error line (fapcodec's own, or click's usage error)."""
+    """Exit code 2 and one error line, fapcodec's own, and nothing else (a bad option's
+    usage error too)."""
     assert result.exit_code == 2, (result.output, result.exception)
     output = result.output
     assert "Traceback" not in output
-    error_lines = [
-        line
-        for line in output.splitlines()
-        if line.startswith("fapcodec: error") or line.startswith("Error:")
-    ]
+    error_lines = [line for line in output.splitlines() if line.startswith("fapcodec: error")]
     assert len(error_lines) == 1, output
-    if error_lines[0].startswith("fapcodec: error"):
-        assert output.strip() == error_lines[0]  # nothing else printed
+    assert output.strip() == error_lines[0]  # nothing else printed
     for word in words:
         assert word in error_lines[0], output
     return error_lines[0]
