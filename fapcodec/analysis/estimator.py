@@ -120,7 +120,8 @@ class FrameEstimator:
             vec.params(self.global_mask)[layout.fap_index(fap)] = True
         # the rows' light is solved for with the head's motion; the quantiles' light is
         # set once the motion is found (self._quantile_light)
-        vec.light(self.global_mask)[:] = settings.illumination and settings.light_fit == "rows"
+        self.light_from_quantiles = settings.illumination and settings.light_fit == "quantiles"
+        vec.light(self.global_mask)[:] = settings.illumination and not self.light_from_quantiles
         self.all_mask = self.global_mask.copy()
         if not settings.global_only:
             vec.params(self.all_mask)[:] = True
@@ -200,8 +201,7 @@ class FrameEstimator:
         )
         vector = initial
         report = FrameReport()
-        quantile_light = self.settings.illumination and self.settings.light_fit == "quantiles"
-        if quantile_light:
+        if self.light_from_quantiles:
             # a change of exposure shows at the start's pose already (the grey levels'
             # distribution hardly depends on where the head is), and the motion is found
             # under it; the render is mostly the previous frame's last one, kept
@@ -243,7 +243,7 @@ class FrameEstimator:
                     vector[hidden] = initial[hidden]
         if lids is not None:
             vector = self._fit_lids(vector, lids)
-        if quantile_light:
+        if self.light_from_quantiles:
             vector = self._quantile_light(levels[0], vector)
         estimate = self.state_layout.unpack(vector)
         report.gain, report.offset = 1.0 + float(estimate.light[0]), float(estimate.light[1])

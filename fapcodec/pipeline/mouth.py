@@ -36,6 +36,9 @@ from fapcodec.video.still import decode_picture, encode_picture
 # of the face (the model's own interior, dimmed by the opening's light, stands in for
 # the unshown); a slit's line of a few pixels is left to it
 UNSHOWN_PIXELS = 40
+# ... and at least this share of the interior it shows: a mouth the pictures so far show
+# for the most part is not sent again for its edges
+UNSHOWN_SHARE = 0.25
 # ... and only where the lips' opening lets in at least this share of the light outside
 # (MouthOpening): 0.08 at the generic head's slit, 0.2 at a gap of a twelfth of the
 # mouth's width, 0.4 at a fifth (the gap over the width, so for any face). Behind a
@@ -43,9 +46,6 @@ UNSHOWN_PIXELS = 40
 # showed at its own slit sets its colour; a picture of it would spend the pictures' bits
 # (BUCKET_KBIT) that the wide opening after it needs
 MIN_OPENING_LIGHT = 0.2
-# ... and at least this share of the interior it shows: a mouth the pictures so far show
-# for the most part is not sent again for its edges
-UNSHOWN_SHARE = 0.25
 # The pictures' rate, as a leaky bucket: it fills at RATE (kbit/s, half the FAP payload's
 # cap for a real video) up to BUCKET (kbit: two pictures of a mouth at CIF), starts full,
 # and a picture is sent only when the bucket holds its bits: a person who talks with
