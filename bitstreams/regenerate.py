@@ -24,6 +24,9 @@ picture's sensitivity by rendering, so this needs GL.
 - ``person-mouth``: version 1.5: ``person`` (``--shape proportions``) for 10 frames whose
   jaw opens wide, stays open and closes again, with the ``MOUT`` chunk of the open mouth the encoder
   sends where the opening stops growing.
+- ``person-surround``: version 1.6: ``person`` (``--shape proportions``) for 10 frames
+  whose head moves right and back, with the ``SURR`` chunk of the reach the encoder
+  measured.
 - ``talking-lit``: version 1.2: ``talking`` with a light that fades and comes back (the
   gain down to 0.85, the offset up to 3 levels); its CSV has the light's two columns.
 """
@@ -64,6 +67,7 @@ def main() -> None:
         "person": person(model, "proportions"),
         "person-points": person(model, "features"),
         "person-mouth": person(model, "proportions", opening_mouth(layout)),
+        "person-surround": person(model, "proportions", moving_head(layout), surround=True),
         "turning": encode_parameter_sequence(model, turning(layout, 12), FPS, (176, 144)),
         "talking-lit": encode_parameter_sequence(
             model, talking_30, FPS, (176, 144), every_second, light=fading_light(30)
@@ -89,18 +93,22 @@ def main() -> None:
     print(f"wrote {len(files)} files to {HERE}")
 
 
-def person(model, shape: str, values: np.ndarray | None = None):
+def person(model, shape: str, values: np.ndarray | None = None, surround: bool = False):
     """The talking head (6 frames, or ``values``) coded through the real-video path (fit,
     ``shape``, intra picture, photo), uncapped: the stream exercises the format, not the
-    rate policy. Only ``values`` send pictures of the open mouth (the streams of version
-    1.1 and 1.3 stay as they were)."""
+    rate policy. Only ``values`` send pictures of the open mouth, and only with
+    ``surround`` the reach (the streams of versions 1.1 to 1.5 stay as they were)."""
     scene = Scene(model, Camera.for_size(352, 288))
     sequence = talking(model.layout, 6, 12.5) if values is None else values
     with Renderer(model, scene.camera) as renderer:
         frames = [renderer.render_colour(scene.vertices(v)) for v in sequence]
     video = ArrayVideo.of(frames, FPS, "talking head")
     options = EncodeOptions(
-        texture="video", max_payload_kbit_per_s=0, shape=shape, mouth_picture=values is not None
+        texture="video",
+        max_payload_kbit_per_s=0,
+        shape=shape,
+        mouth_picture=values is not None and not surround,
+        surround_reach=surround,
     )
     return encode_video(model, video, options)
 
@@ -109,6 +117,13 @@ def opening_mouth(layout) -> np.ndarray:
     """10 frames of the neutral head whose jaw (FAP 3) opens to 0.7, stays open and closes."""
     values = layout.zeros(len(OPENING_JAW))
     values[:, layout.fap_index(3)] = OPENING_JAW
+    return values
+
+
+def moving_head(layout) -> np.ndarray:
+    """10 frames of the neutral head moving 15 mm right and back on a raised cosine."""
+    values = layout.zeros(len(OPENING_JAW))
+    values[:, layout.index("tx")] = 15.0 * np.sin(np.pi * np.arange(len(OPENING_JAW)) / 9)
     return values
 
 

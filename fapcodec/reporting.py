@@ -21,6 +21,7 @@ from fapcodec.model import HeadModel
 from fapcodec.params import PARAMETER_TABLE
 from fapcodec.pipeline.decoder import decoded_pictures
 from fapcodec.quality import differing, identical_count, mean_psnr, psnr
+from fapcodec.render.surround import DEFAULT_REACH
 from fapcodec.video import Video, rgb_to_yuv420
 
 _NAMES = {spec.column: spec.name for spec in PARAMETER_TABLE}
@@ -167,6 +168,7 @@ def summary_lines(path: Path | str, stats: dict) -> list[str]:
         ("header", f"{stats['header_bytes']} bytes"),
         *([("intra", _intra_text(stats["intra"]))] if stats.get("intra") else []),
         *([("mouth", _mouth_text(stats))] if stats["mouths"] or stats["mouths_damaged"] else []),
+        *([("surround", _surround_text(stats))] if stats.get("intra") else []),
         ("light", _light_text(stats["light"])),
     ]
     lines.append(("preset", _preset_text(stats)))
@@ -335,6 +337,23 @@ def _mouth_text(stats: dict) -> str:
     if stats["mouths_damaged"]:
         text += f"; {stats['mouths_damaged']} damaged (concealed: decoded as without it)"
     return text
+
+
+def _surround_text(stats: dict) -> str:
+    """How far out frame 0's picture follows the head."""
+    reach = stats["surround_reach"]
+    default = (
+        f"the default reach (followed {DEFAULT_REACH.followed:.2f}, "
+        f"falloff {DEFAULT_REACH.falloff:.2f} radii of the head)"
+    )
+    if stats["surround_damaged"]:
+        return f"reach damaged (concealed: {default})"
+    if reach is None:
+        return default
+    return (
+        f"frame 0 follows the head out to {reach['followed']:.2f} radii of it, "
+        f"falling off over {reach['falloff']:.2f} more"
+    )
 
 
 def _preset_text(stats: dict) -> str:

@@ -14,16 +14,18 @@ from dataclasses import dataclass
 
 from fapcodec.coding.integrity import chunk_crc
 from fapcodec.coding.preset_chunk import PRESET_CHUNK
+from fapcodec.coding.surround_chunk import SURROUND_CHUNK
 from fapcodec.errors import BitstreamError
 
 SIGNATURE = b"\x89FAP\r\n\x1a\n"
 # minor 1 adds the INTR chunk (real video), minor 2 the light's parameters (71, 72), minor 3
 # the shape's moved feature points (INTR), minor 4 the head's pose beyond its range (its
-# reach, fapcodec.params), minor 5 the picture of the open mouth (MOUT); a stream is
-# written with the lowest minor version that holds what it carries
-MAJOR_VERSION, MINOR_VERSION = 1, 5
+# reach, fapcodec.params), minor 5 the picture of the open mouth (MOUT), minor 6 the
+# surround's reach (SURR); a stream is written with the lowest minor version that holds
+# what it carries
+MAJOR_VERSION, MINOR_VERSION = 1, 6
 LIGHT_MINOR_VERSION, INTRA_MINOR_VERSION, SHAPE_POINTS_MINOR_VERSION = 2, 1, 3
-REACH_MINOR_VERSION, MOUTH_MINOR_VERSION = 4, 5
+REACH_MINOR_VERSION, MOUTH_MINOR_VERSION, SURROUND_MINOR_VERSION = 4, 5, 6
 HEAD, INTRA, SHAPE_POINTS, MOUTH, PACKETS = b"HEAD", b"INTR", b"SHAP", b"MOUT", b"PKTS"
 CHUNK_OVERHEAD = 12  # u32 length, 4-byte type, u32 CRC-32
 
@@ -46,9 +48,10 @@ def container_bytes(
     ancillary: tuple[tuple[bytes, bytes], ...] = (),
     shape_points: bytes | None = None,
     mouths: tuple[bytes, ...] = (),
+    surround: bytes | None = None,
 ) -> bytes:
-    """A whole stream: signature, version, then the HEAD, INTR and SHAP (if any), the
-    ``mouths`` (MOUT chunks), the ``ancillary`` chunks ((type, data) each) and PKTS."""
+    """A whole stream: signature, version, then the HEAD, INTR, SHAP and SURR (if any),
+    the ``mouths`` (MOUT chunks), the ``ancillary`` chunks ((type, data) each) and PKTS."""
     return b"".join(
         [
             SIGNATURE,
@@ -56,6 +59,7 @@ def container_bytes(
             chunk(HEAD, head),
             b"" if intra is None else chunk(INTRA, intra),
             b"" if shape_points is None else chunk(SHAPE_POINTS, shape_points),
+            b"" if surround is None else chunk(SURROUND_CHUNK, surround),
             *(chunk(MOUTH, mouth) for mouth in mouths),
             *(chunk(chunk_type, data) for chunk_type, data in ancillary),
             chunk(PACKETS, packets),
@@ -68,8 +72,8 @@ class Container:
     """The checked chunks of a stream: HEAD with a good CRC, the INTR and SHAP data if the
     version has them, PKTS (damage inside is found per segment), the ``encr`` chunks as
     found (data, CRC matches: an ancillary chunk's damage is its reader's to judge), the
-    MOUT chunks (data, CRC matches: a damaged one is concealed, not refused), and the
-    other ancillary chunks skipped."""
+    MOUT chunks and the SURR chunk (data, CRC matches: a damaged one is concealed, not
+    refused), and the other ancillary chunks skipped."""
 
     minor: int
     head: bytes
@@ -79,6 +83,7 @@ class Container:
     presets: tuple[tuple[bytes, bool], ...] = ()
     shape_points: bytes | None = None
     mouths: tuple[tuple[bytes, bool], ...] = ()
+    surround: tuple[bytes, bool] | None = None
 
 
 def read_container(data: bytes) -> Container:
@@ -93,7 +98,7 @@ def read_container(data: bytes) -> Container:
             f"stream version {major}.{minor} is not supported (this fapcodec reads "
             f"{MAJOR_VERSION}.x)"
         )
-    head = packets = intra = shape_points = None
+    head = packets = intra = shape_points = surround = None
     skipped, presets, mouths = [], [], []
     for chunk_type, chunk_data, crc_ok in _chunks(data, len(SIGNATURE) + 2):
         name = chunk_type.decode("ascii")
@@ -125,6 +130,10 @@ def read_container(data: bytes) -> Container:
             if intra is None:
                 raise BitstreamError("a 'MOUT' chunk must follow the 'INTR' chunk")
             mouths.append((chunk_data, crc_ok))
+        elif chunk_type == SURROUND_CHUNK and minor >= SURROUND_MINOR_VERSION:
+            if surround is not None or intra is None:
+                raise BitstreamError("a 'SURR' chunk must follow the one 'INTR' chunk, once")
+            surround = (chunk_data, crc_ok)
         elif chunk_type[:1].isupper():
             raise BitstreamError(
                 f"unsupported critical chunk '{name}' (stream version {major}.{minor})"
@@ -142,6 +151,7 @@ def read_container(data: bytes) -> Container:
         tuple(presets),
         shape_points,
         tuple(mouths),
+        surround,
     )
 
 

@@ -12,6 +12,7 @@ import numpy as np
 from fapcodec.coding.packets import symbol_meaning
 from fapcodec.coding.quantiser import PREDICT_LINEAR, from_micro
 from fapcodec.coding.stream import DecodedStream, EncodedStream
+from fapcodec.coding.surround_chunk import REACH_UNIT
 from fapcodec.params import SHAPE_NAMES
 
 
@@ -104,6 +105,13 @@ def stream_statistics(stream: EncodedStream | DecodedStream) -> dict:
             for m in stream.mouths
         ],
         "mouths_damaged": stream.mouths_damaged,
+        # how far out frame 0's picture follows the head (SURR), in radii of the head's
+        # ellipse; None without an intact chunk (the default reach), and whether one was
+        # damaged (concealed)
+        "surround_reach": None
+        if stream.reach is None
+        else {"followed": stream.reach[0] / REACH_UNIT, "falloff": stream.reach[1] / REACH_UNIT},
+        "surround_damaged": stream.reach_damaged,
         # the gain and offset (grey levels) the frames are shown under, least and most
         "light": _light_ranges(stream) if stream.codes_light else None,
     }

@@ -22,6 +22,7 @@ from fapcodec.coding.container import (
     LIGHT_MINOR_VERSION,
     MOUTH_MINOR_VERSION,
     REACH_MINOR_VERSION,
+    SURROUND_MINOR_VERSION,
     container_bytes,
     read_container,
 )
@@ -56,6 +57,7 @@ from fapcodec.coding.segments import (
     quantise,
     write_segment,
 )
+from fapcodec.coding.surround_chunk import pack_reach, unpack_reach
 from fapcodec.errors import BitstreamError, InputError
 from fapcodec.params import ParameterLayout
 
@@ -82,6 +84,11 @@ class Reconstruction:
     # decoder conceals by showing the stream as without them (their count)
     mouths: tuple[MouthPicture, ...] = ()
     mouths_damaged: int = 0
+    # how far out frame 0's picture follows the head (SURR: followed radius and falloff in
+    # thousandths), None for a stream without one or with a damaged one (concealed: the
+    # decoder shows the default reach)
+    reach: tuple[int, int] | None = None
+    reach_damaged: bool = False
 
     def values(self, layout: ParameterLayout) -> np.ndarray:
         """(frames, parameters) in ``layout``'s columns; parameters not coded are 0, or
@@ -136,12 +143,14 @@ def write_stream(
     intra: IntraPicture | None = None,
     preset: str | None = None,
     mouths: Sequence[MouthPicture] = (),
+    reach: tuple[int, int] | None = None,
 ) -> EncodedStream:
     """Code ``micro`` ((frames, coded) absolute values in micro-units, header.coded order),
     with the intra picture of a real video if given (the packets then code the offsets
     from its mapping), the name of the analysis preset that made it if given (an
-    ``encr`` chunk) and the pictures of the open mouth (``MOUT`` chunks, only with an
-    intra picture, frames increasing)."""
+    ``encr`` chunk), the pictures of the open mouth (``MOUT`` chunks, only with an
+    intra picture, frames increasing) and the surround's reach (``SURR``, thousandths,
+    only with an intra picture)."""
     micro = np.asarray(micro, dtype=np.int64)
     check_header(header)
     if micro.shape != (header.frame_count, len(header.coded)):
@@ -150,6 +159,8 @@ def write_stream(
     frames = [0, *(m.frame for m in mouths), header.frame_count]
     if mouths and (intra is None or np.any(np.diff(frames) <= 0)):
         raise ValueError("mouth pictures need an intra picture and increasing frames after 0")
+    if reach is not None and intra is None:
+        raise ValueError("a surround's reach needs an intra picture")
     offsets = mapping_offsets(micro, [c.parameter for c in header.coded], intra)
     header = _reaching_as_needed(header, offsets)
     indices, residuals = quantise(header, offsets)
@@ -160,7 +171,7 @@ def write_stream(
         write_segment(header, code, indices, residuals, frames, records)
         for frames in header.segments()
     ]
-    minor = _minor_version(header, intra, bool(mouths))
+    minor = _minor_version(header, intra, bool(mouths), reach is not None)
     packets = b"".join(segments)
     data = container_bytes(
         minor,
@@ -170,6 +181,7 @@ def write_stream(
         () if preset is None else ((PRESET_CHUNK, pack_preset(preset)),),
         None if intra is None else pack_shape_points(intra),
         tuple(pack_mouth(mouth) for mouth in mouths),
+        None if reach is None else pack_reach(*reach),
     )
     micro, statistics = _values_and_statistics(
         header, code, indices, records, len(data), len(packets), minor
@@ -182,8 +194,30 @@ def write_stream(
         preset,
         ABSENT if preset is None else PRESENT,
         mouths,
+        reach=reach,
         data=data,
     )
+
+
+def with_reach(stream: EncodedStream, reach: tuple[int, int]) -> EncodedStream:
+    """``stream`` with the surround's ``reach`` (thousandths) in a SURR chunk; its packets,
+    and so the values it decodes to, stay as they are."""
+    if stream.intra is None:
+        raise ValueError("a surround's reach needs an intra picture")
+    container = read_container(stream.data)
+    data = container_bytes(
+        max(container.minor, SURROUND_MINOR_VERSION),
+        container.head,
+        container.intra,
+        container.packets,
+        tuple((PRESET_CHUNK, chunk_data) for chunk_data, _ in container.presets),
+        container.shape_points,
+        tuple(chunk_data for chunk_data, _ in container.mouths),
+        pack_reach(*reach),
+    )
+    decoded = read_stream(data)
+    assert np.array_equal(decoded.micro, stream.micro)  # the packets are the same bytes
+    return replace(stream, statistics=decoded.statistics, reach=reach, data=data)
 
 
 def read_stream_file(path: Path | str) -> DecodedStream:
@@ -223,8 +257,22 @@ def read_stream(data: bytes) -> DecodedStream:
     preset, found = read_preset(container.presets)
     mouths = _mouth_pictures(header, container.mouths)
     damaged = sum(not crc_ok for _, crc_ok in container.mouths)
+    reach, reach_damaged = None, False
+    if container.surround is not None:
+        surround, reach_damaged = container.surround[0], not container.surround[1]
+        reach = None if reach_damaged else unpack_reach(surround)
     return DecodedStream(
-        header, micro, statistics, intra, preset, found, mouths, damaged, damage=damage
+        header,
+        micro,
+        statistics,
+        intra,
+        preset,
+        found,
+        mouths,
+        damaged,
+        reach,
+        reach_damaged,
+        damage=damage,
     )
 
 
@@ -288,8 +336,12 @@ def _reaching_as_needed(header: StreamHeader, offsets: np.ndarray) -> StreamHead
     return replace(header, coded=tuple(replace(c, reaching=beyond) for c in header.coded))
 
 
-def _minor_version(header: StreamHeader, intra: IntraPicture | None, mouths: bool) -> int:
+def _minor_version(
+    header: StreamHeader, intra: IntraPicture | None, mouths: bool, reach: bool
+) -> int:
     lowest = 0 if intra is None else intra.minor_version
+    if reach:
+        lowest = max(lowest, SURROUND_MINOR_VERSION)
     if mouths:
         lowest = max(lowest, MOUTH_MINOR_VERSION)
     if any(c.reaching for c in header.coded):

@@ -14,12 +14,14 @@ import numpy as np
 
 from fapcodec.coding import DecodedStream, StreamHeader, read_stream_file
 from fapcodec.coding.intra import IntraPicture
+from fapcodec.coding.surround_chunk import REACH_UNIT
 from fapcodec.errors import BitstreamError
 from fapcodec.model import HeadModel
 from fapcodec.model.shape import Shape
 from fapcodec.pipeline.sequence import render_sequence
 from fapcodec.render.appearance import InteriorTexture, Photo, photographed_scene
 from fapcodec.render.renderer import Renderer
+from fapcodec.render.surround import DEFAULT_REACH, Reach
 from fapcodec.scene import Scene
 from fapcodec.video.colour import lit
 from fapcodec.video.still import decode_picture
@@ -50,18 +52,24 @@ def check_model(header: StreamHeader, model: HeadModel) -> None:
 class DecodedScene:
     """What the decoder renders: the scene and, for a real video, the person's photo and
     the backdrop (both from the stream's intra picture) and the mouth's interior as the
-    pictures of the open mouth (MOUT chunks) have painted it by each one's frame."""
+    pictures of the open mouth (MOUT chunks) have painted it by each one's frame, and how
+    far out the backdrop follows the head (SURR)."""
 
     scene: Scene
     photo: Photo | None = None
     backdrop: np.ndarray | None = None
     # the first frame that shows each picture -> the interior's atlas painted by then
     mouths: dict[int, np.ndarray] = field(default_factory=dict)
+    reach: Reach = DEFAULT_REACH
 
     def renderer(self) -> Renderer:
         """A renderer of this scene; the caller releases it."""
         return Renderer(
-            self.scene.model, self.scene.camera, photo=self.photo, backdrop=self.backdrop
+            self.scene.model,
+            self.scene.camera,
+            photo=self.photo,
+            backdrop=self.backdrop,
+            reach=self.reach,
         )
 
     def before_frame(self, renderer: Renderer, frame: int) -> None:
@@ -82,7 +90,17 @@ def decoded_scene(stream: DecodedStream, model: HeadModel) -> DecodedScene:
     picture = decode_picture(intra.picture, camera.width, camera.height)
     mapping = intra.mapping_values(model.layout)
     scene, photo = photographed_scene(model, camera, decoded_shape(intra), mapping, picture)
-    return DecodedScene(scene, photo, picture, painted_interiors(scene, photo, stream, model))
+    mouths = painted_interiors(scene, photo, stream, model)
+    return DecodedScene(scene, photo, picture, mouths, decoded_reach(stream))
+
+
+def decoded_reach(stream: DecodedStream) -> Reach:
+    """How far out the stream's backdrop follows the head: its SURR chunk's reach, or the
+    default one without an intact chunk."""
+    if stream.reach is None:
+        return DEFAULT_REACH
+    followed, falloff = stream.reach
+    return Reach(followed / REACH_UNIT, falloff / REACH_UNIT, clears_frame0_head=True)
 
 
 def painted_interiors(

@@ -43,6 +43,7 @@ from fapcodec.coding.intra import IntraPicture, mapping_offsets
 from fapcodec.coding.mouth import MouthPicture
 from fapcodec.coding.quantiser import layout_columns, parameter_id
 from fapcodec.coding.statistics import stream_statistics
+from fapcodec.coding.stream import with_reach
 from fapcodec.errors import InputError
 from fapcodec.landmarks import FaceLandmarker
 from fapcodec.model import HeadModel
@@ -50,6 +51,7 @@ from fapcodec.model.shape import Shape
 from fapcodec.pipeline.decoder import decoded_shape
 from fapcodec.pipeline.mouth import MouthWatch
 from fapcodec.pipeline.sensitivity import image_sensitivity
+from fapcodec.pipeline.surround_reach import measured_reach, reach_thousandths
 from fapcodec.quality import psnr
 from fapcodec.render.appearance import Photo, photographed_scene
 from fapcodec.render.renderer import Renderer
@@ -381,6 +383,8 @@ class EncodeOptions:
     preset: str = DEFAULT_PRESET  # the analysis' (fapcodec.analysis.presets)
     # a real video sends pictures of the open mouth (fapcodec.pipeline.mouth)
     mouth_picture: bool = True
+    # ... and the surround's reach it measured (fapcodec.pipeline.surround_reach)
+    surround_reach: bool = True
 
     def encoder_settings(self, real_video: bool) -> EncoderSettings:
         cap = self.max_payload_kbit_per_s
@@ -458,6 +462,10 @@ def encode_video(
         preset=options.preset,
         mouths=() if watch is None else watch.pictures,
     )
+    if start.photo is not None and options.surround_reach:
+        reach = measured_reach(stream, model, video.frames_luma())
+        if reach is not None:
+            stream = with_reach(stream, reach_thousandths(reach))
     return EncodedVideo(
         stream, values, reports, start.scene, video.fps, settings, start.faces, start.face
     )

@@ -32,7 +32,15 @@ from fapcodec.camera import Camera
 from fapcodec.model.assets import HeadModel
 from fapcodec.render.appearance import INTERIOR_OBJECTS, MouthOpening, Photo
 from fapcodec.render.context import gl_context
-from fapcodec.render.surround import Surround, rigid_vertices, seam_weight, skin_vertices
+from fapcodec.render.surround import (
+    DEFAULT_REACH,
+    Reach,
+    Surround,
+    rigid_vertices,
+    seam_weight,
+    skin_vertices,
+)
+from fapcodec.video.colour import rgb_to_luma
 
 NEAR, FAR = 100.0, 5000.0  # mm; the head sits about 1 m from the camera
 LIGHT_DIRECTION = np.array([-0.35, 0.45, 0.82])  # model frame: from the viewer's upper right
@@ -90,7 +98,7 @@ class Renderer:
     texture; ``backdrop`` (an (H, W, 3) uint8 picture of the camera's size)
     fills what the model does not cover, else the flat ``background`` colour. With both,
     the backdrop is frame 0 and moves with the head, blended into the render at the
-    silhouette (``fapcodec.render.surround``).
+    silhouette (``fapcodec.render.surround``), out to ``reach``.
     """
 
     def __init__(
@@ -100,6 +108,7 @@ class Renderer:
         background=BACKGROUND,
         photo: Photo | None = None,
         backdrop: np.ndarray | None = None,
+        reach: Reach = DEFAULT_REACH,
     ):
         self.model = model
         self.camera = camera
@@ -119,6 +128,7 @@ class Renderer:
                 anchors,
                 photo.vertex_camera[anchors],
                 at_frame0[skin_vertices(model)],
+                reach,
             )
         self._anchors_now = None  # the surround anchors' camera-frame positions, as drawn
         self.triangles = model.basis.triangles
@@ -361,6 +371,37 @@ class Renderer:
         the clear colour, so the resolve blends it in with the part of the samples the
         model leaves uncovered; a backdrop (single-sampled: a pixel is covered or not) is
         filled in where alpha is 0."""
+        colour, alpha = self._drawn_colour()
+        if self._surround is not None:
+            surround = self._surround.picture(self._anchors_now)
+            weight = seam_weight(alpha > 0)[..., None]
+            colour = surround + weight * (colour - surround)
+        elif self._backdrop is not None:
+            uncovered = alpha == 0
+            colour[uncovered] = self._backdrop[uncovered]
+        return colour
+
+    def luma_at_reaches(
+        self, vertices_camera: np.ndarray, reaches: list[Reach], backdrop_luma: np.ndarray
+    ) -> list[np.ndarray]:
+        """The luma (float32, unrounded, before the light) of the picture the decoder
+        shows of ``vertices_camera`` with the surround out to each of ``reaches``, drawn
+        once; ``backdrop_luma`` is frame 0's luma. Only with a photo and a backdrop."""
+        if self._surround is None:
+            raise ValueError("only a person's photo over frame 0 has a surround")
+        self._follow_vertices(vertices_camera)
+        self._upload(vertices_camera)
+        colour, alpha = self._drawn_colour()
+        head, weight = rgb_to_luma(colour), seam_weight(alpha > 0)
+        shown = []
+        for reach in reaches:
+            surround = self._surround.picture(self._anchors_now, reach, backdrop_luma)
+            shown.append(surround + weight * (head - surround))
+        return shown
+
+    def _drawn_colour(self) -> tuple[np.ndarray, np.ndarray]:
+        """The model drawn alone: colour (H, W, 3) float32 in [0, 255] and its coverage
+        (> 0 where it covers the pixel)."""
         self._draw(
             self._colour_drawn,
             view="colour",
@@ -378,16 +419,7 @@ class Renderer:
             for i, j in np.ndindex(k, k):
                 if i or j:
                     total += drawn[i::k, j::k]
-            colour, alpha = total[..., :3] * np.float32(1.0 / k**2), total[..., 3]
-        else:
-            rgba = np.frombuffer(self._colour_resolved.read(components=4, dtype="f4"), "f4")
-            rgba = rgba.reshape(h, w, 4)[::-1]
-            colour, alpha = rgba[..., :3] * np.float32(255.0), rgba[..., 3]
-        if self._surround is not None:
-            surround = self._surround.picture(self._anchors_now)
-            weight = seam_weight(alpha > 0)[..., None]
-            colour = surround + weight * (colour - surround)
-        elif self._backdrop is not None:
-            uncovered = alpha == 0
-            colour[uncovered] = self._backdrop[uncovered]
-        return colour
+            return total[..., :3] * np.float32(1.0 / k**2), total[..., 3]
+        rgba = np.frombuffer(self._colour_resolved.read(components=4, dtype="f4"), "f4")
+        rgba = rgba.reshape(h, w, 4)[::-1]
+        return rgba[..., :3] * np.float32(255.0), rgba[..., 3]

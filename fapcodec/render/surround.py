@@ -20,24 +20,41 @@ renders with the same ``Renderer``, sees exactly the picture the decoder shows.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 
 from fapcodec.camera import Camera
 from fapcodec.model.assets import HeadModel
 
-# Radii in units of the ellipse that holds the head's projected skin in frame 0 (2 standard
-# deviations of its vertices along each principal axis). The motion is followed fully out
-# to FOLLOWED_RADIUS, where hair and ears lie, and falls smoothly (a smoothstep) to nothing
-# over FALLOFF_WIDTH, so the background farther out stays put. The reach trades clips: a
-# detailed background near a large face wants it short, long hair wants it long
-# (docs/ANALYSIS.md, "Known limits"); this pair decoded four development clips best of the
-# few tried.
-FOLLOWED_RADIUS = 1.35
-FALLOFF_WIDTH = 1.0
+
+@dataclass(frozen=True)
+class Reach:
+    """How far out frame 0's picture follows the head, in radii of the ellipse that holds
+    the head's projected skin in frame 0 (2 standard deviations of its vertices along each
+    principal axis): fully out to ``followed``, where hair and ears lie, then less and less
+    (a smoothstep) to nothing ``falloff`` farther, so the background beyond stays put. The
+    best reach is the person's and the room's (long hair wants it long, a detailed wall
+    near a large face short), so the encoder measures it on the clip and the stream carries
+    it (docs/FORMAT.md, ``SURR``).
+
+    With ``clears_frame0_head`` (every reach a stream carries), a pixel follows as fully as
+    the nearer to the head of where it came from and where it is, so that where the head
+    has moved away from, frame 0's head moves away too, and a short reach never leaves
+    frame 0's face beside the rendered one."""
+
+    followed: float = 1.35
+    falloff: float = 1.0
+    clears_frame0_head: bool = False
+
+
+# what a stream without a SURR chunk shows (the reaches a stream may carry:
+# fapcodec.coding.surround_chunk)
+DEFAULT_REACH = Reach()
 # below this many pixels of motion anywhere in the picture, frame 0 is shown as decoded
 STILL_PIXELS = 0.01
-# the following falls off over FALLOFF_WIDTH of a head (tens of pixels or more): sampled on
+# the following falls off over half a head or more (tens of pixels): sampled on
 # a grid this coarse and interpolated, it is as smooth as computed at every pixel
 FIELD_STRIDE = 8
 # covered pixels nearer than this to the silhouette are blended with the warped surround,
@@ -72,7 +89,9 @@ class Surround:
         anchors: np.ndarray,
         anchors_at_frame0: np.ndarray,
         head_at_frame0: np.ndarray,
+        reach: Reach = DEFAULT_REACH,
     ):
+        self.reach = reach
         self.backdrop = np.asarray(backdrop, np.float32)
         self.camera = camera
         self.anchors = anchors
@@ -113,28 +132,37 @@ class Surround:
         before, after = self.camera.project(self.centre0), self.camera.project(centre)
         return np.column_stack([linear, after - linear @ before])
 
-    def picture(self, anchors_now: np.ndarray) -> np.ndarray:
+    def picture(
+        self, anchors_now: np.ndarray, reach: Reach | None = None, backdrop=None
+    ) -> np.ndarray:
         """Frame 0 warped to the head's current position, (H, W, 3) float32, from the
-        anchors' camera-frame positions now."""
+        anchors' camera-frame positions now; at another ``reach`` than the surround's, or
+        of another ``backdrop`` (frame 0 in another form, of its size) if given."""
+        reach = self.reach if reach is None else reach
+        backdrop = self.backdrop if backdrop is None else backdrop
         inverse = cv2.invertAffineTransform(self.motion(anchors_now))
         # how far each pixel moves if it follows the head fully: (A^-1 - I) x
         shift = inverse - np.eye(2, 3)
         width, height = self._size
         corners = np.array([[0, 0, 1], [width, 0, 1], [0, height, 1], [width, height, 1]])
         if np.max(np.abs(corners @ shift.T)) < STILL_PIXELS:  # affine: largest at a corner
-            return self.backdrop
+            return backdrop
         # how fully a pixel follows the head: by where it was in frame 0
         coarse = self._coarse
         came_from = coarse @ inverse[:, :2].T + inverse[:, 2]
-        unit = (came_from - self._centre) @ self._to_unit.T
-        beyond = (np.linalg.norm(unit, axis=-1) - FOLLOWED_RADIUS) / FALLOFF_WIDTH
+        radius = np.linalg.norm((came_from - self._centre) @ self._to_unit.T, axis=-1)
+        if reach.clears_frame0_head:
+            # ... or by where it is, if nearer the head: frame 0's head there moves away
+            at = np.linalg.norm((coarse - self._centre) @ self._to_unit.T, axis=-1)
+            radius = np.minimum(radius, at)
+        beyond = (radius - reach.followed) / reach.falloff
         beyond = np.clip(beyond, 0.0, 1.0)
         follows = (1.0 - _smoothstep(beyond)).astype(np.float32)
         follows = cv2.resize(follows, self._size, interpolation=cv2.INTER_LINEAR)
         x, y = self._x, self._y
         (a, b, c), (d, e, f) = shift.astype(np.float32)
         return cv2.remap(
-            self.backdrop,
+            backdrop,
             x + follows * (a * x + b * y + c),
             y + follows * (d * x + e * y + f),
             interpolation=cv2.INTER_LINEAR,

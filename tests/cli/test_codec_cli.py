@@ -191,6 +191,32 @@ def test_a_damaged_mouth_picture_is_concealed_with_a_warning(gl_checked, tmp_pat
     assert exported.exit_code == 0 and not exported.stderr.strip()
 
 
+def test_a_damaged_surround_reach_is_concealed_with_a_warning(gl_checked, tmp_path):
+    """bitstreams/person-surround.fapc with its SURR chunk's CRC failing: decoded at the
+    default reach with one warning, the parameters as the whole stream's; info says so."""
+    stream = Path(__file__).resolve().parents[2] / "bitstreams" / "person-surround.fapc"
+    whole = info(stream)
+    assert_ok(whole)
+    assert "version 1.6" in whole.stdout
+    assert "surround    frame 0 follows the head out to 2.00 radii" in whole.stdout
+    data = bytearray(stream.read_bytes())
+    data[data.index(b"SURR") + 5] ^= 0x01  # the followed radius: its CRC-32 fails
+    damaged = tmp_path / "damaged.fapc"
+    damaged.write_bytes(bytes(data))
+    out, faps = tmp_path / "decoded.y4m", tmp_path / "decoded.csv"
+    result = run("decode", damaged, "-o", out, "--faps", faps)
+    assert result.exit_code == 0, result.output
+    assert result.stderr.strip() == (
+        "fapcodec: warning: the surround's reach damaged (CRC-32 mismatch); "
+        "shown at the default reach"
+    )
+    assert faps.read_text() == stream.with_suffix(".csv").read_text()
+    assert "reach damaged (concealed: the default reach" in info(damaged).stdout
+    # the parameters alone need no picture: no warning
+    exported = run("decode", damaged, "--faps", tmp_path / "again.csv")
+    assert exported.exit_code == 0 and not exported.stderr.strip()
+
+
 def test_a_mouth_picture_that_does_not_decode_is_an_error_naming_the_stream(gl_checked, tmp_path):
     """A MOUT chunk whose CRC holds but whose picture is no 8-bit AV1 picture of its box
     (checked when decoded, as INTR's): one line naming the file, exit 2, no video."""

@@ -4,6 +4,7 @@ when to send one."""
 
 from __future__ import annotations
 
+import dataclasses
 from fractions import Fraction
 from types import SimpleNamespace
 
@@ -401,14 +402,13 @@ def test_an_encode_sends_the_open_mouth_unless_told_not_to(model, person):
     jaw = [0.0, 0.4, 0.7, 0.7, 0.7, 0.7]
     frames = [person.truth(params_with(model.layout, fap3=value)) for value in jaw]
     video = ArrayVideo.of(frames, Fraction(25, 2), "opening mouth")
-    options = EncodeOptions(texture="video", shape="proportions", max_payload_kbit_per_s=0)
+    options = EncodeOptions(
+        texture="video", shape="proportions", max_payload_kbit_per_s=0, surround_reach=False
+    )
     sent = encode_video(model, video, options)
     mouths = sent.stream.mouths
     assert sent.stream.statistics.minor_version == MOUTH_MINOR_VERSION and len(mouths) == 1
-    options = EncodeOptions(
-        texture="video", shape="proportions", max_payload_kbit_per_s=0, mouth_picture=False
-    )
-    plain = encode_video(model, video, options)
+    plain = encode_video(model, video, dataclasses.replace(options, mouth_picture=False))
     assert b"MOUT" not in plain.stream.data and plain.stream.statistics.minor_version <= 3
     # the analysis is the same up to the frame that first shows the picture
     shown_from = mouths[0].frame

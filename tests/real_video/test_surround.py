@@ -1,16 +1,31 @@
 """The decoded picture around the face (issue 20): frame 0 moves with the head, the far
 background stays, no second face, a blended seam, the same picture in the encoder's
-analysis and in the decoder."""
+analysis and in the decoder; how far out frame 0 follows (the SURR chunk, version 1.6)
+and the encoder's measure of it."""
 
 from __future__ import annotations
 
 import cv2
 import numpy as np
 import pytest
+from stream_helpers import header, join, split
 
 from fapcodec.camera import Camera
+from fapcodec.coding import read_stream, write_stream
+from fapcodec.coding.container import SURROUND_MINOR_VERSION
+from fapcodec.coding.intra import IntraPicture
+from fapcodec.coding.stream import with_reach
+from fapcodec.coding.surround_chunk import pack_reach, unpack_reach
+from fapcodec.errors import BitstreamError
 from fapcodec.model.shape import Shape
-from fapcodec.render.surround import SEAM_BLEND_PIXELS, Surround, rigid_vertices, seam_weight
+from fapcodec.render.surround import (
+    DEFAULT_REACH,
+    SEAM_BLEND_PIXELS,
+    Reach,
+    Surround,
+    rigid_vertices,
+    seam_weight,
+)
 from fapcodec.scene import Scene
 
 CIF = (352, 288)
@@ -43,8 +58,8 @@ def head_ball():
     return ball + np.array([0.0, 0.0, 1000.0]), Camera.for_size(*CIF)
 
 
-def surround_of(backdrop, ball, camera):
-    return Surround(backdrop, camera, np.arange(len(ball)), ball, camera.project(ball))
+def surround_of(backdrop, ball, camera, reach=DEFAULT_REACH):
+    return Surround(backdrop, camera, np.arange(len(ball)), ball, camera.project(ball), reach)
 
 
 def test_the_surround_moves_with_the_head_and_the_far_background_stays(head_ball):
@@ -87,6 +102,50 @@ def test_a_head_turning_in_place_leaves_its_outline_and_hair_where_they_are(head
     )
     rolled = surround.motion((ball - centre) @ roll.T + centre)
     assert np.degrees(abs(np.arctan2(rolled[1, 0], rolled[0, 0]))) == pytest.approx(15.0, abs=0.1)
+
+
+def test_a_short_reach_leaves_no_second_face_where_the_head_was(head_ball):
+    """Frame 0's head (red 255 within its ellipse, the room red 100) moved by its radius to
+    the right under a reach that falls off right outside it: with ``clears_frame0_head``
+    (every reach a stream carries) no pixel the head left shows it unmoved; without, the
+    pixels whose source lies beyond the falloff do."""
+    ball, camera = head_ball
+    room = np.full((288, 352, 3), 100.0, np.float32)
+    projected = camera.project(ball)
+    centre, radius = projected.mean(axis=0), 2.0 * projected.std(axis=0).mean()
+    rows, columns = np.mgrid[0:288, 0:352]
+    head = np.hypot(columns - centre[0], rows - centre[1]) < radius
+    room[head, 0] = 255.0
+    moved = ball + np.array([-radius * 1000.0 / camera.fx, 0, 0])
+    now = np.hypot(columns - centre[0] - radius, rows - centre[1]) < radius + 1.0
+    left = head & ~now  # where the head was and is no more
+    assert left.sum() > 1000
+    for clears, ghost in ((True, False), (False, True)):
+        short = Reach(1.0, 0.5, clears_frame0_head=clears)
+        shown = surround_of(room, ball, camera, short).picture(moved)
+        assert ((shown[left, 0] > 200).mean() > 0.2) == ghost
+    # the far room stays either way
+    shown = surround_of(room, ball, camera, Reach(1.0, 0.5, True)).picture(moved)
+    np.testing.assert_array_equal(shown[:20, :20], room[:20, :20])
+
+
+def test_the_reach_sets_how_far_out_frame_0_follows(head_ball):
+    """A point 1.8 head radii out follows fully at a reach of 2 and stays at a reach of 1
+    falling off over half a radius."""
+    ball, camera = head_ball
+    backdrop = textured(288, 352)
+    moved = ball + np.array([-6.0 * 1000.0 / camera.fx, 0, 0])
+    projected = camera.project(ball)
+    centre, spread = projected.mean(axis=0), 2.0 * projected.std(axis=0)
+    x, y = np.rint(centre + np.array([1.8 * spread[0], 0])).astype(int)
+    far = surround_of(backdrop, ball, camera, Reach(2.0, 1.0, True)).picture(moved)
+    near = surround_of(backdrop, ball, camera, Reach(1.0, 0.5, True)).picture(moved)
+    np.testing.assert_allclose(
+        far[y - 3 : y + 3, x - 3 : x + 3], backdrop[y - 3 : y + 3, x - 9 : x - 3], atol=3.0
+    )
+    np.testing.assert_array_equal(
+        near[y - 3 : y + 3, x - 3 : x + 3], backdrop[y - 3 : y + 3, x - 3 : x + 3]
+    )
 
 
 def test_the_seam_blends_only_pixels_the_analysis_does_not_trust():
@@ -201,3 +260,121 @@ def test_the_analysis_sees_what_the_decoder_shows(model, person):
     np.testing.assert_array_equal(frame.colour_uint8(), shown)
     for renderer in analysis.renderers:
         renderer.release()
+
+
+# --- the SURR chunk (no GL) ------------------------------------------------------------------
+
+
+def _stream_with_reach(model, reach, frames: int = 4) -> bytes:
+    intra = IntraPicture.create((0.0,) * 6, (), model.layout.zeros(), model.layout, b"picture")
+    coded = header((), frames, size=CIF, model=model)
+    return write_stream(coded, np.zeros((frames, 0), np.int64), intra, reach=reach).data
+
+
+def test_the_reach_travels_in_version_1_6_streams_and_damage_is_concealed(model):
+    data = _stream_with_reach(model, (1150, 750))
+    decoded = read_stream(data)
+    assert decoded.statistics.minor_version == SURROUND_MINOR_VERSION
+    assert decoded.reach == (1150, 750) and not decoded.reach_damaged
+    # a reader of 1.5 does not know the critical chunk: it would show another picture
+    older = data[:9] + bytes([5]) + data[10:]
+    with pytest.raises(BitstreamError, match="unsupported critical chunk 'SURR'"):
+        read_stream(older)
+    # a damaged chunk: the default reach, the parameters untouched
+    at = data.index(b"SURR") + 5
+    damaged = read_stream(data[:at] + bytes([data[at] ^ 1]) + data[at + 1 :])
+    assert damaged.reach is None and damaged.reach_damaged
+    assert np.array_equal(damaged.micro, decoded.micro) and not damaged.damage
+    # without a reach a stream keeps its version
+    assert read_stream(_stream_with_reach(model, None)).statistics.minor_version == 1
+
+
+def test_a_reach_added_to_a_written_stream_keeps_its_packets(model):
+    plain = _stream_with_reach(model, None)
+    decoded = read_stream(plain)
+    from fapcodec.coding.stream import EncodedStream
+
+    written = EncodedStream(decoded.header, decoded.micro, decoded.statistics, decoded.intra)
+    written.data = plain
+    added = with_reach(written, (1000, 500))
+    assert added.reach == (1000, 500) and added.data != plain
+    again = read_stream(added.data)
+    assert again.reach == (1000, 500) and np.array_equal(again.micro, decoded.micro)
+    assert dict(split(added.data))[b"PKTS"] == dict(split(plain))[b"PKTS"]
+    assert again.statistics.file_bytes == len(added.data)
+
+
+@pytest.mark.parametrize(
+    "data, message",
+    [
+        (b"\x03\xe8\x01", "3 bytes, not 4"),
+        (pack_reach(1000, 500) + b"\x00", "5 bytes, not 4"),
+        (b"\x03\xe7\x01\xf4", "followed radius 999"),
+        (b"\x0b\xb9\x01\xf4", "followed radius 3001"),
+        (b"\x03\xe8\x01\xf3", "falloff 499"),
+        (b"\x03\xe8\x0b\xb9", "falloff 3001"),
+    ],
+)
+def test_the_reader_refuses_bad_surround_chunks(data, message):
+    with pytest.raises(BitstreamError, match=message):
+        unpack_reach(data)
+
+
+def test_the_writer_refuses_a_reach_it_cannot_carry(model):
+    with pytest.raises(ValueError, match="falloff 250"):
+        pack_reach(1000, 250)
+    with pytest.raises(ValueError, match="intra picture"):
+        write_stream(header((), 4, model=model), np.zeros((4, 0), np.int64), reach=(1000, 500))
+
+
+def test_a_surround_chunk_needs_the_person_and_comes_once(model):
+    chunks = split(_stream_with_reach(model, (1000, 500)))
+    surround = [c for c in chunks if c[0] == b"SURR"]
+    assert len(surround) == 1
+    at = chunks.index(surround[0])
+    version = (1, SURROUND_MINOR_VERSION)
+    with pytest.raises(BitstreamError, match="must follow the one 'INTR' chunk, once"):
+        read_stream(join([*chunks[: at + 1], surround[0], *chunks[at + 1 :]], version))
+    without_intra = [c for c in chunks if c[0] != b"INTR"]
+    with pytest.raises(BitstreamError, match="must follow the one 'INTR' chunk, once"):
+        read_stream(join(without_intra, version))
+
+
+# --- the encoder's measure of the reach (GL) ---------------------------------------------------
+
+
+def test_the_reach_the_encoder_measures_is_the_one_that_made_the_clip(model, person):
+    """Frames shown at one reach, the head moving right and back: of the candidates, the
+    encoder's measure finds that one, and its pictures are the decoder's at each reach."""
+    from fapcodec.pipeline.decoder import DecodedScene
+    from fapcodec.pipeline.surround_reach import CANDIDATES, reach_errors
+    from fapcodec.render.renderer import Renderer
+    from fapcodec.video.colour import rgb_to_luma
+
+    scene, photo, picture, _ = person
+    values = np.stack([moved_head(model, tx) for tx in (0.0, 6.0, 12.0, 18.0, 12.0, 6.0, 3.0)])
+    truth = Reach(1.6, 0.75, clears_frame0_head=True)
+    assert truth in CANDIDATES and truth != DEFAULT_REACH
+    with Renderer(model, scene.camera, photo=photo, backdrop=picture, reach=truth) as renderer:
+        frames = [rgb_to_luma(renderer.render_colour(scene.vertices(v))) for v in values]
+        drawn = renderer.luma_at_reaches(scene.vertices(values[3]), [truth], rgb_to_luma(picture))
+    # the measure's picture is the decoder's, but for the decoder's rounding to 8 bits
+    assert np.abs(drawn[0] - frames[3]).max() <= 1.0
+    shown = DecodedScene(scene, photo, picture)
+    light = np.tile([1.0, 0.0], (len(values), 1))
+    errors = reach_errors(shown, values, light, frames)
+    assert CANDIDATES[int(np.argmin(errors))] == truth
+    assert errors.max() > 10 * errors.min()  # the other reaches show another picture
+
+
+def test_the_decoder_shows_a_stream_at_its_reach():
+    """person-surround.fapc carries one; a stream of version 1.5 shows the default."""
+    from pathlib import Path
+
+    from fapcodec.pipeline.decoder import decoded_reach
+
+    streams = Path(__file__).resolve().parents[2] / "bitstreams"
+    carrying = read_stream((streams / "person-surround.fapc").read_bytes())
+    assert decoded_reach(carrying) == Reach(2.0, 2.0, clears_frame0_head=True)
+    older = read_stream((streams / "person-mouth.fapc").read_bytes())
+    assert older.reach is None and decoded_reach(older) == DEFAULT_REACH
