@@ -515,6 +515,29 @@ def render_face_points(results: Results) -> str:
     return table(header, rows)
 
 
+def render_surround_reach(results: Results) -> str:
+    """docs/ANALYSIS.md: the reach each clip's stream carries, and the PSNR of the whole
+    picture and the face box at it and at the default reach (the same decoded parameters)."""
+    rows = []
+    for name, r in results["real_video.json"].items():
+        surround = r.get("surround")
+        if "failure" in r or not surround or surround["psnr_db"] is None:
+            rows.append([name, "-", "-", "-"])
+            continue
+        cells = []
+        for key in ("facial_psnr_db", "psnr_db"):
+            f = surround[key]
+            cells.append(
+                "-"
+                if f is None
+                else f"{f['default_reach']:.2f} -> {f['stream_reach']:.2f} "
+                f"({f['stream_reach'] - f['default_reach']:+.2f})"
+            )
+        rows.append([name, f"{surround['followed']:.2f} + {surround['falloff']:.2f}", *cells])
+    header = ["clip", "reach (radii)", "face box dB, default -> measured", "whole picture dB"]
+    return table(header, rows)
+
+
 RENDERERS: dict[str, Renderer] = {
     "summary": render_summary,
     "comparison": render_comparison,
@@ -524,6 +547,7 @@ RENDERERS: dict[str, Renderer] = {
     "real_video": render_real_video,
     "face_points": render_face_points,
     "presets": render_presets,
+    "surround_reach": render_surround_reach,
 }
 
 

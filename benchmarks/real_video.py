@@ -34,8 +34,10 @@ from fapcodec.coding.statistics import stream_statistics
 from fapcodec.errors import FapcodecError, InputError
 from fapcodec.facial_area import face_box
 from fapcodec.model import load_model
-from fapcodec.pipeline.decoder import decoded_pictures, open_stream
+from fapcodec.pipeline.decoder import decoded_pictures, decoded_scene, open_stream
+from fapcodec.pipeline.surround_reach import measured_frames, reach_errors
 from fapcodec.quality import mean_psnr, psnr
+from fapcodec.render.surround import DEFAULT_REACH
 from fapcodec.video import CIF, open_video, rgb_to_yuv420
 
 RESULTS = Path(__file__).parent / "results"
@@ -175,7 +177,33 @@ def measure_clip(clip: Path, stream_path: Path, sheet: Path) -> dict:
         **{name: {**classic[name], **videos[name]} for name in LOWEST_RATE},
         "sheet": sheet.name,
         "sheet_frames": shown,
+        "surround": surround_figures(stream, model, lumas, mask),
     }
+
+
+def surround_figures(
+    stream, model, lumas: list[np.ndarray], mask: np.ndarray | None
+) -> dict | None:
+    """The reach the stream carries and the PSNR of the whole picture and of the face box
+    at it and at the default reach, the same decoded parameters shown over the surround
+    (on the frames the encoder measures: ``fapcodec.pipeline.surround_reach``); None for
+    a stream without a person."""
+    if stream.intra is None:
+        return None
+    shown = decoded_scene(stream, model)
+    values, light = stream.values(model.layout), stream.light()
+    reaches = [DEFAULT_REACH, shown.reach]
+    frames = measured_frames(len(lumas))
+    figures = {"followed": shown.reach.followed, "falloff": shown.reach.falloff}
+    for name, region in (("psnr_db", None), ("facial_psnr_db", mask)):
+        if frames == 0 or (name == "facial_psnr_db" and mask is None):
+            figures[name] = None
+            continue
+        pixels = lumas[0].size if region is None else int(region.sum())
+        errors = reach_errors(shown, values, light, lumas, reaches, region)
+        db = 10 * np.log10(255.0**2 * pixels * frames / np.maximum(errors, 1e-9))
+        figures[name] = {"default_reach": float(db[0]), "stream_reach": float(db[1])}
+    return figures
 
 
 def db(value: float | None, width: int = 0) -> str:

@@ -45,7 +45,7 @@ from .verbose import echo_analysis_statistics, tracking_note
 
 # what only the analysis of a video uses: refused for a parameter file, not ignored
 VIDEO_ONLY_OPTIONS = ("faps_path", "input_size", "texture", "init_points", "intra_crf", "face")
-VIDEO_ONLY_OPTIONS += ("face_points", "shape", "preset", "mouth_picture")
+VIDEO_ONLY_OPTIONS += ("face_points", "shape", "preset", "mouth_picture", "surround_reach")
 
 
 @click.command()
@@ -144,6 +144,14 @@ VIDEO_ONLY_OPTIONS += ("face_points", "shape", "preset", "mouth_picture")
     "before, so that the decoded mouth shows the person's teeth and cavity (stream "
     "version 1.5; 4 kbit of them at once, then at most 0.25 kbit/s).",
 )
+@click.option(
+    "--surround-reach/--no-surround-reach",
+    default=True,
+    show_default=True,
+    help="In a real video, measure on the clip how far out the first frame's picture "
+    "follows the head (hair, neck, the room beside the face) and send it (stream version "
+    "1.6, 4 bytes); without, the decoder shows the default reach.",
+)
 @preset_option(
     "The analysis' speed against its accuracy, as x264's presets: precise is the "
     "paper's analysis, fast the fewest steps; decoding does not depend on it."
@@ -170,6 +178,7 @@ def encode(
     face,
     shape,
     mouth_picture,
+    surround_reach,
     preset,
     model_path,
     quiet,
@@ -210,6 +219,7 @@ def encode(
         shape=shape,
         preset=preset,
         mouth_picture=mouth_picture,
+        surround_reach=surround_reach,
     )
     with contextlib.ExitStack() as outputs:
         # claimed before the slow analysis, so a bad output path fails at once

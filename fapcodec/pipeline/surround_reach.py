@@ -64,10 +64,12 @@ def reach_errors(
     light: np.ndarray,
     frames_luma: Iterable[np.ndarray],
     candidates: Sequence[Reach] = CANDIDATES,
+    region: np.ndarray | None = None,
 ) -> np.ndarray:
     """The squared luma error of the decoded pictures of ``values`` (frames, in the
     scene's layout) under ``light`` ((frames, 2): gain, offset) against ``frames_luma``,
-    summed over every MEASURED_EVERY-th frame from frame 1 on, at each of ``candidates``."""
+    summed over every MEASURED_EVERY-th frame from frame 1 on, at each of ``candidates``,
+    over the pixels of ``region`` ((H, W) bool; None: the whole picture)."""
     backdrop = rgb_to_luma(shown.backdrop)
     errors = np.zeros(len(candidates))
     rows = zip(values, light, frames_luma, strict=False)
@@ -81,8 +83,14 @@ def reach_errors(
             reference = np.asarray(reference, np.float32)
             for k, luma in enumerate(pictures):
                 lit = np.clip(gain * luma + offset, 0.0, 255.0)
-                errors[k] += float(np.sum((lit - reference) ** 2))
+                squared = (lit - reference) ** 2
+                errors[k] += float(np.sum(squared if region is None else squared[region]))
     return errors
+
+
+def measured_frames(frame_count: int) -> int:
+    """How many frames of a clip of ``frame_count`` :func:`reach_errors` measures."""
+    return len(range(1, frame_count, MEASURED_EVERY))
 
 
 def reach_thousandths(reach: Reach) -> tuple[int, int]:

@@ -393,11 +393,8 @@ class Renderer:
         self._upload(vertices_camera)
         colour, alpha = self._drawn_colour()
         head, weight = rgb_to_luma(colour), seam_weight(alpha > 0)
-        shown = []
-        for reach in reaches:
-            surround = self._surround.picture(self._anchors_now, reach, backdrop_luma)
-            shown.append(surround + weight * (head - surround))
-        return shown
+        surrounds = self._surround.pictures(self._anchors_now, reaches, backdrop_luma)
+        return [surround + weight * (head - surround) for surround in surrounds]
 
     def _drawn_colour(self) -> tuple[np.ndarray, np.ndarray]:
         """The model drawn alone: colour (H, W, 3) float32 in [0, 255] and its coverage

@@ -115,6 +115,8 @@ class Surround:
             -1,
         )
         self._size = (width, height)
+        # each coarse point's radius in the head's ellipse where it is
+        self._radius = np.linalg.norm((self._coarse - centre) @ self._to_unit.T, axis=-1)
         # the affine fit's design matrix: [x, y, 1] of the anchors in frame 0
         self._design = np.column_stack([self.frame0, np.ones(len(self.frame0))])
 
@@ -132,42 +134,49 @@ class Surround:
         before, after = self.camera.project(self.centre0), self.camera.project(centre)
         return np.column_stack([linear, after - linear @ before])
 
-    def picture(
-        self, anchors_now: np.ndarray, reach: Reach | None = None, backdrop=None
-    ) -> np.ndarray:
+    def picture(self, anchors_now: np.ndarray) -> np.ndarray:
         """Frame 0 warped to the head's current position, (H, W, 3) float32, from the
-        anchors' camera-frame positions now; at another ``reach`` than the surround's, or
-        of another ``backdrop`` (frame 0 in another form, of its size) if given."""
-        reach = self.reach if reach is None else reach
-        backdrop = self.backdrop if backdrop is None else backdrop
+        anchors' camera-frame positions now."""
+        return self.pictures(anchors_now, [self.reach], self.backdrop)[0]
+
+    def pictures(
+        self, anchors_now: np.ndarray, reaches: list[Reach], backdrop: np.ndarray
+    ) -> list[np.ndarray]:
+        """``backdrop`` (frame 0 in some form, of its size) warped to the head's current
+        position at each of ``reaches``: the head's motion found once."""
         inverse = cv2.invertAffineTransform(self.motion(anchors_now))
         # how far each pixel moves if it follows the head fully: (A^-1 - I) x
         shift = inverse - np.eye(2, 3)
         width, height = self._size
         corners = np.array([[0, 0, 1], [width, 0, 1], [0, height, 1], [width, height, 1]])
         if np.max(np.abs(corners @ shift.T)) < STILL_PIXELS:  # affine: largest at a corner
-            return backdrop
+            return [backdrop] * len(reaches)
         # how fully a pixel follows the head: by where it was in frame 0
         coarse = self._coarse
         came_from = coarse @ inverse[:, :2].T + inverse[:, 2]
-        radius = np.linalg.norm((came_from - self._centre) @ self._to_unit.T, axis=-1)
-        if reach.clears_frame0_head:
-            # ... or by where it is, if nearer the head: frame 0's head there moves away
-            at = np.linalg.norm((coarse - self._centre) @ self._to_unit.T, axis=-1)
-            radius = np.minimum(radius, at)
-        beyond = (radius - reach.followed) / reach.falloff
-        beyond = np.clip(beyond, 0.0, 1.0)
-        follows = (1.0 - _smoothstep(beyond)).astype(np.float32)
-        follows = cv2.resize(follows, self._size, interpolation=cv2.INTER_LINEAR)
+        from_radius = np.linalg.norm((came_from - self._centre) @ self._to_unit.T, axis=-1)
+        # ... or by where it is, if nearer the head: frame 0's head there moves away
+        at_radius = np.minimum(from_radius, self._radius)
         x, y = self._x, self._y
         (a, b, c), (d, e, f) = shift.astype(np.float32)
-        return cv2.remap(
-            backdrop,
-            x + follows * (a * x + b * y + c),
-            y + follows * (d * x + e * y + f),
-            interpolation=cv2.INTER_LINEAR,
-            borderMode=cv2.BORDER_REFLECT_101,  # hair and walls continue; an edge repeated streaks
-        )
+        move_x, move_y = a * x + b * y + c, d * x + e * y + f
+        warped = []
+        for reach in reaches:
+            radius = at_radius if reach.clears_frame0_head else from_radius
+            beyond = np.clip((radius - reach.followed) / reach.falloff, 0.0, 1.0)
+            follows = (1.0 - _smoothstep(beyond)).astype(np.float32)
+            follows = cv2.resize(follows, self._size, interpolation=cv2.INTER_LINEAR)
+            warped.append(
+                cv2.remap(
+                    backdrop,
+                    x + follows * move_x,
+                    y + follows * move_y,
+                    interpolation=cv2.INTER_LINEAR,
+                    # hair and walls continue; an edge repeated streaks
+                    borderMode=cv2.BORDER_REFLECT_101,
+                )
+            )
+        return warped
 
 
 def _smoothstep(t: np.ndarray) -> np.ndarray:
