@@ -522,7 +522,7 @@ def render_surround_reach(results: Results) -> str:
     for name, r in results["real_video.json"].items():
         surround = r.get("surround")
         if "failure" in r or not surround or surround["psnr_db"] is None:
-            rows.append([name, "-", "-", "-"])
+            rows.append([name, "-", "-", "-", "-"])
             continue
         cells = []
         for key in ("facial_psnr_db", "psnr_db"):
@@ -533,8 +533,10 @@ def render_surround_reach(results: Results) -> str:
                 else f"{f['default_reach']:.2f} -> {f['stream_reach']:.2f} "
                 f"({f['stream_reach'] - f['default_reach']:+.2f})"
             )
-        rows.append([name, f"{surround['followed']:.2f} + {surround['falloff']:.2f}", *cells])
-    header = ["clip", "reach (radii)", "face box dB, default -> measured", "whole picture dB"]
+        reach = f"{surround['followed']:.2f} + {surround['falloff']:.2f}"
+        rows.append([name, reach, f"{surround['below']:.1f}", *cells])
+    header = ["clip", "reach (radii)", "shorter below", "face box dB, default -> measured"]
+    header.append("whole picture dB")
     return table(header, rows)
 
 

@@ -35,7 +35,7 @@ from fapcodec.errors import FapcodecError, InputError
 from fapcodec.facial_area import face_box
 from fapcodec.model import load_model
 from fapcodec.pipeline.decoder import decoded_pictures, decoded_scene, open_stream
-from fapcodec.pipeline.surround_reach import measured_frames, reach_errors
+from fapcodec.pipeline.surround_reach import measured_frames, reach_mse
 from fapcodec.quality import mean_psnr, psnr
 from fapcodec.render.surround import DEFAULT_REACH
 from fapcodec.video import CIF, open_video, rgb_to_yuv420
@@ -186,22 +186,20 @@ def surround_figures(
 ) -> dict | None:
     """The reach the stream carries and the PSNR of the whole picture and of the face box
     at it and at the default reach, the same decoded parameters shown over the surround
-    (on the frames the encoder measures: ``fapcodec.pipeline.surround_reach``); None for
-    a stream without a person."""
-    if stream.intra is None:
+    (on the frames and pixels the encoder measures: ``fapcodec.pipeline.surround_reach``);
+    None for a stream without a person or a surround to measure."""
+    if stream.intra is None or len(lumas) < 2:
         return None
     shown = decoded_scene(stream, model)
-    values, light = stream.values(model.layout), stream.light()
-    reaches = [DEFAULT_REACH, shown.reach]
-    frames = measured_frames(len(lumas))
-    figures = {"followed": shown.reach.followed, "falloff": shown.reach.falloff}
+    reach = shown.surround_reach
+    frames = measured_frames(shown, stream.values(model.layout), stream.light(), lumas)
+    figures = {"followed": reach.followed, "falloff": reach.falloff, "below": reach.below}
     for name, region in (("psnr_db", None), ("facial_psnr_db", mask)):
-        if frames == 0 or (name == "facial_psnr_db" and mask is None):
+        if name == "facial_psnr_db" and mask is None:
             figures[name] = None
             continue
-        pixels = lumas[0].size if region is None else int(region.sum())
-        errors = reach_errors(shown, values, light, lumas, reaches, region)
-        db = 10 * np.log10(255.0**2 * pixels * frames / np.maximum(errors, 1e-9))
+        mse = reach_mse(shown, frames, [DEFAULT_REACH, reach], region)
+        db = 10 * np.log10(255.0**2 / np.maximum(mse, 1e-9))
         figures[name] = {"default_reach": float(db[0]), "stream_reach": float(db[1])}
     return figures
 

@@ -121,7 +121,7 @@ def opening_mouth(layout) -> np.ndarray:
 
 
 def moving_head(layout) -> np.ndarray:
-    """10 frames of the neutral head moving 15 mm right and back on a raised cosine."""
+    """10 frames of the neutral head moving 15 mm right and back (a half sine)."""
     values = layout.zeros(len(OPENING_JAW))
     values[:, layout.index("tx")] = 15.0 * np.sin(np.pi * np.arange(len(OPENING_JAW)) / 9)
     return values

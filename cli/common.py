@@ -185,7 +185,7 @@ def echo_damage(stream, pictures: bool = True) -> None:
             "mouth damaged (CRC-32 mismatch); decoded as without it",
             err=True,
         )
-    if stream.reach_damaged and pictures:
+    if stream.surround_damaged and pictures:
         click.echo(
             "fapcodec: warning: the surround's reach damaged (CRC-32 mismatch); "
             "shown at the default reach",

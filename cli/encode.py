@@ -150,7 +150,8 @@ VIDEO_ONLY_OPTIONS += ("face_points", "shape", "preset", "mouth_picture", "surro
     show_default=True,
     help="In a real video, measure on the clip how far out the first frame's picture "
     "follows the head (hair, neck, the room beside the face) and send it (stream version "
-    "1.6, 4 bytes); without, the decoder shows the default reach.",
+    "1.6, 18 bytes; a few seconds after the analysis); without, the decoder shows the "
+    "default reach, 1.35 + 1.0 head radii.",
 )
 @preset_option(
     "The analysis' speed against its accuracy, as x264's presets: precise is the "

@@ -341,19 +341,15 @@ def _mouth_text(stats: dict) -> str:
 
 def _surround_text(stats: dict) -> str:
     """How far out frame 0's picture follows the head."""
-    reach = stats["surround_reach"]
-    default = (
-        f"the default reach (followed {DEFAULT_REACH.followed:.2f}, "
-        f"falloff {DEFAULT_REACH.falloff:.2f} radii of the head)"
-    )
-    if stats["surround_damaged"]:
-        return f"reach damaged (concealed: {default})"
+    reach, default = stats["surround_reach"], DEFAULT_REACH
     if reach is None:
-        return default
-    return (
-        f"frame 0 follows the head out to {reach['followed']:.2f} radii of it, "
-        f"falling off over {reach['falloff']:.2f} more"
-    )
+        reach = {"followed": default.followed, "falloff": default.falloff, "below": 0.0}
+    text = f"reach {reach['followed']:.2f} + {reach['falloff']:.2f} head radii"
+    if reach["below"]:
+        text += f", {1 + reach['below']:.1f} times shorter below the head"
+    if stats["surround_damaged"]:
+        return f"damaged (CRC-32 mismatch); shown at the default, {text}"
+    return text + (" (measured)" if stats["surround_reach"] else " (the default)")
 
 
 def _preset_text(stats: dict) -> str:

@@ -105,13 +105,19 @@ def stream_statistics(stream: EncodedStream | DecodedStream) -> dict:
             for m in stream.mouths
         ],
         "mouths_damaged": stream.mouths_damaged,
-        # how far out frame 0's picture follows the head (SURR), in radii of the head's
-        # ellipse; None without an intact chunk (the default reach), and whether one was
-        # damaged (concealed)
+        # how far out frame 0's picture follows the head (SURR): radii of the head's
+        # ellipse, and the shortening below it; None without an intact chunk (the default
+        # reach), and whether one was damaged (concealed)
         "surround_reach": None
-        if stream.reach is None
-        else {"followed": stream.reach[0] / REACH_UNIT, "falloff": stream.reach[1] / REACH_UNIT},
-        "surround_damaged": stream.reach_damaged,
+        if stream.surround_reach is None
+        else dict(
+            zip(
+                ("followed", "falloff", "below"),
+                (v / REACH_UNIT for v in stream.surround_reach),
+                strict=True,
+            )
+        ),
+        "surround_damaged": stream.surround_damaged,
         # the gain and offset (grey levels) the frames are shown under, least and most
         "light": _light_ranges(stream) if stream.codes_light else None,
     }

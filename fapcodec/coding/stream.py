@@ -84,11 +84,11 @@ class Reconstruction:
     # decoder conceals by showing the stream as without them (their count)
     mouths: tuple[MouthPicture, ...] = ()
     mouths_damaged: int = 0
-    # how far out frame 0's picture follows the head (SURR: followed radius and falloff in
-    # thousandths), None for a stream without one or with a damaged one (concealed: the
-    # decoder shows the default reach)
-    reach: tuple[int, int] | None = None
-    reach_damaged: bool = False
+    # how far out frame 0's picture follows the head (SURR: followed radius, falloff and
+    # shortening below, in thousandths), None for a stream without one or with a damaged
+    # one (concealed: the decoder shows the default reach)
+    surround_reach: tuple[int, int, int] | None = None
+    surround_damaged: bool = False
 
     def values(self, layout: ParameterLayout) -> np.ndarray:
         """(frames, parameters) in ``layout``'s columns; parameters not coded are 0, or
@@ -143,7 +143,7 @@ def write_stream(
     intra: IntraPicture | None = None,
     preset: str | None = None,
     mouths: Sequence[MouthPicture] = (),
-    reach: tuple[int, int] | None = None,
+    surround_reach: tuple[int, int, int] | None = None,
 ) -> EncodedStream:
     """Code ``micro`` ((frames, coded) absolute values in micro-units, header.coded order),
     with the intra picture of a real video if given (the packets then code the offsets
@@ -159,7 +159,7 @@ def write_stream(
     frames = [0, *(m.frame for m in mouths), header.frame_count]
     if mouths and (intra is None or np.any(np.diff(frames) <= 0)):
         raise ValueError("mouth pictures need an intra picture and increasing frames after 0")
-    if reach is not None and intra is None:
+    if surround_reach is not None and intra is None:
         raise ValueError("a surround's reach needs an intra picture")
     offsets = mapping_offsets(micro, [c.parameter for c in header.coded], intra)
     header = _reaching_as_needed(header, offsets)
@@ -171,7 +171,7 @@ def write_stream(
         write_segment(header, code, indices, residuals, frames, records)
         for frames in header.segments()
     ]
-    minor = _minor_version(header, intra, bool(mouths), reach is not None)
+    minor = _minor_version(header, intra, bool(mouths), surround_reach is not None)
     packets = b"".join(segments)
     data = container_bytes(
         minor,
@@ -181,7 +181,7 @@ def write_stream(
         () if preset is None else ((PRESET_CHUNK, pack_preset(preset)),),
         None if intra is None else pack_shape_points(intra),
         tuple(pack_mouth(mouth) for mouth in mouths),
-        None if reach is None else pack_reach(*reach),
+        None if surround_reach is None else pack_reach(surround_reach),
     )
     micro, statistics = _values_and_statistics(
         header, code, indices, records, len(data), len(packets), minor
@@ -194,17 +194,22 @@ def write_stream(
         preset,
         ABSENT if preset is None else PRESENT,
         mouths,
-        reach=reach,
+        surround_reach=surround_reach,
         data=data,
     )
 
 
-def with_reach(stream: EncodedStream, reach: tuple[int, int]) -> EncodedStream:
-    """``stream`` with the surround's ``reach`` (thousandths) in a SURR chunk; its packets,
-    and so the values it decodes to, stay as they are."""
+def with_surround_reach(
+    stream: EncodedStream, surround_reach: tuple[int, int, int]
+) -> EncodedStream:
+    """``stream`` (as this encoder writes it: no chunks but its own) with the surround's
+    reach (thousandths) in a SURR chunk; its packets, and so the values it decodes to, stay
+    as they are."""
     if stream.intra is None:
         raise ValueError("a surround's reach needs an intra picture")
     container = read_container(stream.data)
+    if container.skipped or not all(ok for _, ok in (*container.presets, *container.mouths)):
+        raise ValueError("only a whole stream of this encoder's chunks takes a reach")
     data = container_bytes(
         max(container.minor, SURROUND_MINOR_VERSION),
         container.head,
@@ -213,11 +218,11 @@ def with_reach(stream: EncodedStream, reach: tuple[int, int]) -> EncodedStream:
         tuple((PRESET_CHUNK, chunk_data) for chunk_data, _ in container.presets),
         container.shape_points,
         tuple(chunk_data for chunk_data, _ in container.mouths),
-        pack_reach(*reach),
+        pack_reach(surround_reach),
     )
     decoded = read_stream(data)
     assert np.array_equal(decoded.micro, stream.micro)  # the packets are the same bytes
-    return replace(stream, statistics=decoded.statistics, reach=reach, data=data)
+    return replace(stream, statistics=decoded.statistics, surround_reach=surround_reach, data=data)
 
 
 def read_stream_file(path: Path | str) -> DecodedStream:
@@ -257,10 +262,10 @@ def read_stream(data: bytes) -> DecodedStream:
     preset, found = read_preset(container.presets)
     mouths = _mouth_pictures(header, container.mouths)
     damaged = sum(not crc_ok for _, crc_ok in container.mouths)
-    reach, reach_damaged = None, False
+    surround_reach, surround_damaged = None, False
     if container.surround is not None:
-        surround, reach_damaged = container.surround[0], not container.surround[1]
-        reach = None if reach_damaged else unpack_reach(surround)
+        surround, surround_damaged = container.surround[0], not container.surround[1]
+        surround_reach = None if surround_damaged else unpack_reach(surround)
     return DecodedStream(
         header,
         micro,
@@ -270,8 +275,8 @@ def read_stream(data: bytes) -> DecodedStream:
         found,
         mouths,
         damaged,
-        reach,
-        reach_damaged,
+        surround_reach,
+        surround_damaged,
         damage=damage,
     )
 
@@ -337,10 +342,10 @@ def _reaching_as_needed(header: StreamHeader, offsets: np.ndarray) -> StreamHead
 
 
 def _minor_version(
-    header: StreamHeader, intra: IntraPicture | None, mouths: bool, reach: bool
+    header: StreamHeader, intra: IntraPicture | None, mouths: bool, surround: bool
 ) -> int:
     lowest = 0 if intra is None else intra.minor_version
-    if reach:
+    if surround:
         lowest = max(lowest, SURROUND_MINOR_VERSION)
     if mouths:
         lowest = max(lowest, MOUTH_MINOR_VERSION)

@@ -1,5 +1,5 @@
 """The ``SURR`` chunk: how far out frame 0's picture follows the head (docs/FORMAT.md,
-"SURR"). The values are in thousandths of the head's radius; what they mean is
+"SURR"). The values are thousandths (of the head's radius, or of 1); what they mean is
 ``fapcodec.render.surround.Reach``.
 
 Critical (a reader that cannot show the reach must refuse the stream), but a damaged one
@@ -21,27 +21,34 @@ REACH_UNIT = 1000  # the chunk's values are thousandths of a radius
 # the motion passes 1).
 FOLLOWED_LIMITS = (1000, 3000)
 FALLOFF_LIMITS = (500, 3000)
+# below the head the reach shortens by up to 1 + 2 = 3 times (fapcodec.render.surround)
+BELOW_LIMITS = (0, 2000)
 
 
-def pack_reach(followed: int, falloff: int) -> bytes:
-    """The chunk's data for a reach of ``followed`` and ``falloff`` thousandths."""
-    _check(followed, falloff, ValueError)
-    return struct.pack(">HH", followed, falloff)
+CHUNK_BYTES = 6
 
 
-def unpack_reach(data: bytes) -> tuple[int, int]:
-    """(followed, falloff) in thousandths of a radius; BitstreamError if malformed."""
-    if len(data) != 4:
-        raise BitstreamError(f"the surround chunk has {len(data)} bytes, not 4")
-    followed, falloff = struct.unpack(">HH", data)
-    _check(followed, falloff, BitstreamError)
-    return followed, falloff
+def pack_reach(reach: tuple[int, int, int]) -> bytes:
+    """The chunk's data for a reach of (followed, falloff, below) thousandths."""
+    _check(reach, ValueError)
+    return struct.pack(">HHH", *reach)
 
 
-def _check(followed: int, falloff: int, error: type[Exception]) -> None:
-    for name, value, (low, high) in (
-        ("followed radius", followed, FOLLOWED_LIMITS),
-        ("falloff", falloff, FALLOFF_LIMITS),
+def unpack_reach(data: bytes) -> tuple[int, int, int]:
+    """(followed, falloff, below) in thousandths; BitstreamError if malformed."""
+    if len(data) != CHUNK_BYTES:
+        raise BitstreamError(f"the surround chunk has {len(data)} bytes, not {CHUNK_BYTES}")
+    reach = struct.unpack(">HHH", data)
+    _check(reach, BitstreamError)
+    return reach
+
+
+def _check(reach: tuple[int, int, int], error: type[Exception]) -> None:
+    for name, value, (low, high) in zip(
+        ("followed radius", "falloff", "shortening below"),
+        reach,
+        (FOLLOWED_LIMITS, FALLOFF_LIMITS, BELOW_LIMITS),
+        strict=True,
     ):
         if not low <= value <= high:
             raise error(f"the surround's {name} {value} is outside {low}-{high} thousandths")

@@ -60,7 +60,7 @@ class DecodedScene:
     backdrop: np.ndarray | None = None
     # the first frame that shows each picture -> the interior's atlas painted by then
     mouths: dict[int, np.ndarray] = field(default_factory=dict)
-    reach: Reach = DEFAULT_REACH
+    surround_reach: Reach = DEFAULT_REACH
 
     def renderer(self) -> Renderer:
         """A renderer of this scene; the caller releases it."""
@@ -69,7 +69,7 @@ class DecodedScene:
             self.scene.camera,
             photo=self.photo,
             backdrop=self.backdrop,
-            reach=self.reach,
+            surround_reach=self.surround_reach,
         )
 
     def before_frame(self, renderer: Renderer, frame: int) -> None:
@@ -97,10 +97,10 @@ def decoded_scene(stream: DecodedStream, model: HeadModel) -> DecodedScene:
 def decoded_reach(stream: DecodedStream) -> Reach:
     """How far out the stream's backdrop follows the head: its SURR chunk's reach, or the
     default one without an intact chunk."""
-    if stream.reach is None:
+    if stream.surround_reach is None:
         return DEFAULT_REACH
-    followed, falloff = stream.reach
-    return Reach(followed / REACH_UNIT, falloff / REACH_UNIT, clears_frame0_head=True)
+    followed, falloff, below = (v / REACH_UNIT for v in stream.surround_reach)
+    return Reach(followed, falloff, below, clears_frame0_head=True)
 
 
 def painted_interiors(

@@ -43,7 +43,7 @@ from fapcodec.coding.intra import IntraPicture, mapping_offsets
 from fapcodec.coding.mouth import MouthPicture
 from fapcodec.coding.quantiser import layout_columns, parameter_id
 from fapcodec.coding.statistics import stream_statistics
-from fapcodec.coding.stream import with_reach
+from fapcodec.coding.stream import with_surround_reach
 from fapcodec.errors import InputError
 from fapcodec.landmarks import FaceLandmarker
 from fapcodec.model import HeadModel
@@ -465,7 +465,7 @@ def encode_video(
     if start.photo is not None and options.surround_reach:
         reach = measured_reach(stream, model, video.frames_luma())
         if reach is not None:
-            stream = with_reach(stream, reach_thousandths(reach))
+            stream = with_surround_reach(stream, reach_thousandths(reach))
     return EncodedVideo(
         stream, values, reports, start.scene, video.fps, settings, start.faces, start.face
     )

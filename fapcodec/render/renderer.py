@@ -32,14 +32,7 @@ from fapcodec.camera import Camera
 from fapcodec.model.assets import HeadModel
 from fapcodec.render.appearance import INTERIOR_OBJECTS, MouthOpening, Photo
 from fapcodec.render.context import gl_context
-from fapcodec.render.surround import (
-    DEFAULT_REACH,
-    Reach,
-    Surround,
-    rigid_vertices,
-    seam_weight,
-    skin_vertices,
-)
+from fapcodec.render.surround import DEFAULT_REACH, Reach, photo_surround, seam_weight
 from fapcodec.video.colour import rgb_to_luma
 
 NEAR, FAR = 100.0, 5000.0  # mm; the head sits about 1 m from the camera
@@ -48,6 +41,15 @@ AMBIENT, DIFFUSE = 0.55, 0.5
 BACKGROUND = (0.42, 0.45, 0.5)
 COLOUR_SAMPLES = 4  # per pixel of the drawn colour; the most llvmpipe offers
 SUPERSAMPLING = 2  # the drawn colour's size, in pictures' sizes (see the module docstring)
+
+
+@dataclass(frozen=True)
+class DrawnHead:
+    """The head drawn alone over a surround (``Renderer.drawn_head``)."""
+
+    luma: np.ndarray  # (H, W) float32, unrounded, before the light
+    weight: np.ndarray  # (H, W) float32: how much of the head the picture shows
+    anchors: np.ndarray  # the surround anchors' camera-frame positions (Surround.pictures)
 
 
 @dataclass(frozen=True)
@@ -98,7 +100,7 @@ class Renderer:
     texture; ``backdrop`` (an (H, W, 3) uint8 picture of the camera's size)
     fills what the model does not cover, else the flat ``background`` colour. With both,
     the backdrop is frame 0 and moves with the head, blended into the render at the
-    silhouette (``fapcodec.render.surround``), out to ``reach``.
+    silhouette (``fapcodec.render.surround``), out to ``surround_reach``.
     """
 
     def __init__(
@@ -108,7 +110,7 @@ class Renderer:
         background=BACKGROUND,
         photo: Photo | None = None,
         backdrop: np.ndarray | None = None,
-        reach: Reach = DEFAULT_REACH,
+        surround_reach: Reach = DEFAULT_REACH,
     ):
         self.model = model
         self.camera = camera
@@ -120,16 +122,7 @@ class Renderer:
             self._backdrop = np.asarray(backdrop, np.float32)
         self._surround = None
         if backdrop is not None and photo is not None:
-            anchors = rigid_vertices(model)
-            at_frame0 = photo.vertex_uv * np.array([camera.width, camera.height]) - 0.5
-            self._surround = Surround(
-                backdrop,
-                camera,
-                anchors,
-                photo.vertex_camera[anchors],
-                at_frame0[skin_vertices(model)],
-                reach,
-            )
+            self._surround = photo_surround(model, camera, photo, backdrop, surround_reach)
         self._anchors_now = None  # the surround anchors' camera-frame positions, as drawn
         self.triangles = model.basis.triangles
         ctx = gl_context()
@@ -381,20 +374,16 @@ class Renderer:
             colour[uncovered] = self._backdrop[uncovered]
         return colour
 
-    def luma_at_reaches(
-        self, vertices_camera: np.ndarray, reaches: list[Reach], backdrop_luma: np.ndarray
-    ) -> list[np.ndarray]:
-        """The luma (float32, unrounded, before the light) of the picture the decoder
-        shows of ``vertices_camera`` with the surround out to each of ``reaches``, drawn
-        once; ``backdrop_luma`` is frame 0's luma. Only with a photo and a backdrop."""
+    def drawn_head(self, vertices_camera: np.ndarray) -> DrawnHead:
+        """The model of ``vertices_camera`` drawn alone, as the decoder blends it into the
+        surround (``Surround.pictures``: ``surround + weight * (luma - surround)``, then the
+        light). Only with a photo and a backdrop."""
         if self._surround is None:
             raise ValueError("only a person's photo over frame 0 has a surround")
         self._follow_vertices(vertices_camera)
         self._upload(vertices_camera)
         colour, alpha = self._drawn_colour()
-        head, weight = rgb_to_luma(colour), seam_weight(alpha > 0)
-        surrounds = self._surround.pictures(self._anchors_now, reaches, backdrop_luma)
-        return [surround + weight * (head - surround) for surround in surrounds]
+        return DrawnHead(rgb_to_luma(colour), seam_weight(alpha > 0), self._anchors_now)
 
     def _drawn_colour(self) -> tuple[np.ndarray, np.ndarray]:
         """The model drawn alone: colour (H, W, 3) float32 in [0, 255] and its coverage

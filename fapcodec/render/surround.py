@@ -10,23 +10,29 @@ projection of its centre and scales with its distance, and turns with the head's
 (the rotation of the part's projected points). A nod or a turn slides the face across
 the head, but hardly moves the outline, hair or ears; a motion of the projected surface
 would drag them along. That motion is followed fully on and near the head, and less and
-less farther out, so the far background stays put and the shoulders follow damped. Frame
-0's face moves under the rendered one, so no pixel of it shows where the head no longer
-is.
+less farther out (the stream's reach), so the far background stays put and the
+shoulders follow damped. Frame 0's face moves under the rendered one, so no pixel of it
+shows where the head no longer is.
 
-The field is a function of the rendered vertices alone, so the encoder's analysis, which
-renders with the same ``Renderer``, sees exactly the picture the decoder shows.
+The field is a function of the rendered vertices and the reach alone: the encoder's
+analysis, which renders with the same ``Renderer`` at the default reach, sees the
+decoder's picture exactly inside the head's silhouette, where its rows lie, and exactly
+everywhere in a stream without a reach of its own (``fapcodec.pipeline.surround_reach``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
 from fapcodec.camera import Camera
 from fapcodec.model.assets import HeadModel
+
+if TYPE_CHECKING:
+    from fapcodec.render.appearance import Photo
 
 
 @dataclass(frozen=True)
@@ -39,6 +45,10 @@ class Reach:
     near a large face short), so the encoder measures it on the clip and the stream carries
     it (docs/FORMAT.md, ``SURR``).
 
+    Below the head the neck and shoulders turn and nod less than the head, so ``below``
+    shortens the reach there: a point's radius counts ``1 + below * s`` times, with ``s``
+    the sine of its angle below the horizontal through the ellipse's centre (0 above it).
+
     With ``clears_frame0_head`` (every reach a stream carries), a pixel follows as fully as
     the nearer to the head of where it came from and where it is, so that where the head
     has moved away from, frame 0's head moves away too, and a short reach never leaves
@@ -46,6 +56,7 @@ class Reach:
 
     followed: float = 1.35
     falloff: float = 1.0
+    below: float = 0.0
     clears_frame0_head: bool = False
 
 
@@ -115,10 +126,18 @@ class Surround:
             -1,
         )
         self._size = (width, height)
-        # each coarse point's radius in the head's ellipse where it is
-        self._radius = np.linalg.norm((self._coarse - centre) @ self._to_unit.T, axis=-1)
+        # each coarse point's radius in the head's ellipse where it is, and how far below
+        self._radius, self._below = self._radius_below(self._coarse)
         # the affine fit's design matrix: [x, y, 1] of the anchors in frame 0
         self._design = np.column_stack([self.frame0, np.ones(len(self.frame0))])
+
+    def _radius_below(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each point's radius in the head's ellipse, and the sine of its angle below the
+        horizontal through the ellipse's centre (0 above it; the picture's y is down)."""
+        offset = points - self._centre
+        radius = np.linalg.norm(offset @ self._to_unit.T, axis=-1)
+        distance = np.maximum(np.linalg.norm(offset, axis=-1), 1e-9)
+        return radius, np.clip(offset[..., 1] / distance, 0.0, 1.0)
 
     def motion(self, anchors_now: np.ndarray) -> np.ndarray:
         """The 2x3 similarity that takes the head's outline in frame 0 to where the anchors'
@@ -140,32 +159,40 @@ class Surround:
         return self.pictures(anchors_now, [self.reach], self.backdrop)[0]
 
     def pictures(
-        self, anchors_now: np.ndarray, reaches: list[Reach], backdrop: np.ndarray
+        self,
+        anchors_now: np.ndarray,
+        reaches: list[Reach],
+        backdrop: np.ndarray,
+        stride: int = 1,
     ) -> list[np.ndarray]:
         """``backdrop`` (frame 0 in some form, of its size) warped to the head's current
-        position at each of ``reaches``: the head's motion found once."""
+        position at each of ``reaches``, the head's motion found once; with a ``stride``,
+        only every stride-th pixel of every stride-th row (``[::stride, ::stride]`` of the
+        whole picture, exactly)."""
         inverse = cv2.invertAffineTransform(self.motion(anchors_now))
         # how far each pixel moves if it follows the head fully: (A^-1 - I) x
         shift = inverse - np.eye(2, 3)
         width, height = self._size
         corners = np.array([[0, 0, 1], [width, 0, 1], [0, height, 1], [width, height, 1]])
         if np.max(np.abs(corners @ shift.T)) < STILL_PIXELS:  # affine: largest at a corner
-            return [backdrop] * len(reaches)
+            return [backdrop[::stride, ::stride]] * len(reaches)
         # how fully a pixel follows the head: by where it was in frame 0
-        coarse = self._coarse
-        came_from = coarse @ inverse[:, :2].T + inverse[:, 2]
-        from_radius = np.linalg.norm((came_from - self._centre) @ self._to_unit.T, axis=-1)
-        # ... or by where it is, if nearer the head: frame 0's head there moves away
-        at_radius = np.minimum(from_radius, self._radius)
-        x, y = self._x, self._y
+        came_from = self._coarse @ inverse[:, :2].T + inverse[:, 2]
+        from_radius, from_below = self._radius_below(came_from)
+        x, y = self._x[::stride, ::stride], self._y[::stride, ::stride]
         (a, b, c), (d, e, f) = shift.astype(np.float32)
         move_x, move_y = a * x + b * y + c, d * x + e * y + f
         warped = []
         for reach in reaches:
-            radius = at_radius if reach.clears_frame0_head else from_radius
+            radius = from_radius * (1.0 + reach.below * from_below)
+            if reach.clears_frame0_head:
+                # ... or by where it is, if nearer the head: frame 0's head there moves away
+                at = self._radius * (1.0 + reach.below * self._below)
+                radius = np.minimum(radius, at)
             beyond = np.clip((radius - reach.followed) / reach.falloff, 0.0, 1.0)
             follows = (1.0 - _smoothstep(beyond)).astype(np.float32)
             follows = cv2.resize(follows, self._size, interpolation=cv2.INTER_LINEAR)
+            follows = follows[::stride, ::stride]
             warped.append(
                 cv2.remap(
                     backdrop,
@@ -177,6 +204,27 @@ class Surround:
                 )
             )
         return warped
+
+
+def photo_surround(
+    model: HeadModel,
+    camera: Camera,
+    photo: Photo,
+    backdrop: np.ndarray,
+    reach: Reach = DEFAULT_REACH,
+) -> Surround:
+    """The surround of a person's ``photo`` (``fapcodec.render.appearance.Photo``) over
+    ``backdrop`` (frame 0), as the renderer shows it."""
+    anchors = rigid_vertices(model)
+    at_frame0 = photo.vertex_uv * np.array([camera.width, camera.height]) - 0.5
+    return Surround(
+        backdrop,
+        camera,
+        anchors,
+        photo.vertex_camera[anchors],
+        at_frame0[skin_vertices(model)],
+        reach,
+    )
 
 
 def _smoothstep(t: np.ndarray) -> np.ndarray:

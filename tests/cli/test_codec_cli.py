@@ -198,7 +198,7 @@ def test_a_damaged_surround_reach_is_concealed_with_a_warning(gl_checked, tmp_pa
     whole = info(stream)
     assert_ok(whole)
     assert "version 1.6" in whole.stdout
-    assert "surround    frame 0 follows the head out to 2.00 radii" in whole.stdout
+    assert "surround    reach 2.00 + 2.00 head radii (measured)" in whole.stdout
     data = bytearray(stream.read_bytes())
     data[data.index(b"SURR") + 5] ^= 0x01  # the followed radius: its CRC-32 fails
     damaged = tmp_path / "damaged.fapc"
@@ -211,7 +211,9 @@ def test_a_damaged_surround_reach_is_concealed_with_a_warning(gl_checked, tmp_pa
         "shown at the default reach"
     )
     assert faps.read_text() == stream.with_suffix(".csv").read_text()
-    assert "reach damaged (concealed: the default reach" in info(damaged).stdout
+    assert "surround    damaged (CRC-32 mismatch); shown at the default, reach 1.35" in (
+        info(damaged).stdout
+    )
     # the parameters alone need no picture: no warning
     exported = run("decode", damaged, "--faps", tmp_path / "again.csv")
     assert exported.exit_code == 0 and not exported.stderr.strip()
@@ -351,6 +353,8 @@ def test_encode_options_that_do_not_fit_the_input(model, tmp_path, model_stream)
     points = "150,110,200,110,155,170,195,170"
     assert_user_error(run("encode", script, "-o", out, "--init-points", points), "--init-points")
     assert_user_error(run("encode", script, "-o", out, "--intra-crf", "30"), "--intra-crf")
+    refused = run("encode", script, "-o", out, "--no-surround-reach")
+    assert_user_error(refused, "--no-surround-reach")
     assert not out.exists()
 
 

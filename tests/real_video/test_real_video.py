@@ -512,7 +512,11 @@ def test_a_face_is_fitted_coded_once_and_decoded(gl, model, cif_render, tmp_path
     assert all("iterations per level" in line for line in frame_lines[1:])
     assert encoded.stderr.splitlines()[-1].startswith("mean iterations per level")
     coded = read_stream(stream.read_bytes())
-    assert coded.intra is not None and coded.reach is not None  # the reach it measured
+    assert coded.intra is not None and coded.surround_reach is not None  # it measured it
+    plain = tmp_path / "plain.fapc"
+    assert_ok(run("encode", clip, "-o", plain, "--texture", "video", "-q", "--no-surround-reach"))
+    without = read_stream(plain.read_bytes())
+    assert without.surround_reach is None and np.array_equal(without.micro, coded.micro)
     assert_ok(run("decode", stream, "-o", decoded, "-q"))
     report = tmp_path / "report.json"
     assert_ok(run("report", stream, "--reference", clip, "--json", report, "-q"))
@@ -522,7 +526,8 @@ def test_a_face_is_fitted_coded_once_and_decoded(gl, model, cif_render, tmp_path
     single, single_stream = tmp_path / "one.y4m", tmp_path / "one.fapc"
     _write_clip(single, frames[:1])
     assert_ok(run("encode", single, "-o", single_stream, "--texture", "video", "-q"))
-    assert read_stream(single_stream.read_bytes()).reach is None  # no surround to measure
+    # one frame shows no surround to measure
+    assert read_stream(single_stream.read_bytes()).surround_reach is None
     one_frame = tmp_path / "one-out.y4m"
     assert_ok(run("decode", single_stream, "-o", one_frame, "-q"))
     assert_ok(run("report", single_stream, "--reference", single, "--json", report, "-q"))

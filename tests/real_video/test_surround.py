@@ -1,9 +1,11 @@
 """The decoded picture around the face (issue 20): frame 0 moves with the head, the far
 background stays, no second face, a blended seam, the same picture in the encoder's
-analysis and in the decoder; how far out frame 0 follows (the SURR chunk, version 1.6)
-and the encoder's measure of it."""
+analysis and in the decoder of a stream at the default reach; how far out frame 0
+follows (the SURR chunk, version 1.6) and the encoder's measure of it."""
 
 from __future__ import annotations
+
+import struct
 
 import cv2
 import numpy as np
@@ -14,7 +16,8 @@ from fapcodec.camera import Camera
 from fapcodec.coding import read_stream, write_stream
 from fapcodec.coding.container import SURROUND_MINOR_VERSION
 from fapcodec.coding.intra import IntraPicture
-from fapcodec.coding.stream import with_reach
+from fapcodec.coding.statistics import stream_statistics
+from fapcodec.coding.stream import with_surround_reach
 from fapcodec.coding.surround_chunk import pack_reach, unpack_reach
 from fapcodec.errors import BitstreamError
 from fapcodec.model.shape import Shape
@@ -120,10 +123,14 @@ def test_a_short_reach_leaves_no_second_face_where_the_head_was(head_ball):
     now = np.hypot(columns - centre[0] - radius, rows - centre[1]) < radius + 1.0
     left = head & ~now  # where the head was and is no more
     assert left.sum() > 1000
-    for clears, ghost in ((True, False), (False, True)):
+    for clears in (True, False):
         short = Reach(1.0, 0.5, clears_frame0_head=clears)
         shown = surround_of(room, ball, camera, short).picture(moved)
-        assert ((shown[left, 0] > 200).mean() > 0.2) == ghost
+        ghost = (shown[left, 0] > 200).mean()
+        if clears:
+            assert ghost == 0.0
+        else:
+            assert ghost > 0.2
     # the far room stays either way
     shown = surround_of(room, ball, camera, Reach(1.0, 0.5, True)).picture(moved)
     np.testing.assert_array_equal(shown[:20, :20], room[:20, :20])
@@ -258,6 +265,17 @@ def test_the_analysis_sees_what_the_decoder_shows(model, person):
         shown = decoder.render(vertices).colour_uint8()
     frame, _ = analysis.level(0, params, vertices)
     np.testing.assert_array_equal(frame.colour_uint8(), shown)
+    # a stream with its own reach: the same inside the silhouette, off the seam, where the
+    # analysis' rows lie; another picture around it
+    reach = Reach(1.0, 0.5, 1.0, clears_frame0_head=True)
+    with DecodedScene(scene, photo, picture, surround_reach=reach).renderer() as decoder:
+        at_reach = decoder.render(vertices)
+    core = seam_weight(at_reach.silhouette) == 1.0
+    assert core.sum() > 5000
+    np.testing.assert_array_equal(frame.colour_uint8()[core], at_reach.colour_uint8()[core])
+    assert (
+        frame.colour_uint8()[~at_reach.silhouette] != at_reach.colour_uint8()[~at_reach.silhouette]
+    ).any()
     for renderer in analysis.renderers:
         renderer.release()
 
@@ -265,17 +283,18 @@ def test_the_analysis_sees_what_the_decoder_shows(model, person):
 # --- the SURR chunk (no GL) ------------------------------------------------------------------
 
 
-def _stream_with_reach(model, reach, frames: int = 4) -> bytes:
+def _stream_with_reach(model, surround_reach, frames: int = 4, **kw):
     intra = IntraPicture.create((0.0,) * 6, (), model.layout.zeros(), model.layout, b"picture")
     coded = header((), frames, size=CIF, model=model)
-    return write_stream(coded, np.zeros((frames, 0), np.int64), intra, reach=reach).data
+    micro = np.zeros((frames, 0), np.int64)
+    return write_stream(coded, micro, intra, surround_reach=surround_reach, **kw)
 
 
 def test_the_reach_travels_in_version_1_6_streams_and_damage_is_concealed(model):
-    data = _stream_with_reach(model, (1150, 750))
+    data = _stream_with_reach(model, (1150, 750, 500)).data
     decoded = read_stream(data)
     assert decoded.statistics.minor_version == SURROUND_MINOR_VERSION
-    assert decoded.reach == (1150, 750) and not decoded.reach_damaged
+    assert decoded.surround_reach == (1150, 750, 500) and not decoded.surround_damaged
     # a reader of 1.5 does not know the critical chunk: it would show another picture
     older = data[:9] + bytes([5]) + data[10:]
     with pytest.raises(BitstreamError, match="unsupported critical chunk 'SURR'"):
@@ -283,36 +302,51 @@ def test_the_reach_travels_in_version_1_6_streams_and_damage_is_concealed(model)
     # a damaged chunk: the default reach, the parameters untouched
     at = data.index(b"SURR") + 5
     damaged = read_stream(data[:at] + bytes([data[at] ^ 1]) + data[at + 1 :])
-    assert damaged.reach is None and damaged.reach_damaged
+    assert damaged.surround_reach is None and damaged.surround_damaged
     assert np.array_equal(damaged.micro, decoded.micro) and not damaged.damage
     # without a reach a stream keeps its version
-    assert read_stream(_stream_with_reach(model, None)).statistics.minor_version == 1
+    assert read_stream(_stream_with_reach(model, None).data).statistics.minor_version == 1
 
 
-def test_a_reach_added_to_a_written_stream_keeps_its_packets(model):
-    plain = _stream_with_reach(model, None)
-    decoded = read_stream(plain)
+def test_a_reach_added_to_a_written_stream_keeps_its_other_chunks(model):
+    """The encoder adds the reach it measured to the stream it wrote: the packets, the
+    preset, the mouth pictures and the statistics (but the file's size) stay."""
+    from fapcodec.coding.mouth import MouthPicture
     from fapcodec.coding.stream import EncodedStream
 
-    written = EncodedStream(decoded.header, decoded.micro, decoded.statistics, decoded.intra)
-    written.data = plain
-    added = with_reach(written, (1000, 500))
-    assert added.reach == (1000, 500) and added.data != plain
+    mapping = model.layout.zeros()
+    mouth = MouthPicture.create(2, mapping, model.layout, (170, 190, 24, 12), b"mouth")
+    written = _stream_with_reach(model, None, frames=6, preset="medium", mouths=[mouth])
+    added = with_surround_reach(written, (1000, 500, 1000))
     again = read_stream(added.data)
-    assert again.reach == (1000, 500) and np.array_equal(again.micro, decoded.micro)
-    assert dict(split(added.data))[b"PKTS"] == dict(split(plain))[b"PKTS"]
-    assert again.statistics.file_bytes == len(added.data)
+    assert again.surround_reach == added.surround_reach == (1000, 500, 1000)
+    assert np.array_equal(again.micro, written.micro)
+    assert again.preset == "medium" and again.mouths == (mouth,)
+    kept = [c for c in split(written.data)]
+    assert [c for c in split(added.data) if c[0] != b"SURR"] == kept
+    before, after = stream_statistics(written), stream_statistics(added)
+    changed = {"version", "bytes", "total_kbit_per_s", "header_bytes", "surround_reach"}
+    assert {k for k in before if before[k] != after[k]} == changed
+    assert after == stream_statistics(again)
+    assert after["bytes"] == len(written.data) + 12 + 6  # the chunk and its framing
+    # a stream with chunks this encoder does not write is not rewritten
+    foreign = EncodedStream(
+        again.header, again.micro, again.statistics, again.intra, data=added.data[:-4]
+    )
+    with pytest.raises(BitstreamError):
+        with_surround_reach(foreign, (1000, 500, 0))
 
 
 @pytest.mark.parametrize(
     "data, message",
     [
-        (b"\x03\xe8\x01", "3 bytes, not 4"),
-        (pack_reach(1000, 500) + b"\x00", "5 bytes, not 4"),
-        (b"\x03\xe7\x01\xf4", "followed radius 999"),
-        (b"\x0b\xb9\x01\xf4", "followed radius 3001"),
-        (b"\x03\xe8\x01\xf3", "falloff 499"),
-        (b"\x03\xe8\x0b\xb9", "falloff 3001"),
+        (b"\x03\xe8\x01\xf4", "4 bytes, not 6"),
+        (pack_reach((1000, 500, 0)) + b"\x00", "7 bytes, not 6"),
+        (struct.pack(">HHH", 999, 500, 0), "followed radius 999"),
+        (struct.pack(">HHH", 3001, 500, 0), "followed radius 3001"),
+        (struct.pack(">HHH", 1000, 499, 0), "falloff 499"),
+        (struct.pack(">HHH", 1000, 3001, 0), "falloff 3001"),
+        (struct.pack(">HHH", 1000, 500, 2001), "shortening below 2001"),
     ],
 )
 def test_the_reader_refuses_bad_surround_chunks(data, message):
@@ -322,13 +356,14 @@ def test_the_reader_refuses_bad_surround_chunks(data, message):
 
 def test_the_writer_refuses_a_reach_it_cannot_carry(model):
     with pytest.raises(ValueError, match="falloff 250"):
-        pack_reach(1000, 250)
+        pack_reach((1000, 250, 0))
     with pytest.raises(ValueError, match="intra picture"):
-        write_stream(header((), 4, model=model), np.zeros((4, 0), np.int64), reach=(1000, 500))
+        micro = np.zeros((4, 0), np.int64)
+        write_stream(header((), 4, model=model), micro, surround_reach=(1000, 500, 0))
 
 
 def test_a_surround_chunk_needs_the_person_and_comes_once(model):
-    chunks = split(_stream_with_reach(model, (1000, 500)))
+    chunks = split(_stream_with_reach(model, (1000, 500, 0)).data)
     surround = [c for c in chunks if c[0] == b"SURR"]
     assert len(surround) == 1
     at = chunks.index(surround[0])
@@ -344,37 +379,60 @@ def test_a_surround_chunk_needs_the_person_and_comes_once(model):
 
 
 def test_the_reach_the_encoder_measures_is_the_one_that_made_the_clip(model, person):
-    """Frames shown at one reach, the head moving right and back: of the candidates, the
-    encoder's measure finds that one, and its pictures are the decoder's at each reach."""
+    """Frames shown at one reach, shortened below the head, the head moving right and down
+    and back: of the candidates, the encoder's measure finds that one, and its pictures
+    are the decoder's."""
     from fapcodec.pipeline.decoder import DecodedScene
-    from fapcodec.pipeline.surround_reach import CANDIDATES, reach_errors
+    from fapcodec.pipeline.surround_reach import CANDIDATES, measured_frames, reach_mse
     from fapcodec.render.renderer import Renderer
     from fapcodec.video.colour import rgb_to_luma
 
     scene, photo, picture, _ = person
     values = np.stack([moved_head(model, tx) for tx in (0.0, 6.0, 12.0, 18.0, 12.0, 6.0, 3.0)])
-    truth = Reach(1.6, 0.75, clears_frame0_head=True)
+    values[:, model.layout.index("ty")] = -0.5 * values[:, model.layout.index("tx")]
+    truth = Reach(1.6, 0.75, below=1.0, clears_frame0_head=True)
     assert truth in CANDIDATES and truth != DEFAULT_REACH
-    with Renderer(model, scene.camera, photo=photo, backdrop=picture, reach=truth) as renderer:
+    with Renderer(
+        model, scene.camera, photo=photo, backdrop=picture, surround_reach=truth
+    ) as renderer:
         frames = [rgb_to_luma(renderer.render_colour(scene.vertices(v))) for v in values]
-        drawn = renderer.luma_at_reaches(scene.vertices(values[3]), [truth], rgb_to_luma(picture))
-    # the measure's picture is the decoder's, but for the decoder's rounding to 8 bits
-    assert np.abs(drawn[0] - frames[3]).max() <= 1.0
     shown = DecodedScene(scene, photo, picture)
     light = np.tile([1.0, 0.0], (len(values), 1))
-    errors = reach_errors(shown, values, light, frames)
+    measured = measured_frames(shown, values, light, frames)
+    assert len(measured) == 3  # frames 1, 3 and 5
+    # the measure's picture is the decoder's, but for the decoder's rounding to 8 bits
+    assert reach_mse(shown, measured, [truth])[0] < 0.25
+    errors = reach_mse(shown, measured, CANDIDATES)
     assert CANDIDATES[int(np.argmin(errors))] == truth
     assert errors.max() > 10 * errors.min()  # the other reaches show another picture
+    # within the face's region alone too
+    region = np.zeros(frames[0].shape, bool)
+    region[60:220, 100:260] = True
+    assert CANDIDATES[int(np.argmin(reach_mse(shown, measured, CANDIDATES, region)))] == truth
 
 
-def test_the_decoder_shows_a_stream_at_its_reach():
-    """person-surround.fapc carries one; a stream of version 1.5 shows the default."""
+def test_the_measure_takes_at_most_its_frames_spread_over_the_clip():
+    from fapcodec.pipeline.surround_reach import MEASURED_FRAMES, measured_frame_numbers
+
+    assert measured_frame_numbers(1).tolist() == []
+    assert measured_frame_numbers(2).tolist() == [1]
+    assert measured_frame_numbers(8).tolist() == [1, 3, 5, 7]
+    long = measured_frame_numbers(10_000)
+    assert len(long) == MEASURED_FRAMES and long[0] == 1 and long[-1] == 9999
+    assert np.all(np.diff(long) > 0) and np.all(long % 2 == 1)
+
+
+def test_the_decoder_shows_a_stream_at_its_reach(gl, model):
+    """person-surround.fapc carries one, which its decoded scene shows; a stream of
+    version 1.5 shows the default."""
     from pathlib import Path
 
-    from fapcodec.pipeline.decoder import decoded_reach
+    from fapcodec.pipeline.decoder import decoded_reach, decoded_scene
 
     streams = Path(__file__).resolve().parents[2] / "bitstreams"
     carrying = read_stream((streams / "person-surround.fapc").read_bytes())
-    assert decoded_reach(carrying) == Reach(2.0, 2.0, clears_frame0_head=True)
+    reach = decoded_reach(carrying)
+    assert reach.clears_frame0_head and reach != DEFAULT_REACH
+    assert decoded_scene(carrying, model).surround_reach == reach
     older = read_stream((streams / "person-mouth.fapc").read_bytes())
-    assert older.reach is None and decoded_reach(older) == DEFAULT_REACH
+    assert older.surround_reach is None and decoded_reach(older) == DEFAULT_REACH
