@@ -22,7 +22,7 @@ everywhere in a stream without a reach of its own (``fapcodec.pipeline.surround_
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import cv2
@@ -46,8 +46,9 @@ class Reach:
     it (docs/FORMAT.md, ``SURR``).
 
     Below the head the neck and shoulders turn and nod less than the head, so ``below``
-    shortens the reach there: a point's radius counts ``1 + below * s`` times, with ``s``
-    the sine of its angle below the horizontal through the ellipse's centre (0 above it).
+    shortens the reach there: beyond the ellipse (radius 1) a point's radius counts ``1 +
+    below * s`` times, with ``s`` the sine of its angle below the horizontal through the
+    ellipse's centre (0 above it), so frame 0's face within it follows fully at any reach.
 
     With ``clears_frame0_head`` (every reach a stream carries), a pixel follows as fully as
     the nearer to the head of where it came from and where it is, so that where the head
@@ -57,7 +58,7 @@ class Reach:
     followed: float = 1.35
     falloff: float = 1.0
     below: float = 0.0
-    clears_frame0_head: bool = False
+    clears_frame0_head: bool = field(default=False, kw_only=True)
 
 
 # what a stream without a SURR chunk shows (the reaches a stream may carry:
@@ -184,10 +185,10 @@ class Surround:
         move_x, move_y = a * x + b * y + c, d * x + e * y + f
         warped = []
         for reach in reaches:
-            radius = from_radius * (1.0 + reach.below * from_below)
+            radius = _shortened(from_radius, from_below, reach.below)
             if reach.clears_frame0_head:
                 # ... or by where it is, if nearer the head: frame 0's head there moves away
-                at = self._radius * (1.0 + reach.below * self._below)
+                at = _shortened(self._radius, self._below, reach.below)
                 radius = np.minimum(radius, at)
             beyond = np.clip((radius - reach.followed) / reach.falloff, 0.0, 1.0)
             follows = (1.0 - _smoothstep(beyond)).astype(np.float32)
@@ -225,6 +226,15 @@ def photo_surround(
         at_frame0[skin_vertices(model)],
         reach,
     )
+
+
+def _shortened(radius: np.ndarray, below: np.ndarray, shortening: float) -> np.ndarray:
+    """``radius`` with its part beyond the head's own ellipse (1) counted ``1 + shortening
+    * below`` times: the neck and shoulders follow less, frame 0's face within the ellipse
+    as fully as beside it."""
+    if not shortening:
+        return radius
+    return np.where(radius > 1.0, 1.0 + (radius - 1.0) * (1.0 + shortening * below), radius)
 
 
 def _smoothstep(t: np.ndarray) -> np.ndarray:

@@ -123,36 +123,52 @@ def test_a_short_reach_leaves_no_second_face_where_the_head_was(head_ball):
     now = np.hypot(columns - centre[0] - radius, rows - centre[1]) < radius + 1.0
     left = head & ~now  # where the head was and is no more
     assert left.sum() > 1000
-    for clears in (True, False):
-        short = Reach(1.0, 0.5, clears_frame0_head=clears)
+    for clears, below in ((True, 0.0), (True, 2.0), (False, 0.0)):
+        short = Reach(1.0, 0.5, below, clears_frame0_head=clears)
         shown = surround_of(room, ball, camera, short).picture(moved)
         ghost = (shown[left, 0] > 200).mean()
-        if clears:
-            assert ghost == 0.0
+        if clears:  # shortened below the head or not: frame 0's face follows fully, but
+            # for its edge's pixels, where the field is interpolated from every 8th
+            assert ghost < 0.005
         else:
             assert ghost > 0.2
     # the far room stays either way
-    shown = surround_of(room, ball, camera, Reach(1.0, 0.5, True)).picture(moved)
+    shown = surround_of(room, ball, camera, Reach(1.0, 0.5, clears_frame0_head=True)).picture(moved)
     np.testing.assert_array_equal(shown[:20, :20], room[:20, :20])
 
 
 def test_the_reach_sets_how_far_out_frame_0_follows(head_ball):
     """A point 1.8 head radii out follows fully at a reach of 2 and stays at a reach of 1
-    falling off over half a radius."""
+    falling off over half a radius, and below the head at the reach of 2 shortened there."""
     ball, camera = head_ball
     backdrop = textured(288, 352)
     moved = ball + np.array([-6.0 * 1000.0 / camera.fx, 0, 0])
     projected = camera.project(ball)
     centre, spread = projected.mean(axis=0), 2.0 * projected.std(axis=0)
     x, y = np.rint(centre + np.array([1.8 * spread[0], 0])).astype(int)
-    far = surround_of(backdrop, ball, camera, Reach(2.0, 1.0, True)).picture(moved)
-    near = surround_of(backdrop, ball, camera, Reach(1.0, 0.5, True)).picture(moved)
+    far = surround_of(backdrop, ball, camera, Reach(2.0, 1.0, clears_frame0_head=True)).picture(
+        moved
+    )
+    near = surround_of(backdrop, ball, camera, Reach(1.0, 0.5, clears_frame0_head=True)).picture(
+        moved
+    )
     np.testing.assert_allclose(
         far[y - 3 : y + 3, x - 3 : x + 3], backdrop[y - 3 : y + 3, x - 9 : x - 3], atol=3.0
     )
     np.testing.assert_array_equal(
         near[y - 3 : y + 3, x - 3 : x + 3], backdrop[y - 3 : y + 3, x - 3 : x + 3]
     )
+    # straight below the head, 1.4 radii out: followed fully out to 1.6, but not with the
+    # reach shortened three times there
+    x, y = np.rint(centre + np.array([0, 1.4 * spread[1]])).astype(int)
+    patch, left_of = np.s_[y - 3 : y + 3, x - 3 : x + 3], np.s_[y - 3 : y + 3, x - 9 : x - 3]
+    shortened = Reach(1.6, 0.5, below=2.0, clears_frame0_head=True)
+    below = surround_of(backdrop, ball, camera, shortened).picture(moved)
+    np.testing.assert_array_equal(below[patch], backdrop[patch])
+    beside = surround_of(backdrop, ball, camera, Reach(1.6, 0.5, clears_frame0_head=True)).picture(
+        moved
+    )
+    np.testing.assert_allclose(beside[patch], backdrop[left_of], atol=3.0)
 
 
 def test_the_seam_blends_only_pixels_the_analysis_does_not_trust():
