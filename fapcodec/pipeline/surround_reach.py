@@ -8,9 +8,9 @@ head nods want it short below the head, and a head whose pose is tracked badly d
 the room with it; no one reach serves every clip (docs/ANALYSIS.md, "How far the surround
 follows"). So the encoder decodes its own stream, draws the head of up to MEASURED_FRAMES
 frames once, and shows each over the surround at every candidate reach, at every second
-pixel of every second row; the reach whose
-pictures are nearest the clip's frames (squared luma error over the whole picture, under
-the coded light) goes into the stream's ``SURR`` chunk.
+pixel of every second row; the reach whose pictures are nearest the clip's frames
+(squared luma error over the whole picture, under the coded light) goes into the
+stream's ``SURR`` chunk.
 
 The analysis renders at the default reach: its rows lie inside the head's silhouette,
 where the reach changes nothing but the seam's few pixels, and its light is fitted to
