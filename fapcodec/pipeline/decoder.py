@@ -14,6 +14,7 @@ import numpy as np
 
 from fapcodec.coding import DecodedStream, StreamHeader, read_stream_file
 from fapcodec.coding.intra import IntraPicture
+from fapcodec.coding.stream import Reconstruction
 from fapcodec.coding.surround_chunk import REACH_UNIT
 from fapcodec.errors import BitstreamError
 from fapcodec.model import HeadModel
@@ -80,7 +81,7 @@ class DecodedScene:
             renderer.show_mouth(self.mouths[frame])
 
 
-def decoded_scene(stream: DecodedStream, model: HeadModel) -> DecodedScene:
+def decoded_scene(stream: Reconstruction, model: HeadModel) -> DecodedScene:
     """The scene of ``stream``: the generic head, or the person of its intra picture."""
     check_model(stream.header, model)
     camera = stream.header.camera
@@ -94,7 +95,7 @@ def decoded_scene(stream: DecodedStream, model: HeadModel) -> DecodedScene:
     return DecodedScene(scene, photo, picture, mouths, decoded_reach(stream))
 
 
-def decoded_reach(stream: DecodedStream) -> Reach:
+def decoded_reach(stream: Reconstruction) -> Reach:
     """How far out the stream's backdrop follows the head: its SURR chunk's reach, or the
     default one without an intact chunk."""
     if stream.surround_reach is None:
@@ -104,7 +105,7 @@ def decoded_reach(stream: DecodedStream) -> Reach:
 
 
 def painted_interiors(
-    scene: Scene, photo: Photo, stream: DecodedStream, model: HeadModel
+    scene: Scene, photo: Photo, stream: Reconstruction, model: HeadModel
 ) -> dict[int, np.ndarray]:
     """The interior's atlas (``InteriorTexture``) as the stream's pictures of the open
     mouth have painted it, by the first frame that shows each."""

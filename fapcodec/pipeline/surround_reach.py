@@ -6,7 +6,7 @@ person's and the room's: hair that reaches the shoulders wants it far, a pattern
 beside the face near (moved with the head, the wall bends), shoulders that stay while the
 head nods want it short below the head, and a head whose pose is tracked badly drags
 the room with it; no one reach serves every clip (docs/ANALYSIS.md, "How far the surround
-follows"). So the encoder decodes its own stream, draws the head of up to MEASURED_FRAMES
+follows"). So the encoder takes its own stream as decoded, draws the head of up to MEASURED_FRAMES
 frames once, and shows each over the surround at every candidate reach, at every second
 pixel of every second row; the reach whose pictures are nearest the clip's frames
 (squared luma error over the whole picture, under the coded light) goes into the
@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fapcodec.coding import EncodedStream, read_stream
+from fapcodec.coding import EncodedStream
 from fapcodec.coding.surround_chunk import REACH_UNIT
 from fapcodec.model import HeadModel
 from fapcodec.pipeline.decoder import DecodedScene, decoded_scene
@@ -69,11 +69,11 @@ def measured_reach(
     """The candidate reach whose decoded pictures of ``stream`` (a real video's, with its
     intra picture) come nearest ``frames_luma``, the clip's frames; None for a clip of one
     frame, which shows no surround but frame 0's."""
-    decoded = read_stream(stream.data)
-    if decoded.header.frame_count < 2:
+    if stream.header.frame_count < 2:
         return None
-    shown = decoded_scene(decoded, model)
-    frames = measured_frames(shown, decoded.values(model.layout), decoded.light(), frames_luma)
+    # a written stream holds exactly the values and light its decoder will show
+    shown = decoded_scene(stream, model)
+    frames = measured_frames(shown, stream.values(model.layout), stream.light(), frames_luma)
     return CANDIDATES[int(np.argmin(reach_mse(shown, frames, CANDIDATES)))]
 
 

@@ -163,6 +163,24 @@ def test_damaged_packets_are_concealed_with_a_warning(model, model_stream, tmp_p
     assert exported.exit_code == 0 and exported.stderr.strip() == warnings[0]
 
 
+def decoded_with_a_flipped_bit(stream: Path, at: int, bit: int, tmp_path: Path):
+    """``stream`` with bit ``bit`` of byte ``at`` flipped, decoded to a video and its
+    parameters: (the damaged file, the decode's result, the parameters' CSV); the decode
+    succeeds, and decoding the parameters alone warns of nothing."""
+    data = bytearray(stream.read_bytes())
+    data[at] ^= bit
+    damaged = tmp_path / "damaged.fapc"
+    damaged.write_bytes(bytes(data))
+    out, faps = tmp_path / "decoded.y4m", tmp_path / "decoded.csv"
+    result = run("decode", damaged, "-o", out, "--faps", faps)
+    assert result.exit_code == 0, result.output
+    assert out.stat().st_size > 0
+    # the parameters alone need no picture: no warning
+    exported = run("decode", damaged, "--faps", tmp_path / "again.csv")
+    assert exported.exit_code == 0 and not exported.stderr.strip()
+    return damaged, result, faps
+
+
 def test_a_damaged_mouth_picture_is_concealed_with_a_warning(gl_checked, tmp_path):
     """bitstreams/person-mouth.fapc with one byte of its MOUT picture flipped: decoded
     with one warning, the parameters as the whole stream's; info says what it holds."""
@@ -171,24 +189,14 @@ def test_a_damaged_mouth_picture_is_concealed_with_a_warning(gl_checked, tmp_pat
     assert_ok(whole)
     assert "version 1.5" in whole.stdout
     assert "1 AV1 picture of the open mouth, from frame" in whole.stdout
-    data = bytearray(stream.read_bytes())
-    at = data.index(b"MOUT") + 40  # in the mapping: its CRC-32 fails
-    data[at] ^= 0x10
-    damaged = tmp_path / "damaged.fapc"
-    damaged.write_bytes(bytes(data))
-    out, faps = tmp_path / "decoded.y4m", tmp_path / "decoded.csv"
-    result = run("decode", damaged, "-o", out, "--faps", faps)
-    assert result.exit_code == 0, result.output
+    at = stream.read_bytes().index(b"MOUT") + 40  # in the mapping: its CRC-32 fails
+    damaged, result, faps = decoded_with_a_flipped_bit(stream, at, 0x10, tmp_path)
     assert result.stderr.strip() == (
         "fapcodec: warning: 1 picture of the open mouth damaged (CRC-32 mismatch); "
         "decoded as without it"
     )
-    expected = stream.with_suffix(".csv").read_text()
-    assert faps.read_text() == expected and out.stat().st_size > 0
+    assert faps.read_text() == stream.with_suffix(".csv").read_text()
     assert "1 damaged (concealed" in info(damaged).stdout
-    # the parameters alone need no picture: no warning
-    exported = run("decode", damaged, "--faps", tmp_path / "again.csv")
-    assert exported.exit_code == 0 and not exported.stderr.strip()
 
 
 def test_a_damaged_surround_reach_is_concealed_with_a_warning(gl_checked, tmp_path):
@@ -199,13 +207,8 @@ def test_a_damaged_surround_reach_is_concealed_with_a_warning(gl_checked, tmp_pa
     assert_ok(whole)
     assert "version 1.6" in whole.stdout
     assert "surround    reach 2.00 + 2.00 head radii (measured)" in whole.stdout
-    data = bytearray(stream.read_bytes())
-    data[data.index(b"SURR") + 5] ^= 0x01  # the followed radius: its CRC-32 fails
-    damaged = tmp_path / "damaged.fapc"
-    damaged.write_bytes(bytes(data))
-    out, faps = tmp_path / "decoded.y4m", tmp_path / "decoded.csv"
-    result = run("decode", damaged, "-o", out, "--faps", faps)
-    assert result.exit_code == 0, result.output
+    at = stream.read_bytes().index(b"SURR") + 5  # the followed radius: its CRC-32 fails
+    damaged, result, faps = decoded_with_a_flipped_bit(stream, at, 0x01, tmp_path)
     assert result.stderr.strip() == (
         "fapcodec: warning: the surround's reach damaged (CRC-32 mismatch); "
         "shown at the default reach"
@@ -214,9 +217,6 @@ def test_a_damaged_surround_reach_is_concealed_with_a_warning(gl_checked, tmp_pa
     assert "surround    damaged (CRC-32 mismatch); shown at the default, reach 1.35" in (
         info(damaged).stdout
     )
-    # the parameters alone need no picture: no warning
-    exported = run("decode", damaged, "--faps", tmp_path / "again.csv")
-    assert exported.exit_code == 0 and not exported.stderr.strip()
 
 
 def test_a_mouth_picture_that_does_not_decode_is_an_error_naming_the_stream(gl_checked, tmp_path):
