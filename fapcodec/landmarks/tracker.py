@@ -26,6 +26,10 @@ from fapcodec.landmarks.mesh import (
 
 SETTLE_PASSES = 4
 SETTLED = 0.002  # of the crop's side (a few tenths of a pixel at CIF), or radians
+# a tracked frame whose points frame a crop this far from the one they were found in
+# (of its side, or radians) is found again in that crop: a talking face moves less
+# between two frames at 12.5 Hz, a fast turn or lean more
+RESETTLE = 0.05
 
 
 @dataclass(frozen=True)
@@ -106,7 +110,17 @@ class FaceLandmarker:
         return self._landmarks(rgb, result, detected)
 
     def _tracked(self, rgb: np.ndarray) -> MeshResult | None:
-        result = self.mesh(rgb, self._window)
+        window = self._window
+        result = self.mesh(rgb, window)
+        # a face that moved far within the previous frame's crop is off its centre, where
+        # the mesh puts its points short of the move: its own points frame it again
+        for _ in range(SETTLE_PASSES):
+            if result.presence < MIN_PRESENCE:
+                return None
+            following = mesh_crop_from_points(result.points)
+            if _moved(window, following) < RESETTLE:
+                break
+            window, result = following, self.mesh(rgb, following)
         return result if result.presence >= MIN_PRESENCE else None
 
     def _detected(self, rgb: np.ndarray) -> MeshResult | None:

@@ -228,6 +228,23 @@ def test_openings_follow_the_jaw_and_the_lids(gl, landmark_models, renderer, sce
     assert abs(closing.mouth_opening - neutral.mouth_opening) < 0.02
 
 
+def test_a_fast_move_is_followed_as_a_fresh_detection_finds_it(
+    gl, landmark_models, renderer, scene, head
+):
+    """The head moves 40 px and nods between two frames: the tracked frame's crop, from the
+    previous frame's points, is off its centre, and its points are found again in the
+    crop they frame, landing where a detection of that frame alone puts them."""
+    moving = rendered(renderer, scene, tx=25.0, ty=-15.0, fap48=0.87, fap49=0.7)
+    landmarker = FaceLandmarker(landmark_models)
+    landmarker(head[0])
+    tracked = landmarker(moving)
+    fresh = FaceLandmarker(landmark_models)(moving)
+    assert not tracked.detected
+    features = [MESH_FEATURE_POINTS[name] for name in KEY_FEATURES]
+    apart = np.hypot(*(tracked.points[features, :2] - fresh.points[features, :2]).T)
+    assert apart.max() < 2.0, apart
+
+
 def test_opening_tracks_are_a_row_a_frame(gl, landmark_models, renderer, scene, head):
     blank = np.broadcast_to(head[0][0, 0], head[0].shape).copy()
     frames = [head[0], rendered(renderer, scene, fap3=0.4), blank, head[0]]
