@@ -540,6 +540,16 @@ def render_surround_reach(results: Results) -> str:
     return table(header, rows)
 
 
+def render_error_correlation(results: Results) -> str:
+    """docs/ANALYSIS.md: over how many pixels each clip's decoded error inside the
+    silhouette is correlated (what a landmark row is weighed against)."""
+    rows = []
+    for name, r in results["real_video.json"].items():
+        pixels = None if "failure" in r else r[FAPCODEC_ROW].get("error_correlation_pixels")
+        rows.append([name, "-" if pixels is None else f"{pixels:.0f}"])
+    return table(["clip", "error correlated over (pixels)"], rows)
+
+
 RENDERERS: dict[str, Renderer] = {
     "summary": render_summary,
     "comparison": render_comparison,
@@ -550,6 +560,7 @@ RENDERERS: dict[str, Renderer] = {
     "face_points": render_face_points,
     "presets": render_presets,
     "surround_reach": render_surround_reach,
+    "error_correlation": render_error_correlation,
 }
 
 

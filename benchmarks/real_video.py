@@ -27,6 +27,7 @@ import numpy as np
 
 from benchmarks.classic import CODECS, code_clip, rates
 from benchmarks.clip import CLI_TIMEOUT_SECONDS, FAPCODEC, FPS, run_measured
+from benchmarks.error_correlation import ErrorCorrelation
 from benchmarks.expression import expression_figures, opening_tracks_of_luma
 from benchmarks.sheet import write_contact_sheet
 from benchmarks.yardstick import FLOOR, finite, measure_videos, sheet_frames
@@ -124,6 +125,7 @@ def measure_clip(clip: Path, stream_path: Path, sheet: Path) -> dict:
     kept: dict[str, list[np.ndarray]] = {FAPCODEC_ROW: [], "AV1": []}
     silhouette: list[float] = []
     fapcodec_lumas: list[np.ndarray] = []
+    correlation = ErrorCorrelation()
 
     def decoded():
         pictures = decoded_pictures(stream, model)
@@ -131,6 +133,7 @@ def measure_clip(clip: Path, stream_path: Path, sheet: Path) -> dict:
             fapcodec = rgb_to_yuv420(picture.rgb)[0]  # the luma a decoded 8-bit video carries
             fapcodec_lumas.append(fapcodec)
             silhouette.append(psnr(luma, fapcodec, picture.face))
+            correlation.add(t, luma, fapcodec, picture.face)
             videos = {FAPCODEC_ROW: fapcodec, **{k: v[t] for k, v in classic_luma.items()}}
             if t in shown:
                 for name, pictures_kept in kept.items():
@@ -172,7 +175,12 @@ def measure_clip(clip: Path, stream_path: Path, sheet: Path) -> dict:
         "mouth_pictures": len(stats["mouths"]),
         "face_box": list(box) if box is not None else None,
         "changed_pixel_share": figures["changed_pixel_share"],
-        FAPCODEC_ROW: {**videos[FAPCODEC_ROW], "silhouette_psnr_db": finite(mean_psnr(silhouette))},
+        FAPCODEC_ROW: {
+            **videos[FAPCODEC_ROW],
+            "silhouette_psnr_db": finite(mean_psnr(silhouette)),
+            # over how many pixels the error inside the silhouette is correlated
+            "error_correlation_pixels": correlation.pixels,
+        },
         FLOOR: videos[FLOOR],
         **{name: {**classic[name], **videos[name]} for name in LOWEST_RATE},
         "sheet": sheet.name,
