@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fapcodec.analysis.jacobian import vertex_jacobian
-from fapcodec.analysis.landmark_rows import LandmarkTargets, landmark_rows
+from fapcodec.analysis.landmark_rows import LandmarkTargets, landmark_row_scale, landmark_rows
 from fapcodec.analysis.light import matched_light
 from fapcodec.analysis.pyramid import auto_levels, pyramid
 from fapcodec.analysis.settings import AnalysisSettings
@@ -268,8 +268,9 @@ class FrameEstimator:
         vector = vector.copy()
         columns = self.state_layout.params(self.lid_mask)
         anchor = self.anchor[self.lid_mask]
-        # the rows are in the targets' spreads; the anchor is in luma-noise units
-        weight = (1.0 / self.settings.luma_noise) ** 2
+        # the rows are in the targets' spreads; the anchor is in luma-noise units, and the
+        # landmark rows weigh as in the finest level's steps
+        weight = (1.0 / (self.settings.luma_noise * landmark_row_scale(0))) ** 2
         for _ in range(LID_STEPS):
             params = self.state_layout.unpack(vector).params
             vertices, jacobian = vertex_jacobian(self.scene, params, columns, compact=True)
@@ -410,9 +411,12 @@ class FrameEstimator:
             priors = len(rows)
             if landmarks is not None:
                 # the landmarks' rows first, in the full picture's pixels on every level
-                A, b = landmark_rows(
-                    landmarks, vertices, jacobian, self.scene.camera, self.settings.luma_noise
-                )
+                # at one pixel's weight on the coarsest level, where a large move is found:
+                # heavier there, they stall its global stage far from a fast move
+                # (tests/unit/test_landmark_rows.py)
+                scale = 1.0 if level == self.levels - 1 else landmark_row_scale(level)
+                weight = self.settings.luma_noise * scale
+                A, b = landmark_rows(landmarks, vertices, jacobian, self.scene.camera, weight)
                 rows.append((np.hstack([A, np.zeros((len(A), int(active_light.sum())))]), b))
                 if self._pixels_blind is not None:
                     # in place: the system was built for this step alone

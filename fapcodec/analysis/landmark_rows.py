@@ -12,10 +12,12 @@ feature vertices lie on the person's only to a pixel or two (the first-frame fit
 fixed offset between the two would otherwise pull every frame. Each such equation enters
 the least squares as two rows (x and y), linear in the parameter change through the vertex
 Jacobian, weighted against the pixels' rows by the ratio of the luma noise to the
-landmark's spread. The rows are robust like the pixels' (Huber weights over all rows): a
-landmark that jumps is down-weighted. Pose, including pitch and yaw, the jaw and the lips
-get the points' say; the detail comes from the flow. The lids come from their points
-alone (fapcodec.analysis.estimator, LID_FAPS).
+landmark's spread, times landmark_row_scale (the pixels' errors are not independent).
+The lids' displacements are scaled by the lid gain (the iris network follows a closing
+lid only part of the way). The rows are robust like the pixels' (Huber weights
+over all rows): a landmark that jumps is down-weighted. Pose, including pitch and yaw, the
+jaw and the lips get the points' say; the detail comes from the flow. The lids come from
+their points alone (fapcodec.analysis.estimator, LID_FAPS).
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from fapcodec.analysis.first_frame import FacePoints
 from fapcodec.analysis.landmark_points import as_rgb, face_points
 from fapcodec.camera import Camera
 from fapcodec.landmarks import MESH_FEATURE_POINTS, FaceLandmarker, Landmarks
-from fapcodec.landmarks.measures import LID_PAIRS
+from fapcodec.landmarks.measures import EYE_CORNERS, LID_PAIRS, gap
 from fapcodec.scene import Scene
 
 # the feature points observed: those of the mesh whose spread LANDMARK_SPREAD measures (the
@@ -59,6 +61,31 @@ LIDS = (
 # benchmarks.landmark_spread`): the mesh was trained on people, and a rendered head is no
 # harder for it.
 LANDMARK_SPREAD = 0.01
+# The model's error on a real face is not independent from pixel to pixel: a mismatched
+# cheek or lip is one error spread over many pixels. The area of its autocorrelation inside
+# the silhouette at CIF (`make bench-real`, benchmarks.error_correlation; docs/ANALYSIS.md,
+# "Landmark rows") is 32 pixels on the clip where it is smallest, so a pixel's row carries
+# at most a 32nd of an independent observation, while each landmark's error is its own: a
+# landmark row weighs as many pixels' rows as that area holds (landmark_row_scale).
+ERROR_CORRELATION_PIXELS = 32.0
+
+
+def landmark_row_scale(level: int) -> float:
+    """How much a landmark row outweighs a pixel's on pyramid ``level`` (0: the finest): the
+    root of the pixels one error spans there (a quarter as many a level coarser), at least
+    1."""
+    return float(np.sqrt(max(1.0, ERROR_CORRELATION_PIXELS / 4.0**level)))
+
+
+# The iris network moves a closing lid's contour only part of the way the lid goes (it
+# marks a closed eye's lids still apart), so a blink followed point for point closes the
+# model's eye halfway, and the decoded eye, to a viewer and to the network, stays open.
+# The lids' displacements within their eyes (from the eye corners' mean displacement), and
+# their spreads, are scaled by the lid gain, measured on the decoder's own picture of
+# frame 0 (lid_gain): the model's lid gap closed over the gap the network sees closing.
+# At most MAX_LID_GAIN: where the network sees a closure that little, its jitter would
+# grow more than the blink.
+MAX_LID_GAIN = 4.0
 
 
 @dataclass(frozen=True)
@@ -85,14 +112,33 @@ def observed_points(
 
 class LandmarkObserver:
     """The landmark targets of each frame of one video: ``frame0`` (luma or RGB) shows the
-    face the head was mapped onto at ``mapping``; later frames are given in order."""
+    face the head was mapped onto at ``mapping``; later frames are given in order.
 
-    def __init__(self, scene: Scene, mapping: np.ndarray, frame0: np.ndarray, face: int = 0):
+    ``render`` (parameters -> the decoder's RGB picture of them; None: no lid gains) measures
+    the lids' gain (:func:`lid_gain`)."""
+
+    def __init__(
+        self,
+        scene: Scene,
+        mapping: np.ndarray,
+        frame0: np.ndarray,
+        face: int = 0,
+        render: Callable[[np.ndarray], np.ndarray] | None = None,
+    ):
         self.landmarker = FaceLandmarker(face=face)
         model = scene.model
-        found = self.landmarker(as_rgb(frame0))
         self.names = (*MESH_OBSERVED, *(name for name, *_ in LIDS))
         self.vertices = np.array([model.feature_points[n] for n in self.names])
+        # each lid's row, and the rows of its eye's corners
+        self._lids = [
+            (self.names.index(name), [self.names.index(c) for c in EYES[eye][2:4]])
+            for name, eye, _row in LIDS
+        ]
+        self.lid_gain = 1.0
+        if render is not None:
+            self.lid_gain = lid_gain(scene, mapping, render, self.landmarker)
+            self.landmarker.reset()
+        found = self.landmarker(as_rgb(frame0))
         self._at_frame0 = None
         self.last: Landmarks | None = found  # the landmarks of the frame given last
         if found is not None:
@@ -110,12 +156,77 @@ class LandmarkObserver:
         if found is None:
             return None
         points = observed_points(found)
-        now = np.array([points[n] for n in self.names])
-        return LandmarkTargets(
-            vertices=self.vertices,
-            pixels=self._model_at_frame0 + (now - self._at_frame0),
-            spread=np.full(len(self.names), self.spread),
-        )
+        moved = np.array([points[n] for n in self.names]) - self._at_frame0
+        spread = np.full(len(self.names), self.spread)
+        for lid, corners in self._lids:
+            # the lid's move within its eye is what the network shortens, not the head's
+            with_eye = moved[corners].mean(axis=0)
+            moved[lid] = with_eye + self.lid_gain * (moved[lid] - with_eye)
+            spread[lid] *= self.lid_gain
+        return LandmarkTargets(self.vertices, self._model_at_frame0 + moved, spread)
+
+
+# each eye's lid points: upper, lower, outer corner, inner corner (MPEG-4 names, all among
+# the observed points), and the FAP that closes its upper lid
+EYES = {"left": ("3.1", "3.3", "3.7", "3.11", 19), "right": ("3.2", "3.4", "3.8", "3.12", 20)}
+_CLOSING_STEPS = 12
+
+
+def lid_gain(
+    scene: Scene,
+    mapping: np.ndarray,
+    render: Callable[[np.ndarray], np.ndarray],
+    landmarker: FaceLandmarker,
+) -> float:
+    """How much farther the model's lid gaps (upper over lower lid middle, over the eye's
+    width) close than the iris network sees them close, both eyes together (a gain of each
+    eye's own would close one eye more than the other: a wink), between ``render`` of the
+    head at ``mapping`` and with its upper lids come down onto the lower ones. Within [1,
+    MAX_LID_GAIN]; 1 where the network sees no face."""
+    closed = closed_upper_lids(scene, mapping)
+    seen = []
+    for params in (mapping, closed):
+        landmarker.reset()
+        found = landmarker(as_rgb(render(params)))
+        if found is None:
+            return 1.0
+        seen.append(found)
+    model_travel = sum(_model_gap(scene, mapping, e) - _model_gap(scene, closed, e) for e in EYES)
+    network_travel = sum(
+        _network_gap(contour(seen[0])) - _network_gap(contour(seen[1]))
+        for contour in (lambda f: f.left_eye, lambda f: f.right_eye)
+    )
+    if network_travel * MAX_LID_GAIN <= model_travel:
+        return MAX_LID_GAIN
+    return float(np.clip(model_travel / network_travel, 1.0, MAX_LID_GAIN))
+
+
+def closed_upper_lids(scene: Scene, mapping: np.ndarray) -> np.ndarray:
+    """``mapping`` with each upper lid's FAP raised until its middle meets the lower lid's
+    (by bisection; the lower lids stay)."""
+    layout = scene.layout
+    closed = np.array(mapping, dtype=float)
+    for eye, (*_points, fap) in EYES.items():
+        column = layout.fap_index(fap)
+        low, high = closed[column], 1.0
+        for _ in range(_CLOSING_STEPS):
+            closed[column] = (low + high) / 2
+            if _model_gap(scene, closed, eye) > 0.0:
+                low = closed[column]
+            else:
+                high = closed[column]
+        closed[column] = high
+    return closed
+
+
+def _model_gap(scene: Scene, params: np.ndarray, eye: str) -> float:
+    upper, lower, outer, inner, _fap = EYES[eye]
+    vertices = [scene.model.feature_points[n] for n in (upper, lower, outer, inner)]
+    return gap(*scene.camera.project(scene.vertices(params)[vertices]))
+
+
+def _network_gap(contour: np.ndarray) -> float:
+    return gap(contour[_UPPER], contour[_LOWER], *contour[list(EYE_CORNERS)])
 
 
 def landmark_rows(

@@ -12,7 +12,7 @@ EYE_CORNERS = (0, 8)
 LID_PAIRS = ((11, 3), (12, 4), (13, 5))
 
 
-def _gap(upper: np.ndarray, lower: np.ndarray, start: np.ndarray, end: np.ndarray) -> float:
+def gap(upper: np.ndarray, lower: np.ndarray, start: np.ndarray, end: np.ndarray) -> float:
     """How far ``upper`` lies above ``lower`` across the line between ``start`` and
     ``end``, over that line's length (signed: negative when they cross)."""
     axis = end[:2] - start[:2]
@@ -29,12 +29,12 @@ def mouth_opening(points: np.ndarray) -> float:
     """Inner-lip gap over mouth width (corner to corner), from the 468 mesh points."""
     upper, lower = points[list(INNER_LIP_MIDDLE)]
     start, end = points[list(MOUTH_CORNERS)]
-    return _gap(upper, lower, start, end)
+    return gap(upper, lower, start, end)
 
 
 def eye_opening(contour: np.ndarray) -> float:
     """Lid gap over eye width, from one eye's 71 iris-network contour points: the mean
     of three upper/lower pairs across the middle of the eye."""
     start, end = contour[list(EYE_CORNERS)]
-    gaps = [_gap(contour[up], contour[low], start, end) for up, low in LID_PAIRS]
+    gaps = [gap(contour[up], contour[low], start, end) for up, low in LID_PAIRS]
     return float(np.mean(gaps))

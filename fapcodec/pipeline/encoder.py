@@ -241,7 +241,16 @@ def analyse(
         progress(1)
     observer = None
     if settings.landmark_rows:
-        observer = LandmarkObserver(start.scene, start.initial, first, start.face)
+        with Renderer(
+            start.scene.model, start.scene.camera, photo=start.photo, backdrop=start.backdrop
+        ) as renderer:
+            observer = LandmarkObserver(
+                start.scene,
+                start.initial,
+                first,
+                start.face,
+                lambda params: renderer.render_colour(start.scene.vertices(params)),
+            )
         locate = last_face_points(observer)
     elif start.face_points == "mesh":
         locate = LandmarkLocator(start.face)

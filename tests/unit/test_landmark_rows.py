@@ -122,3 +122,63 @@ def test_a_blink_is_fitted_to_the_lids_landmarks_not_to_the_pixels(gl, model, ci
     others = ("3.7", "3.8", "3.11", "3.12", "9.3", "2.2", "2.3")
     np.testing.assert_allclose(estimate(lids + others), said[lid_columns], atol=0.05)
     np.testing.assert_allclose(estimate(others), seen[lid_columns], atol=0.05)
+
+
+def test_a_rendered_blink_is_observed_closed_with_the_lid_gain(
+    gl, model, cif_scene, landmark_models
+):
+    """The iris network follows the generic head's lids only part of the way as they close:
+    point for point, the lids' targets of a full blink leave the model's eyes a third
+    open. Scaled by the lid gain measured on the head's own render, they close them; a
+    head that moves with its eyes open keeps them open."""
+    from fapcodec.analysis.landmark_rows import (
+        LIDS,
+        MAX_LID_GAIN,
+        LandmarkObserver,
+        closed_upper_lids,
+    )
+    from fapcodec.render.renderer import Renderer
+
+    layout = model.layout
+    camera = cif_scene.camera
+    start = layout.zeros()
+    closed = closed_upper_lids(cif_scene, start)
+    for fap in (19, 20):  # the upper lids come down onto the lower ones, a little more
+        assert 0.3 < closed[layout.fap_index(fap)] < 1.0
+    upper = [model.feature_points[name] for name in ("3.1", "3.2")]
+    lower = [model.feature_points[name] for name in ("3.3", "3.4")]
+
+    def gaps(pixels):  # per eye, the upper lid's middle above the lower one's, in pixels
+        return pixels[1] - pixels[0]
+
+    with Renderer(model, camera) as renderer:
+
+        def render(params):
+            return renderer.render_colour(cif_scene.vertices(params))
+
+        moved = params_with(layout, tx=12.0, ty=-6.0)  # the head moves, the eyes stay open
+        pictures = [render(start), render(closed), render(moved)]
+        observers = {
+            gain: LandmarkObserver(cif_scene, start, pictures[0], render=render if gain else None)
+            for gain in (False, True)
+        }
+    open_gap = gaps(camera.project(cif_scene.vertices(start)[upper + lower])[:, 1].reshape(2, 2))
+    names = observers[True].names
+    rows = [names.index(name) for name, *_ in LIDS]  # 3.1, 3.2, 3.3, 3.4
+    assert 1.0 < observers[True].lid_gain <= MAX_LID_GAIN
+    assert observers[False].lid_gain == 1.0
+    left_open = {}
+    for gain, observer in observers.items():
+        targets = observer(pictures[1])
+        target_gap = gaps(targets.pixels[rows, 1].reshape(2, 2))
+        # 0: closed, 1: as open as frame 0; both eyes' mean, as the gain is both eyes'
+        left_open[gain] = float(np.mean(target_gap / open_gap))
+    # point for point the network leaves the eyes a third open; with the gain they close
+    assert left_open[False] > 0.25
+    assert abs(left_open[True]) < 0.1
+    # the gain lengthens a lid's move within its eye, not the head's: the lids of the head
+    # moved 15 mm stay on the model's open lids
+    targets = observers[True](pictures[2])
+    lids = [model.feature_points[name] for name, *_ in LIDS]
+    off = targets.pixels[rows] - camera.project(cif_scene.vertices(moved)[lids])
+    assert np.abs(off).max() < 1.5, off
