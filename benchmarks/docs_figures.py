@@ -540,14 +540,17 @@ def render_surround_reach(results: Results) -> str:
     return table(header, rows)
 
 
-def render_error_correlation(results: Results) -> str:
+def render_landmark_rows(results: Results) -> str:
     """docs/ANALYSIS.md: over how many pixels each clip's decoded error inside the
-    silhouette is correlated (what a landmark row is weighed against)."""
+    silhouette is correlated (what a landmark row is weighed against), and the lid gain
+    measured on its frame 0."""
     rows = []
     for name, r in results["real_video.json"].items():
         pixels = None if "failure" in r else r[FAPCODEC_ROW].get("error_correlation_pixels")
-        rows.append([name, "-" if pixels is None else f"{pixels:.0f}"])
-    return table(["clip", "error correlated over (pixels)"], rows)
+        gain = None if "failure" in r else r.get("lid_gain")
+        cells = ("-" if pixels is None else f"{pixels:.0f}", "-" if gain is None else f"{gain:.2f}")
+        rows.append([name, *cells])
+    return table(["clip", "error correlated over (pixels)", "lid gain"], rows)
 
 
 RENDERERS: dict[str, Renderer] = {
@@ -560,7 +563,7 @@ RENDERERS: dict[str, Renderer] = {
     "face_points": render_face_points,
     "presets": render_presets,
     "surround_reach": render_surround_reach,
-    "error_correlation": render_error_correlation,
+    "landmark_rows": render_landmark_rows,
 }
 
 

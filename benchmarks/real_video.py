@@ -31,13 +31,17 @@ from benchmarks.error_correlation import ErrorCorrelation
 from benchmarks.expression import expression_figures, opening_tracks_of_luma
 from benchmarks.sheet import write_contact_sheet
 from benchmarks.yardstick import FLOOR, finite, measure_videos, sheet_frames
+from fapcodec.analysis.landmark_rows import lid_gain
 from fapcodec.coding.statistics import stream_statistics
 from fapcodec.errors import FapcodecError, InputError
 from fapcodec.facial_area import face_box
+from fapcodec.landmarks import FaceLandmarker
 from fapcodec.model import load_model
 from fapcodec.pipeline.decoder import decoded_pictures, decoded_scene, open_stream
+from fapcodec.pipeline.encoder import start_analysis
 from fapcodec.pipeline.surround_reach import measured_frames, reach_mse
 from fapcodec.quality import mean_psnr, psnr
+from fapcodec.render.renderer import Renderer
 from fapcodec.render.surround import DEFAULT_REACH
 from fapcodec.video import CIF, open_video, rgb_to_yuv420
 
@@ -84,8 +88,25 @@ def clip_results(
         "held_frames": int(held.group(1)) if held else 0,
         "reacquired_frames": int(found.group(1)) if found else 0,
         "encode_seconds": seconds,
+        "lid_gain": measured_lid_gain(clip, face_points, shape),
         **measured,
     }
+
+
+def measured_lid_gain(clip: Path, face_points: str, shape: str) -> float:
+    """The lid gain the encoder's landmark rows measure on ``clip``'s frame 0
+    (``fapcodec.analysis.landmark_rows.lid_gain``), from the same start as ``encode``'s."""
+    model = load_model()
+    video = open_video(clip, fps=FPS, size=CIF)
+    start = start_analysis(model, video.first_frame_rgb(), face_points=face_points, shape=shape)
+    camera = start.scene.camera
+    with Renderer(model, camera, photo=start.photo, backdrop=start.backdrop) as renderer:
+        return lid_gain(
+            start.scene,
+            start.initial,
+            lambda params: renderer.render_colour(start.scene.vertices(params)),
+            FaceLandmarker(face=start.face),
+        )
 
 
 def measure_clip(clip: Path, stream_path: Path, sheet: Path) -> dict:

@@ -42,3 +42,20 @@ def test_only_every_fourth_frame_counts():
     assert measure.pixels is None
     measure.add(4, noise, np.zeros_like(noise), face)
     assert measure.pixels is not None
+
+
+def test_the_landmark_rows_weigh_no_more_pixels_than_any_clip_measures():
+    """ERROR_CORRELATION_PIXELS comes from ``make bench-real``: at most the smallest area
+    the committed results hold, for every clip they hold."""
+    import json
+    from pathlib import Path
+
+    from fapcodec.analysis.landmark_rows import ERROR_CORRELATION_PIXELS
+
+    results = Path(__file__).parents[1] / "results" / "real_video.json"
+    clips = json.loads(results.read_text())
+    areas = [
+        r["fapcodec"]["error_correlation_pixels"] for r in clips.values() if "failure" not in r
+    ]
+    assert len(areas) == len(clips)
+    assert min(areas) >= ERROR_CORRELATION_PIXELS

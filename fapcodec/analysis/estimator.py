@@ -410,11 +410,11 @@ class FrameEstimator:
             rows = self._gaze_rows(vector, active)
             priors = len(rows)
             if landmarks is not None:
-                # the landmarks' rows first, in the full picture's pixels on every level
-                # at one pixel's weight on the coarsest level, where a large move is found:
-                # heavier there, they stall its global stage far from a fast move
+                # the landmarks' rows first, in the full picture's pixels on every level;
+                # at one pixel's weight in the global stage, where a large move is found:
+                # heavier there, they stall it far from a fast move
                 # (tests/unit/test_landmark_rows.py)
-                scale = 1.0 if level == self.levels - 1 else landmark_row_scale(level)
+                scale = 1.0 if active is self.global_mask else landmark_row_scale(level)
                 weight = self.settings.luma_noise * scale
                 A, b = landmark_rows(landmarks, vertices, jacobian, self.scene.camera, weight)
                 rows.append((np.hstack([A, np.zeros((len(A), int(active_light.sum())))]), b))

@@ -13,8 +13,8 @@ fixed offset between the two would otherwise pull every frame. Each such equatio
 the least squares as two rows (x and y), linear in the parameter change through the vertex
 Jacobian, weighted against the pixels' rows by the ratio of the luma noise to the
 landmark's spread, times landmark_row_scale (the pixels' errors are not independent).
-The lids' displacements are scaled by the lid gain (the iris network follows a closing
-lid only part of the way). The rows are robust like the pixels' (Huber weights
+The change of the lids' gaps is lengthened by the lid gain (the iris network follows a
+closing lid only part of the way). The rows are robust like the pixels' (Huber weights
 over all rows): a landmark that jumps is down-weighted. Pose, including pitch and yaw, the
 jaw and the lips get the points' say; the detail comes from the flow. The lids come from
 their points alone (fapcodec.analysis.estimator, LID_FAPS).
@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -31,7 +32,7 @@ from fapcodec.analysis.first_frame import FacePoints
 from fapcodec.analysis.landmark_points import as_rgb, face_points
 from fapcodec.camera import Camera
 from fapcodec.landmarks import MESH_FEATURE_POINTS, FaceLandmarker, Landmarks
-from fapcodec.landmarks.measures import EYE_CORNERS, LID_PAIRS, gap
+from fapcodec.landmarks.measures import EYE_CORNERS, LID_PAIRS, across
 from fapcodec.scene import Scene
 
 # the feature points observed: those of the mesh whose spread LANDMARK_SPREAD measures (the
@@ -80,11 +81,11 @@ def landmark_row_scale(level: int) -> float:
 # The iris network moves a closing lid's contour only part of the way the lid goes (it
 # marks a closed eye's lids still apart), so a blink followed point for point closes the
 # model's eye halfway, and the decoded eye, to a viewer and to the network, stays open.
-# The lids' displacements within their eyes (from the eye corners' mean displacement), and
-# their spreads, are scaled by the lid gain, measured on the decoder's own picture of
-# frame 0 (lid_gain): the model's lid gap closed over the gap the network sees closing.
-# At most MAX_LID_GAIN: where the network sees a closure that little, its jitter would
-# grow more than the blink.
+# So the change of each eye's lid gap across the eye is lengthened by the lid gain (the
+# upper lid taking the rest, its spread lengthened alike), measured on the decoder's own
+# picture of frame 0 (lid_gain): the model's lid gap closed over the gap the network sees
+# closing. At most MAX_LID_GAIN: where the network sees a closure that little, its jitter
+# would grow more than the blink.
 MAX_LID_GAIN = 4.0
 
 
@@ -110,6 +111,20 @@ def observed_points(
     return points
 
 
+class Eye(NamedTuple):
+    """One eye's lid middles and corners (MPEG-4 names, all among the observed points) and
+    the FAP that closes its upper lid."""
+
+    upper: str
+    lower: str
+    outer: str
+    inner: str
+    closing_fap: int
+
+
+EYES = {"left": Eye("3.1", "3.3", "3.7", "3.11", 19), "right": Eye("3.2", "3.4", "3.8", "3.12", 20)}
+
+
 class LandmarkObserver:
     """The landmark targets of each frame of one video: ``frame0`` (luma or RGB) shows the
     face the head was mapped onto at ``mapping``; later frames are given in order.
@@ -129,11 +144,8 @@ class LandmarkObserver:
         model = scene.model
         self.names = (*MESH_OBSERVED, *(name for name, *_ in LIDS))
         self.vertices = np.array([model.feature_points[n] for n in self.names])
-        # each lid's row, and the rows of its eye's corners
-        self._lids = [
-            (self.names.index(name), [self.names.index(c) for c in EYES[eye][2:4]])
-            for name, eye, _row in LIDS
-        ]
+        # each eye's rows: upper and lower lid, outer and inner corner
+        self._eyes = [[self.names.index(n) for n in eye[:4]] for eye in EYES.values()]
         self.lid_gain = 1.0
         if render is not None:
             self.lid_gain = lid_gain(scene, mapping, render, self.landmarker)
@@ -156,19 +168,20 @@ class LandmarkObserver:
         if found is None:
             return None
         points = observed_points(found)
-        moved = np.array([points[n] for n in self.names]) - self._at_frame0
+        now = np.array([points[n] for n in self.names])
+        moved = now - self._at_frame0
         spread = np.full(len(self.names), self.spread)
-        for lid, corners in self._lids:
-            # the lid's move within its eye is what the network shortens, not the head's
-            with_eye = moved[corners].mean(axis=0)
-            moved[lid] = with_eye + self.lid_gain * (moved[lid] - with_eye)
-            spread[lid] *= self.lid_gain
+        for upper, lower, outer, inner in self._eyes:
+            # what the network shortens is the change of the gap across the eye; the lids'
+            # common move (the head's, a gaze's) it follows as it is. The upper lid, which
+            # closes an eye, takes the rest of the closing
+            normal, _width = across(now[outer], now[inner])
+            closing = float((moved[upper] - moved[lower]) @ normal)
+            moved[upper] = moved[upper] + (self.lid_gain - 1.0) * closing * normal
+            spread[upper] *= self.lid_gain
         return LandmarkTargets(self.vertices, self._model_at_frame0 + moved, spread)
 
 
-# each eye's lid points: upper, lower, outer corner, inner corner (MPEG-4 names, all among
-# the observed points), and the FAP that closes its upper lid
-EYES = {"left": ("3.1", "3.3", "3.7", "3.11", 19), "right": ("3.2", "3.4", "3.8", "3.12", 20)}
 _CLOSING_STEPS = 12
 
 
@@ -178,11 +191,14 @@ def lid_gain(
     render: Callable[[np.ndarray], np.ndarray],
     landmarker: FaceLandmarker,
 ) -> float:
-    """How much farther the model's lid gaps (upper over lower lid middle, over the eye's
-    width) close than the iris network sees them close, both eyes together (a gain of each
-    eye's own would close one eye more than the other: a wink), between ``render`` of the
-    head at ``mapping`` and with its upper lids come down onto the lower ones. Within [1,
-    MAX_LID_GAIN]; 1 where the network sees no face."""
+    """How much farther the model's lid gaps (upper over lower lid middle, across the eye,
+    in pixels) close than the iris network sees them close, both eyes together (a gain of
+    each eye's own would close one eye more than the other: a wink), between ``render`` of
+    the head at ``mapping`` and with its upper lids come down onto the lower ones. Within
+    [1, MAX_LID_GAIN]; 1 where it cannot be measured: a model without the lids' FAPs, no
+    face in a render, or a network that sees no closure at all (frame 0's eyes closed)."""
+    if any(eye.closing_fap not in scene.layout.faps for eye in EYES.values()):
+        return 1.0
     closed = closed_upper_lids(scene, mapping)
     seen = []
     for params in (mapping, closed):
@@ -196,8 +212,8 @@ def lid_gain(
         _network_gap(contour(seen[0])) - _network_gap(contour(seen[1]))
         for contour in (lambda f: f.left_eye, lambda f: f.right_eye)
     )
-    if network_travel * MAX_LID_GAIN <= model_travel:
-        return MAX_LID_GAIN
+    if network_travel * 2.0 * MAX_LID_GAIN <= model_travel:
+        return 1.0
     return float(np.clip(model_travel / network_travel, 1.0, MAX_LID_GAIN))
 
 
@@ -206,12 +222,12 @@ def closed_upper_lids(scene: Scene, mapping: np.ndarray) -> np.ndarray:
     (by bisection; the lower lids stay)."""
     layout = scene.layout
     closed = np.array(mapping, dtype=float)
-    for eye, (*_points, fap) in EYES.items():
-        column = layout.fap_index(fap)
+    for name, eye in EYES.items():
+        column = layout.fap_index(eye.closing_fap)
         low, high = closed[column], 1.0
         for _ in range(_CLOSING_STEPS):
             closed[column] = (low + high) / 2
-            if _model_gap(scene, closed, eye) > 0.0:
+            if _model_gap(scene, closed, name) > 0.0:
                 low = closed[column]
             else:
                 high = closed[column]
@@ -220,13 +236,21 @@ def closed_upper_lids(scene: Scene, mapping: np.ndarray) -> np.ndarray:
 
 
 def _model_gap(scene: Scene, params: np.ndarray, eye: str) -> float:
-    upper, lower, outer, inner, _fap = EYES[eye]
-    vertices = [scene.model.feature_points[n] for n in (upper, lower, outer, inner)]
-    return gap(*scene.camera.project(scene.vertices(params)[vertices]))
+    """The upper lid's middle above the lower one's across the eye, in pixels."""
+    vertices = [scene.model.feature_points[n] for n in EYES[eye][:4]]
+    upper, lower, outer, inner = scene.camera.project(scene.vertices(params)[vertices])
+    return _gap_pixels(upper, lower, outer, inner)
 
 
 def _network_gap(contour: np.ndarray) -> float:
-    return gap(contour[_UPPER], contour[_LOWER], *contour[list(EYE_CORNERS)])
+    """The same of the iris network's contour."""
+    start, end = contour[list(EYE_CORNERS)]
+    return _gap_pixels(contour[_UPPER], contour[_LOWER], start, end)
+
+
+def _gap_pixels(upper, lower, start, end) -> float:
+    normal, _width = across(start, end)
+    return float((upper[:2] - lower[:2]) @ normal)
 
 
 def landmark_rows(

@@ -12,17 +12,23 @@ EYE_CORNERS = (0, 8)
 LID_PAIRS = ((11, 3), (12, 4), (13, 5))
 
 
-def gap(upper: np.ndarray, lower: np.ndarray, start: np.ndarray, end: np.ndarray) -> float:
-    """How far ``upper`` lies above ``lower`` across the line between ``start`` and
-    ``end``, over that line's length (signed: negative when they cross)."""
+def across(start: np.ndarray, end: np.ndarray) -> tuple[np.ndarray, float]:
+    """The unit normal of the line from ``start`` to ``end`` that points up in the image
+    (either end first), and the line's length; a zero normal for a line of no length."""
     axis = end[:2] - start[:2]
     if axis[0] < 0:  # either corner first: the normal is taken from left to right
         axis = -axis
     width = float(np.hypot(*axis))
     if width == 0.0:
-        return 0.0
-    normal = np.array([axis[1], -axis[0]]) / width  # points up in the image
-    return float((upper[:2] - lower[:2]) @ normal) / width
+        return np.zeros(2), 0.0
+    return np.array([axis[1], -axis[0]]) / width, width
+
+
+def gap(upper: np.ndarray, lower: np.ndarray, start: np.ndarray, end: np.ndarray) -> float:
+    """How far ``upper`` lies above ``lower`` across the line between ``start`` and
+    ``end``, over that line's length (signed: negative when they cross)."""
+    normal, width = across(start, end)
+    return float((upper[:2] - lower[:2]) @ normal) / width if width else 0.0
 
 
 def mouth_opening(points: np.ndarray) -> float:

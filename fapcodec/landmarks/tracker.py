@@ -110,27 +110,25 @@ class FaceLandmarker:
         return self._landmarks(rgb, result, detected)
 
     def _tracked(self, rgb: np.ndarray) -> MeshResult | None:
-        window = self._window
-        result = self.mesh(rgb, window)
+        result = self.mesh(rgb, self._window)
+        if result.presence < MIN_PRESENCE:
+            return None
         # a face that moved far within the previous frame's crop is off its centre, where
-        # the mesh puts its points short of the move: its own points frame it again
-        for _ in range(SETTLE_PASSES):
-            if result.presence < MIN_PRESENCE:
-                return None
-            following = mesh_crop_from_points(result.points)
-            if _moved(window, following) < RESETTLE:
-                break
-            window, result = following, self.mesh(rgb, following)
-        return result if result.presence >= MIN_PRESENCE else None
+        # the mesh puts its points short of the move: it is framed again as a detected one
+        if _moved(self._window, mesh_crop_from_points(result.points)) < RESETTLE:
+            return result
+        return self._settled(rgb, self._window, result)
 
     def _detected(self, rgb: np.ndarray) -> MeshResult | None:
         faces = self.detector(rgb)
         if len(faces) <= self.face:
             return None
         window = face_crop(faces[self.face])
-        result = self.mesh(rgb, window)
-        # re-run from its own points until the crop settles: a detected frame is framed
-        # as the tracked frames after it are, so the points do not jump between them
+        # framed as the tracked frames after it are, so the points do not jump between them
+        return self._settled(rgb, window, self.mesh(rgb, window))
+
+    def _settled(self, rgb: np.ndarray, window: Crop, result: MeshResult) -> MeshResult | None:
+        """The mesh re-run from its own points until the crop settles."""
         for _ in range(SETTLE_PASSES):
             if result.presence < MIN_PRESENCE:
                 return None

@@ -130,7 +130,7 @@ def test_a_rendered_blink_is_observed_closed_with_the_lid_gain(
     """The iris network follows the generic head's lids only part of the way as they close:
     point for point, the lids' targets of a full blink leave the model's eyes a third
     open. Scaled by the lid gain measured on the head's own render, they close them; a
-    head that moves with its eyes open keeps them open."""
+    head that moves, nods and turns with its eyes open keeps them open."""
     from fapcodec.analysis.landmark_rows import (
         LIDS,
         MAX_LID_GAIN,
@@ -156,7 +156,8 @@ def test_a_rendered_blink_is_observed_closed_with_the_lid_gain(
         def render(params):
             return renderer.render_colour(cif_scene.vertices(params))
 
-        moved = params_with(layout, tx=12.0, ty=-6.0)  # the head moves, the eyes stay open
+        # the head moves, nods and turns; the eyes stay open
+        moved = params_with(layout, tx=12.0, ty=-6.0, fap48=0.45, fap49=0.7)
         pictures = [render(start), render(closed), render(moved)]
         observers = {
             gain: LandmarkObserver(cif_scene, start, pictures[0], render=render if gain else None)
@@ -176,9 +177,26 @@ def test_a_rendered_blink_is_observed_closed_with_the_lid_gain(
     # point for point the network leaves the eyes a third open; with the gain they close
     assert left_open[False] > 0.25
     assert abs(left_open[True]) < 0.1
-    # the gain lengthens a lid's move within its eye, not the head's: the lids of the head
-    # moved 15 mm stay on the model's open lids
-    targets = observers[True](pictures[2])
+    # the gain lengthens the change of the lids' gap, not the head's move: at the largest
+    # gain, the lids of the head moved 13 mm, nodded 8 degrees and turned 12 stay within
+    # a pixel of the model's open lids across the picture, and up and down within the
+    # network's own error of the gap lengthened by the gain (under a third of the gap)
     lids = [model.feature_points[name] for name, *_ in LIDS]
+    at_most = observers[True]
+    at_most.lid_gain = MAX_LID_GAIN
+    targets = at_most(pictures[2])
     off = targets.pixels[rows] - camera.project(cif_scene.vertices(moved)[lids])
-    assert np.abs(off).max() < 1.5, off
+    assert np.abs(off[:, 0]).max() < 1.0, off
+    assert np.abs(off[:, 1]).max() < 0.3 * open_gap.min(), off
+
+
+def test_a_landmark_row_weighs_the_pixels_one_error_spans():
+    from fapcodec.analysis.landmark_rows import ERROR_CORRELATION_PIXELS, landmark_row_scale
+
+    # the rows' scale is the root of the pixels one error spans: a quarter as many a
+    # level coarser, and never less than one pixel's
+    scales = [landmark_row_scale(level) for level in range(4)]
+    np.testing.assert_allclose(
+        np.square(scales[:3]), ERROR_CORRELATION_PIXELS / 4.0 ** np.arange(3)
+    )
+    assert scales[3] == 1.0 == landmark_row_scale(6)
