@@ -65,9 +65,10 @@ LANDMARK_SPREAD = 0.01
 # The model's error on a real face is not independent from pixel to pixel: a mismatched
 # cheek or lip is one error spread over many pixels. The area of its autocorrelation inside
 # the silhouette at CIF (`make bench-real`, benchmarks.error_correlation; docs/ANALYSIS.md,
-# "Landmark rows") is 32 pixels on the clip where it is smallest, so a pixel's row carries
-# at most a 32nd of an independent observation, while each landmark's error is its own: a
-# landmark row weighs as many pixels' rows as that area holds (landmark_row_scale).
+# "Landmark rows") is about 32 pixels on the clip where it is smallest, so a pixel's row
+# carries about a 32nd of an independent observation there and less elsewhere, while each
+# landmark's error is its own: a landmark row weighs as many pixels' rows as that area
+# holds (landmark_row_scale).
 ERROR_CORRELATION_PIXELS = 32.0
 
 
