@@ -200,3 +200,23 @@ def test_a_landmark_row_weighs_the_pixels_one_error_spans():
         np.square(scales[:3]), ERROR_CORRELATION_PIXELS / 4.0 ** np.arange(3)
     )
     assert scales[3] == 1.0 == landmark_row_scale(6)
+
+
+def test_no_lid_gain_is_measured_on_a_frame_0_with_closed_eyes(
+    gl, model, cif_scene, landmark_models
+):
+    """Frame 0 caught in a blink: the network sees no closure between the renders, and the
+    gain stays 1 instead of lengthening the next opening to the limit."""
+    from fapcodec.analysis.landmark_rows import closed_upper_lids, lid_gain
+    from fapcodec.landmarks import FaceLandmarker
+    from fapcodec.render.renderer import Renderer
+
+    blinking = closed_upper_lids(cif_scene, model.layout.zeros())
+    with Renderer(model, cif_scene.camera) as renderer:
+        gain = lid_gain(
+            cif_scene,
+            blinking,
+            lambda params: renderer.render_colour(cif_scene.vertices(params)),
+            FaceLandmarker(landmark_models),
+        )
+    assert gain == 1.0
