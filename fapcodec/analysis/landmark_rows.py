@@ -130,7 +130,7 @@ class LandmarkObserver:
     """The landmark targets of each frame of one video: ``frame0`` (luma or RGB) shows the
     face the head was mapped onto at ``mapping``; later frames are given in order.
 
-    ``render`` (parameters -> the decoder's RGB picture of them; None: no lid gains) measures
+    ``render`` (parameters -> the decoder's RGB picture of them; None: a gain of 1) measures
     the lids' gain (:func:`lid_gain`)."""
 
     def __init__(
