@@ -41,7 +41,6 @@ from fapcodec.pipeline.decoder import decoded_pictures, decoded_scene, open_stre
 from fapcodec.pipeline.encoder import start_analysis
 from fapcodec.pipeline.surround_reach import measured_frames, reach_mse
 from fapcodec.quality import mean_psnr, psnr
-from fapcodec.render.renderer import Renderer
 from fapcodec.render.surround import DEFAULT_REACH
 from fapcodec.video import CIF, open_video, rgb_to_yuv420
 
@@ -99,14 +98,8 @@ def measured_lid_gain(clip: Path, face_points: str, shape: str) -> float:
     model = load_model()
     video = open_video(clip, fps=FPS, size=CIF)
     start = start_analysis(model, video.first_frame_rgb(), face_points=face_points, shape=shape)
-    camera = start.scene.camera
-    with Renderer(model, camera, photo=start.photo, backdrop=start.backdrop) as renderer:
-        return lid_gain(
-            start.scene,
-            start.initial,
-            lambda params: renderer.render_colour(start.scene.vertices(params)),
-            FaceLandmarker(face=start.face),
-        )
+    with start.pictures() as render:
+        return lid_gain(start.scene, start.initial, render, FaceLandmarker(face=start.face))
 
 
 def measure_clip(clip: Path, stream_path: Path, sheet: Path) -> dict:

@@ -208,7 +208,7 @@ def lid_gain(
         if found is None:
             return 1.0
         seen.append(found)
-    model_travel = sum(_model_gap(scene, mapping, e) - _model_gap(scene, closed, e) for e in EYES)
+    model_travel = float(np.sum(_model_gaps(scene, mapping) - _model_gaps(scene, closed)))
     network_travel = sum(
         _network_gap(contour(seen[0])) - _network_gap(contour(seen[1]))
         for contour in (lambda f: f.left_eye, lambda f: f.right_eye)
@@ -220,27 +220,25 @@ def lid_gain(
 
 def closed_upper_lids(scene: Scene, mapping: np.ndarray) -> np.ndarray:
     """``mapping`` with each upper lid's FAP raised until its middle meets the lower lid's
-    (by bisection; the lower lids stay)."""
-    layout = scene.layout
+    (by bisection, both eyes at once; the lower lids stay)."""
+    columns = [scene.layout.fap_index(eye.closing_fap) for eye in EYES.values()]
     closed = np.array(mapping, dtype=float)
-    for name, eye in EYES.items():
-        column = layout.fap_index(eye.closing_fap)
-        low, high = closed[column], 1.0
-        for _ in range(_CLOSING_STEPS):
-            closed[column] = (low + high) / 2
-            if _model_gap(scene, closed, name) > 0.0:
-                low = closed[column]
-            else:
-                high = closed[column]
-        closed[column] = high
+    low, high = closed[columns], np.ones(len(columns))
+    for _ in range(_CLOSING_STEPS):
+        closed[columns] = (low + high) / 2
+        still_open = _model_gaps(scene, closed) > 0.0
+        low = np.where(still_open, closed[columns], low)
+        high = np.where(still_open, high, closed[columns])
+    closed[columns] = high
     return closed
 
 
-def _model_gap(scene: Scene, params: np.ndarray, eye: str) -> float:
-    """The upper lid's middle above the lower one's across the eye, in pixels."""
-    vertices = [scene.model.feature_points[n] for n in EYES[eye][:4]]
-    upper, lower, outer, inner = scene.camera.project(scene.vertices(params)[vertices])
-    return _gap_pixels(upper, lower, outer, inner)
+def _model_gaps(scene: Scene, params: np.ndarray) -> np.ndarray:
+    """Per eye (EYES' order), the upper lid's middle above the lower one's across the eye,
+    in pixels."""
+    projected = scene.camera.project(scene.vertices(params))
+    points = [projected[[scene.model.feature_points[n] for n in eye[:4]]] for eye in EYES.values()]
+    return np.array([_gap_pixels(*eye_points) for eye_points in points])
 
 
 def _network_gap(contour: np.ndarray) -> float:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -107,6 +107,16 @@ class AnalysisStart:
     face: int = 0  # which face is coded: the face-th largest at frame 0
     faces: int = 0  # how many faces the face mesh's detector found in frame 0
     face_points: str = "haar"  # what finds the face in frame 0 and again later
+
+    @contextlib.contextmanager
+    def pictures(self) -> Iterator[Callable[[np.ndarray], np.ndarray]]:
+        """While open: parameters -> the decoder's RGB picture of the head at them, over
+        the backdrop (what the landmark rows measure the lid gain on)."""
+        camera = self.scene.camera
+        with Renderer(
+            self.scene.model, camera, photo=self.photo, backdrop=self.backdrop
+        ) as renderer:
+            yield lambda params: renderer.render_colour(self.scene.vertices(params))
 
     @property
     def settings(self) -> AnalysisSettings:
@@ -241,16 +251,8 @@ def analyse(
         progress(1)
     observer = None
     if settings.landmark_rows:
-        with Renderer(
-            start.scene.model, start.scene.camera, photo=start.photo, backdrop=start.backdrop
-        ) as renderer:
-            observer = LandmarkObserver(
-                start.scene,
-                start.initial,
-                first,
-                start.face,
-                lambda params: renderer.render_colour(start.scene.vertices(params)),
-            )
+        with start.pictures() as render:
+            observer = LandmarkObserver(start.scene, start.initial, first, start.face, render)
         locate = last_face_points(observer)
     elif start.face_points == "mesh":
         locate = LandmarkLocator(start.face)
