@@ -26,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from importlib import resources
 
+import cv2
 import numpy as np
 
 from fapcodec.camera import Camera
@@ -41,6 +42,11 @@ AMBIENT, DIFFUSE = 0.55, 0.5
 BACKGROUND = (0.42, 0.45, 0.5)
 COLOUR_SAMPLES = 4  # per pixel of the drawn colour; the most llvmpipe offers
 SUPERSAMPLING = 2  # the drawn colour's size, in pictures' sizes (see the module docstring)
+# what the colour pass's alpha is where a photo's mouth shows its interior in the model's
+# own colour or as a mouth picture painted it (1 on the photo), and the blur (standard
+# deviation, pixels) that smooths the own colour and the interior's outline
+INTERIOR_ALPHA = {"own": 0.5, "painted": 0.75}
+INTERIOR_BLUR_PIXELS = 1.0
 
 
 @dataclass(frozen=True)
@@ -67,6 +73,32 @@ class RenderedFrame:
 
     def colour_uint8(self) -> np.ndarray:
         return np.clip(np.rint(self.colour), 0, 255).astype(np.uint8)
+
+
+def _smoothed_interior(colour: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """``colour`` blurred over the covered pixels on and next to the mouth's own interior
+    and along the interior's outline (``alpha``: INTERIOR_ALPHA, colour.frag.glsl): the
+    head is drawn one sample a pixel, and the teeth's and the cavity's edges, a pixel wide
+    and stepped, would show as jagged black lines where a camera shows a soft shadow. A
+    mouth picture's painted pixels within the outline are a camera's already."""
+    own = np.abs(alpha - INTERIOR_ALPHA["own"]) < 0.1
+    interior = own | (np.abs(alpha - INTERIOR_ALPHA["painted"]) < 0.1)
+    if not interior.any():
+        return colour
+    around = np.ones((3, 3), np.uint8)
+    covered = alpha > 0
+    outline = _dilated(interior, around) & _dilated(covered & ~interior, around)
+    near = _dilated(own, around) | outline
+    weight = covered.astype(np.float32)
+    blurred = cv2.GaussianBlur(colour * weight[..., None], (0, 0), INTERIOR_BLUR_PIXELS)
+    share = cv2.GaussianBlur(weight, (0, 0), INTERIOR_BLUR_PIXELS)
+    smoothed = colour.copy()
+    smoothed[near] = blurred[near] / np.maximum(share[near], 1e-6)[:, None]
+    return smoothed
+
+
+def _dilated(mask: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    return cv2.dilate(mask.astype(np.uint8), kernel) > 0
 
 
 def vertex_normals(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -408,4 +440,5 @@ class Renderer:
             return total[..., :3] * np.float32(1.0 / k**2), total[..., 3]
         rgba = np.frombuffer(self._colour_resolved.read(components=4, dtype="f4"), "f4")
         rgba = rgba.reshape(h, w, 4)[::-1]
-        return rgba[..., :3] * np.float32(255.0), rgba[..., 3]
+        colour, alpha = rgba[..., :3] * np.float32(255.0), rgba[..., 3]
+        return _smoothed_interior(colour, alpha), alpha

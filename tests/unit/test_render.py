@@ -10,7 +10,7 @@ import pytest
 
 from fapcodec.camera import Camera, Placement
 from fapcodec.errors import RenderError
-from fapcodec.render.appearance import MouthOpening, opening_light
+from fapcodec.render.appearance import INTERIOR_OBJECTS, MouthOpening, opening_light
 from fapcodec.render.context import gl_context
 from fapcodec.synthesis import table1
 from fapcodec.video import rgb_to_luma
@@ -344,6 +344,8 @@ def test_an_opening_mouth_shows_dark_interior_where_the_truth_has_it(
     """Frame 0 shows the mouth closed, so the photo at the cavity's projection is the
     lips: the opened mouth must show the model's dark cavity and its teeth there, not the
     lips' texture stretched over them."""
+    from fapcodec.render.renderer import INTERIOR_BLUR_PIXELS
+
     neutral = model.layout.zeros()
     photographed, _ = _photographed(model, scene, renderer, neutral)
     with photographed:
@@ -361,13 +363,51 @@ def test_an_opening_mouth_shows_dark_interior_where_the_truth_has_it(
     assert 0.6 < light < 0.9
     assert np.abs(shown.colour[dark] - light * truth.colour[dark]).mean() < 4.0
     # the teeth, bands a pixel or two high, so not eroded: their bright pixels as bright as
-    # in the truth times that light (the lips there would be some 80 levels darker)
+    # in the truth times that light, smoothed as the interior is (the lips there would be
+    # some 80 levels darker)
     teeth = _object_pixels(model, truth, ("teeth_upper", "teeth_lower"), erode=False)
     teeth &= rgb_to_luma(truth.colour) > 150
     assert teeth.sum() > 20
-    lit_truth = 16.0 + light * (rgb_to_luma(truth.colour) - 16.0)
+    lit_truth = rgb_to_luma(truth.colour)
+    interior = _object_pixels(model, truth, INTERIOR_OBJECTS, erode=False)
+    lit_truth[interior] = 16.0 + light * (lit_truth[interior] - 16.0)
+    lit_truth = cv2.GaussianBlur(lit_truth, (0, 0), INTERIOR_BLUR_PIXELS)
     difference = np.abs(rgb_to_luma(shown.colour) - lit_truth)[teeth]
     assert np.median(difference) < 10.0
+
+
+def test_the_interiors_own_colour_is_smoothed_and_nothing_else():
+    """A stepped one-pixel black line drawn in the interior's own colour comes out soft
+    (no pixel of it as dark as drawn, its neighbours darker than the teeth around it);
+    the photo two pixels away is untouched, and the uncovered background (black in the
+    drawn colour) darkens nothing."""
+    from fapcodec.render.renderer import INTERIOR_ALPHA, _smoothed_interior
+
+    colour = np.full((40, 60, 3), 200.0, np.float32)
+    alpha = np.ones((40, 60), np.float32)
+    alpha[:, :5] = 0.0  # uncovered
+    colour[:, :5] = 0.0
+    alpha[10:30, 5:40] = INTERIOR_ALPHA["own"]
+    line = np.zeros((40, 60), bool)
+    for x in range(5, 40):
+        line[15 + x // 8, x] = True  # stepped, as a single-sampled edge
+    colour[line] = 0.0
+    smoothed = _smoothed_interior(colour, alpha)
+    assert smoothed[line].min() > 40.0
+    assert np.all(smoothed[14:26, 10:35][~line[14:26, 10:35]].min() < 200.0)
+    assert np.array_equal(smoothed[:, 42:], colour[:, 42:])  # two pixels beyond
+    assert np.array_equal(smoothed[:8], colour[:8])
+    assert np.allclose(smoothed[20:28, 5:7], 200.0, atol=1.0)  # beside the uncovered
+    assert np.array_equal(_smoothed_interior(colour, np.ones_like(alpha)), colour)
+    # painted by a mouth picture: its inside as painted, its outline against the lips soft
+    painted = np.ones_like(alpha)
+    painted[10:30, 10:40] = INTERIOR_ALPHA["painted"]
+    lips = np.full_like(colour, 60.0)
+    lips[10:30, 10:40] = 220.0
+    smoothed = _smoothed_interior(lips, painted)
+    assert np.array_equal(smoothed[12:28, 12:38], lips[12:28, 12:38])
+    assert 60.0 < smoothed[20, 10, 0] < 220.0 and 60.0 < smoothed[20, 9, 0] < 220.0
+    assert np.array_equal(smoothed[:8], lips[:8])
 
 
 def test_a_slit_between_the_lips_shows_the_teeth_in_shadow(gl_checked, model, scene, renderer):

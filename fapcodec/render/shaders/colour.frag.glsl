@@ -8,7 +8,9 @@
 // lit by the share of the light the lips' opening lets in (interior_light); or, once the
 // stream has sent pictures of the open mouth (use_mouth), the colour they painted the
 // point with (fapcodec/render/appearance.py, InteriorTexture): the object's layer of the
-// mouth atlas at the photo's texture coordinate, painted where its alpha is.
+// mouth atlas at the photo's texture coordinate, painted where its alpha is. Alpha tells
+// the renderer what a pixel shows (fapcodec/render/renderer.py, INTERIOR_ALPHA): drawn
+// single-sampled, the interior's own colour and its outline are smoothed afterwards.
 uniform sampler2D albedo;
 uniform sampler2D photo;
 uniform sampler2D mouth;  // the layers stacked from the top, premultiplied by alpha
@@ -41,10 +43,12 @@ vec2 mirrored(vec2 uv, vec2 size) {
 void main() {
     vec3 own = texture(albedo, v_uv).rgb * v_shade;
     vec3 colour = own;
+    float alpha = 1.0;
     if (use_photo) {
         colour = texture(photo, mirrored(v_photo_uv, vec2(textureSize(photo, 0)))).rgb;
         if (v_interior > 0 && seen_in(photo, v_photo_uv) != v_interior) {
             colour = own * (interior_gain * interior_light);
+            alpha = 0.5;
             if (use_mouth) {
                 // in the object's own layer (stacked from the top): where its nearest texel
                 // is painted, the bilinear mean of the painted texels (premultiplied)
@@ -56,9 +60,10 @@ void main() {
                 if (texelFetch(mouth, texel, 0).a > 0.5) {
                     vec4 painted = textureLod(mouth, uv, 0.0);
                     colour = painted.rgb / painted.a;
+                    alpha = 0.75;
                 }
             }
         }
     }
-    out_colour = vec4(colour, 1.0);
+    out_colour = vec4(colour, alpha);
 }
