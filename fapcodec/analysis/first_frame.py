@@ -309,9 +309,16 @@ def fit_first_frame(model: HeadModel, width: int, height: int, points: FacePoint
                 "image-left first, in pixels of the analysed picture",
                 options=("init_points",),
             )
+        if points.source == "landmarks":  # the mesh found it: only the points are left
+            raise InputError(
+                "the face the face mesh found in the first frame cannot be fitted (too far "
+                "from the camera's centre, too close/far or turned too far, such as on its "
+                f"side); {INIT_POINTS_HINT}",
+                options=("init_points",),
+            )
         raise InputError(
-            "the face found in the first frame is too far from the camera's centre or too "
-            f"close/far to be fitted; {INIT_POINTS_HINT}, or find it with the face mesh, "
+            "the face found in the first frame cannot be fitted (too far from the camera's "
+            f"centre or too close/far); {INIT_POINTS_HINT}, or find it with the face mesh, "
             "which fits a face anywhere in the picture",
             options=("init_points", "face_points"),
         )

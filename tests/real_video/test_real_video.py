@@ -3,6 +3,7 @@ picture, illumination compensation, the divergence guard, and the whole chain on
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from fractions import Fraction
 
@@ -182,6 +183,19 @@ def test_given_points_that_cannot_be_fitted_are_named(model):
     with pytest.raises(InputError, match="the face points place the face") as error:
         fit_first_frame(model, 176, 144, points)
     assert "face found" not in str(error.value) and error.value.options == ("init_points",)
+
+
+def test_points_the_mesh_found_that_cannot_be_fitted_do_not_suggest_the_mesh(model):
+    """A face turned on its side (a phone video's frames stored unrotated): from the face
+    mesh's points the hint is the points alone, not the mesh again; Haar's get both."""
+    sideways = FacePoints(eyes=((100.0, 40.0), (100.0, 100.0)), mouth=((40.0, 45.0), (40.0, 95.0)))
+    for source, options in (("landmarks", ("init_points",)), ("detected", None)):
+        points = dataclasses.replace(sideways, source=source)
+        with pytest.raises(InputError, match="cannot be fitted") as error:
+            fit_first_frame(model, 176, 144, points)
+        suggests_mesh = "find it with the face mesh" in str(error.value)
+        assert suggests_mesh == (source == "detected")
+        assert error.value.options == (options or ("init_points", "face_points"))
 
 
 # --- the photo and the intra picture ---------------------------------------------------------
