@@ -161,6 +161,12 @@ class LandmarkObserver:
             corners = [points["3.7"], points["3.8"]]
             self.spread = LANDMARK_SPREAD * float(np.hypot(*np.subtract(*corners)))
 
+    @property
+    def face_lost(self) -> bool:
+        """Whether frame 0 showed a face and the frame given last shows none: the face has
+        left the picture or is hidden."""
+        return self._at_frame0 is not None and self.last is None
+
     def __call__(self, frame: np.ndarray) -> LandmarkTargets | None:
         """The targets of the next frame; None when frame 0 or this frame shows no face."""
         if self._at_frame0 is None:

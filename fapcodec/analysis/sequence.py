@@ -56,7 +56,10 @@ def track(
     (``gave_up``). A large residual that the estimate clearly lowers (fast motion) is kept.
     After ``MAX_HELD`` held frames in a row the estimate is taken again and the residuals
     start anew: the picture has changed for good (the head moved on behind the hand, a
-    new shot), and holding on would never catch up.
+    new shot), and holding on would never catch up. A frame in which the observer's face
+    mesh finds no face at all, where frame 0 showed one, is held however many there are:
+    the face has left the picture or is hidden, and the flow of an empty picture would
+    drag the head anywhere.
 
     ``after_frame(k, params)``, if given, hears each frame's parameters as tracked (``k``
     counts the frames given, from 0) before the next frame is estimated.
@@ -78,7 +81,11 @@ def track(
             ):
                 estimate, report = second, dataclasses.replace(second_report, reacquired=True)
         usual = float(np.median(recent)) if recent else np.inf
-        if held >= MAX_HELD:
+        if observer is not None and observer.face_lost:
+            # nothing for the head to follow, for as long as it lasts: what the pixels
+            # make of an empty picture is no head
+            report.gave_up = "the face mesh finds no face in the frame"
+        elif held >= MAX_HELD:
             recent, held = [], 0
         elif report.gave_up == "" and report.residual > max(
             DIVERGENCE_FACTOR * usual, DIVERGENCE_FLOOR

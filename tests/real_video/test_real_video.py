@@ -353,6 +353,40 @@ def test_a_frame_hidden_by_an_occluder_is_held_and_tracking_recovers(gl, model):
     assert error[:3].max() < 0.1 and error[3:].max() < 0.025, error
 
 
+def test_frames_without_a_face_are_held_however_many_there_are():
+    """The face leaves the picture for five frames (more than MAX_HELD): each of them keeps
+    the last estimate, though the pixels' estimate (here: a step in depth every frame,
+    with a small residual) would drag the head away; the face back, tracking goes on."""
+    from types import SimpleNamespace
+
+    from fapcodec.analysis.estimator import FrameReport
+    from fapcodec.analysis.sequence import MAX_HELD, track
+    from fapcodec.analysis.state import AnalysisState
+
+    step = np.array([0.0, 0.0, 40.0])
+    estimator = SimpleNamespace(
+        estimate=lambda frame, state, landmarks: (
+            AnalysisState(state.params + step, state.light),
+            FrameReport(residual=1.0),
+        ),
+        residual=lambda frame, state: 1.0,
+    )
+    away = [False, False, True, True, True, True, True, False, False]
+    assert sum(away) > MAX_HELD
+
+    class Observer:
+        face_lost = False
+
+        def __call__(self, frame):
+            self.face_lost = away[frame]
+            return None
+
+    values, reports = track(estimator, range(len(away)), np.zeros(3), observer=Observer())
+    assert [bool(r.gave_up) for r in reports] == away
+    np.testing.assert_array_equal(values[2:7], np.repeat(values[1:2], 5, axis=0))
+    np.testing.assert_array_equal(values[7], values[6] + step)
+
+
 def test_landmarks_that_followed_the_head_keep_a_frame_the_pixels_would_hold(model):
     """The divergence guard's second witness: where the frame's landmarks fit the estimate
     clearly better than the estimate held, the head moved (not held); where they fit the
