@@ -87,15 +87,27 @@ class AvVideo(Video):
 
     Planes and luma come from the decoded picture itself rather than through RGB, so
     they carry none of swscale's YUV-to-RGB rounding (about half a level, biased down).
+
+    A stream whose display matrix turns its pictures by a quarter turn or a half (a
+    phone's upright video is stored on its side) is read turned as a player shows it;
+    ``width`` and ``height`` are the turned pictures'.
     """
 
     timestamps: Timeline = field(repr=False)
+    # counterclockwise quarter turns from the stored pictures to the shown ones
+    quarter_turns: int = 0
 
     def timeline(self) -> Timeline:
         return self.timestamps
 
+    @property
+    def stored_size(self) -> tuple[int, int]:
+        if self.quarter_turns % 2:
+            return self.height, self.width
+        return self.width, self.height
+
     def frames_rgb(self) -> Iterator[np.ndarray]:
-        return self._decode(lambda frame: frame.to_ndarray(format="rgb24"))
+        return self._decode(lambda frame: self._turned(frame.to_ndarray(format="rgb24")))
 
     def frames_yuv(self) -> Iterator[Planes]:
         check_frame_size(self.width, self.height, self.path)
@@ -107,15 +119,21 @@ class AvVideo(Video):
     def _planes(self, frame: av.VideoFrame) -> Planes:
         # Full-range (yuvj) and non-4:2:0 sources are converted; ours pass through untouched.
         picture = frame.reformat(format="yuv420p", dst_color_range="MPEG").to_ndarray()
-        chroma = picture[self.height :].reshape(2, self.height // 2, self.width // 2)
-        return picture[: self.height], chroma[0], chroma[1]
+        width, height = self.stored_size
+        chroma = picture[height:].reshape(2, height // 2, width // 2)
+        return self._turned(picture[:height]), self._turned(chroma[0]), self._turned(chroma[1])
+
+    def _turned(self, picture: np.ndarray) -> np.ndarray:
+        if not self.quarter_turns:
+            return picture
+        return np.ascontiguousarray(np.rot90(picture, self.quarter_turns))
 
     def _decode(self, convert: Callable[[av.VideoFrame], _Frame]) -> Iterator[_Frame]:
         with _av_errors("decode", self.path), av.open(str(self.path)) as container:
             stream = container.streams.video[0]
             stream.thread_type = "AUTO"
             for frame in container.decode(stream):
-                _check_same_size(frame, self.width, self.height, self.path)
+                _check_same_size(frame, *self.stored_size, self.path)
                 yield convert(frame)
 
 
@@ -156,7 +174,22 @@ def read_video(path: Path | str, fps: Fraction | None = None) -> AvVideo:
             if not rate:
                 raise InputError(f"{path}: the video stream declares no frame rate")
             timeline = _container_timeline(stamps, Fraction(stream.time_base), Fraction(rate))
-    return AvVideo(path, width, height, Fraction(rate), len(stamps), timeline)
+    turns = _quarter_turns(first, path)
+    if turns % 2:
+        width, height = height, width
+    return AvVideo(path, width, height, Fraction(rate), len(stamps), timeline, turns)
+
+
+def _quarter_turns(frame: av.VideoFrame, path: Path) -> int:
+    """The counterclockwise quarter turns the frame's display matrix asks for (0 to 3)."""
+    # counterclockwise, -180..180; 0 without a display matrix (or a PyAV too old to read it)
+    degrees = getattr(frame, "rotation", 0)
+    turns = round(degrees / 90)
+    if abs(degrees - 90 * turns) > 1:
+        raise InputError(
+            f"{path}: pictures shown turned by {degrees} degrees, not by quarter turns"
+        )
+    return turns % 4
 
 
 def _container_timeline(stamps: list[int], tick: Fraction, fps: Fraction) -> Timeline:

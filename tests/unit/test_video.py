@@ -279,6 +279,42 @@ def test_lossless_mp4_keeps_our_planes(tmp_path: Path) -> None:
             np.testing.assert_array_equal(stored, expected)
 
 
+@pytest.mark.parametrize("degrees", [90, -90, 180])
+def test_a_video_stored_turned_is_read_as_a_player_shows_it(tmp_path: Path, degrees) -> None:
+    """A phone stores an upright video on its side with a display matrix: read, its
+    pictures are the upright ones, luma, planes and RGB alike, at the upright size."""
+    upright = np.full((48, 64, 3), 40, np.uint8)
+    upright[4:16, 4:20] = 230  # a mark at the top left
+    turns = degrees // 90
+    stored = np.ascontiguousarray(np.rot90(upright, -turns))
+    path = tmp_path / "turned.mp4"
+    with av.open(str(path), "w") as container:
+        stream = container.add_stream("libx264", rate=12)
+        stream.width, stream.height = stored.shape[1], stored.shape[0]
+        stream.pix_fmt, stream.options = "yuv420p", {"crf": "0"}
+        stream.set_display_rotation(degrees)
+        for k in range(2):
+            frame = av.VideoFrame.from_ndarray(stored, format="rgb24")
+            frame.pts = k
+            container.mux(stream.encode(frame))
+        container.mux(stream.encode(None))
+    video = open_video(path)
+    assert (video.width, video.height) == (64, 48)
+    assert video.stored_size == stored.shape[1::-1]
+    luma, (y, u, v), rgb = (
+        next(iter(video.frames_luma())),
+        next(iter(video.frames_yuv())),
+        next(iter(video.frames_rgb())),
+    )
+    assert luma.shape == y.shape == (48, 64) and u.shape == v.shape == (24, 32)
+    assert rgb.shape == (48, 64, 3)
+    assert luma_psnr(rgb_to_luma(upright), luma) > 35
+    assert luma[10, 12] > 150 and luma[40, 50] < 80
+    assert np.abs(rgb.astype(int) - upright).mean() < 8
+    conformed = open_video(path, size=(32, 24))
+    assert next(iter(conformed.frames_luma()))[5, 6] > 150
+
+
 def test_unreadable_video_file_is_an_input_error(tmp_path: Path) -> None:
     garbage = tmp_path / "garbage.mp4"
     garbage.write_bytes(b"\x00" * 1000)
