@@ -220,6 +220,8 @@ class Renderer:
             interior_gain = photo.interior_gain
         colour_program = self._programs["colour"]
         colour_program["use_photo"].value = photo is not None
+        colour_program["own_alpha"].value = INTERIOR_ALPHA["own"]
+        colour_program["painted_alpha"].value = INTERIOR_ALPHA["painted"]
         colour_program["interior_gain"].value = interior_gain
         colour_program["interior_light"].value = 1.0
         # the model's own interior, shown with a photo, is lit through the lips' opening

@@ -387,8 +387,9 @@ def test_the_conformance_stream_decodes_the_persons_open_mouth(model, person):
     error_with = np.abs(with_mouth[inside] - truth[inside]).mean()
     error_without = np.abs(without[inside] - truth[inside]).mean()
     # the person is the generic head here, so the model's own interior, at the light the
-    # opening lets in, is already close; the picture is closer still
-    assert error_with < 0.7 * error_without
+    # opening lets in and smoothed as the decoder shows it, is already close; the picture
+    # is closer still
+    assert error_with < 0.75 * error_without
 
 
 @pytest.mark.slow

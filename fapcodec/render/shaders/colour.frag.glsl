@@ -19,6 +19,8 @@ uniform bool use_photo;
 uniform bool use_mouth;
 uniform float interior_gain;
 uniform float interior_light;
+uniform float own_alpha;  // INTERIOR_ALPHA's
+uniform float painted_alpha;
 centroid in float v_shade;
 centroid in vec2 v_uv;
 in vec2 v_photo_uv;
@@ -48,7 +50,7 @@ void main() {
         colour = texture(photo, mirrored(v_photo_uv, vec2(textureSize(photo, 0)))).rgb;
         if (v_interior > 0 && seen_in(photo, v_photo_uv) != v_interior) {
             colour = own * (interior_gain * interior_light);
-            alpha = 0.5;
+            alpha = own_alpha;
             if (use_mouth) {
                 // in the object's own layer (stacked from the top): where its nearest texel
                 // is painted, the bilinear mean of the painted texels (premultiplied)
@@ -60,7 +62,7 @@ void main() {
                 if (texelFetch(mouth, texel, 0).a > 0.5) {
                     vec4 painted = textureLod(mouth, uv, 0.0);
                     colour = painted.rgb / painted.a;
-                    alpha = 0.75;
+                    alpha = painted_alpha;
                 }
             }
         }
