@@ -89,25 +89,34 @@ class AvVideo(Video):
     they carry none of swscale's YUV-to-RGB rounding (about half a level, biased down).
 
     A stream whose display matrix turns its pictures by a quarter turn or a half (a
-    phone's upright video is stored on its side) is read turned as a player shows it;
-    ``width`` and ``height`` are the turned pictures'.
+    phone's upright video is stored on its side) is read turned as a player shows it, and
+    pictures of an odd width or height lose their last column or row (4:2:0 needs even
+    sizes); ``width`` and ``height`` are the pictures' as read.
     """
 
     timestamps: Timeline = field(repr=False)
     # counterclockwise quarter turns from the stored pictures to the shown ones
     quarter_turns: int = 0
+    stored: tuple[int, int] | None = None  # the decoded pictures' size (None: as read)
 
     def timeline(self) -> Timeline:
         return self.timestamps
 
     @property
     def stored_size(self) -> tuple[int, int]:
-        if self.quarter_turns % 2:
-            return self.height, self.width
-        return self.width, self.height
+        return self.stored or (self.width, self.height)
+
+    @property
+    def _even(self) -> tuple[int, int]:
+        width, height = self.stored_size
+        return width & ~1, height & ~1
 
     def frames_rgb(self) -> Iterator[np.ndarray]:
-        return self._decode(lambda frame: self._turned(frame.to_ndarray(format="rgb24")))
+        return self._decode(lambda frame: self._turned(self._rgb(frame)))
+
+    def _rgb(self, frame: av.VideoFrame) -> np.ndarray:
+        width, height = self._even
+        return frame.to_ndarray(format="rgb24")[:height, :width]
 
     def frames_yuv(self) -> Iterator[Planes]:
         check_frame_size(self.width, self.height, self.path)
@@ -117,6 +126,8 @@ class AvVideo(Video):
         return (Y.astype(np.float32) for Y, _, _ in self.frames_yuv())
 
     def _planes(self, frame: av.VideoFrame) -> Planes:
+        if self._even != self.stored_size:  # odd: cropped in RGB, which has no chroma grid
+            return tuple(self._turned(plane) for plane in rgb_to_yuv420(self._rgb(frame)))
         # Full-range (yuvj) and non-4:2:0 sources are converted; ours pass through untouched.
         picture = frame.reformat(format="yuv420p", dst_color_range="MPEG").to_ndarray()
         width, height = self.stored_size
@@ -175,9 +186,11 @@ def read_video(path: Path | str, fps: Fraction | None = None) -> AvVideo:
                 raise InputError(f"{path}: the video stream declares no frame rate")
             timeline = _container_timeline(stamps, Fraction(stream.time_base), Fraction(rate))
     turns = _quarter_turns(first, path)
+    stored = (width, height)
+    width, height = width & ~1, height & ~1
     if turns % 2:
         width, height = height, width
-    return AvVideo(path, width, height, Fraction(rate), len(stamps), timeline, turns)
+    return AvVideo(path, width, height, Fraction(rate), len(stamps), timeline, turns, stored)
 
 
 def _quarter_turns(frame: av.VideoFrame, path: Path) -> int:

@@ -315,6 +315,33 @@ def test_a_video_stored_turned_is_read_as_a_player_shows_it(tmp_path: Path, degr
     assert next(iter(conformed.frames_luma()))[5, 6] > 150
 
 
+def test_a_video_of_an_odd_size_loses_its_last_column_and_row(tmp_path: Path) -> None:
+    """4:2:0 needs even sizes: a 65x49 video (4:4:4, as x264 stores odd sizes) is read as
+    its 64x48 top left, luma, planes and RGB alike, and conforms to CIF."""
+    rng = np.random.default_rng(7)
+    picture = cv2.GaussianBlur(rng.uniform(30, 220, (49, 65, 3)).astype(np.uint8), (0, 0), 2)
+    path = tmp_path / "odd.mp4"
+    with av.open(str(path), "w") as container:
+        stream = container.add_stream("libx264", rate=12)
+        stream.width, stream.height = 65, 49
+        stream.pix_fmt, stream.options = "yuv444p", {"crf": "0"}
+        frame = av.VideoFrame.from_ndarray(picture, format="rgb24")
+        frame.pts = 0
+        container.mux(stream.encode(frame))
+        container.mux(stream.encode(None))
+    video = open_video(path)
+    assert (video.width, video.height, video.stored_size) == (64, 48, (65, 49))
+    (luma,), ((y, u, v),), (rgb,) = (
+        list(video.frames_luma()),
+        list(video.frames_yuv()),
+        list(video.frames_rgb()),
+    )
+    assert y.shape == luma.shape == (48, 64) and u.shape == v.shape == (24, 32)
+    assert luma_psnr(rgb_to_luma(picture[:48, :64]), luma) > 35
+    assert np.abs(rgb.astype(int) - picture[:48, :64]).mean() < 4
+    assert next(iter(open_video(path, size=(352, 288)).frames_luma())).shape == (288, 352)
+
+
 def test_unreadable_video_file_is_an_input_error(tmp_path: Path) -> None:
     garbage = tmp_path / "garbage.mp4"
     garbage.write_bytes(b"\x00" * 1000)
