@@ -70,8 +70,19 @@ def track(
     held = 0
     for k, frame in enumerate(frames):
         landmarks = observer(frame) if observer else None
-        estimate, report = estimator.estimate(frame, state, landmarks)
-        restart = reacquirer.restart(frame, estimate.params) if reacquirer else None
+        lost = observer is not None and observer.face_lost
+        restart = None
+        if lost:
+            # nothing for the head to follow, for as long as it lasts: what the pixels
+            # make of an empty picture is no head, so no estimate is made of it
+            estimate = state
+            report = FrameReport(
+                residual=estimator.residual(frame, state),
+                gave_up="the face mesh finds no face in the frame",
+            )
+        else:
+            estimate, report = estimator.estimate(frame, state, landmarks)
+            restart = reacquirer.restart(frame, estimate.params) if reacquirer else None
         if restart is not None:
             # a lost track's light has absorbed the misplaced face, so the restart takes
             # frame 0's
@@ -81,11 +92,7 @@ def track(
             ):
                 estimate, report = second, dataclasses.replace(second_report, reacquired=True)
         usual = float(np.median(recent)) if recent else np.inf
-        if observer is not None and observer.face_lost:
-            # nothing for the head to follow, for as long as it lasts: what the pixels
-            # make of an empty picture is no head
-            report.gave_up = "the face mesh finds no face in the frame"
-        elif held >= MAX_HELD:
+        if held >= MAX_HELD and not lost:
             recent, held = [], 0
         elif report.gave_up == "" and report.residual > max(
             DIVERGENCE_FACTOR * usual, DIVERGENCE_FLOOR

@@ -85,15 +85,24 @@ def _smoothed_interior(colour: np.ndarray, alpha: np.ndarray) -> np.ndarray:
     interior = own | (np.abs(alpha - INTERIOR_ALPHA["painted"]) < 0.1)
     if not interior.any():
         return colour
+    # the mouth is a small part of the picture: the work is done in its box, wide enough
+    # for the dilation and the blur's kernel (4 standard deviations) to see what they would
+    rows, columns = np.nonzero(interior)
+    margin = 2 + int(np.ceil(4 * INTERIOR_BLUR_PIXELS))
+    box = (
+        slice(max(rows.min() - margin, 0), rows.max() + margin + 1),
+        slice(max(columns.min() - margin, 0), columns.max() + margin + 1),
+    )
+    own, interior, covered = own[box], interior[box], alpha[box] > 0
     around = np.ones((3, 3), np.uint8)
-    covered = alpha > 0
     outline = _dilated(interior, around) & _dilated(covered & ~interior, around)
     near = _dilated(own, around) | outline
     weight = covered.astype(np.float32)
-    blurred = cv2.GaussianBlur(colour * weight[..., None], (0, 0), INTERIOR_BLUR_PIXELS)
+    window = colour[box]
+    blurred = cv2.GaussianBlur(window * weight[..., None], (0, 0), INTERIOR_BLUR_PIXELS)
     share = cv2.GaussianBlur(weight, (0, 0), INTERIOR_BLUR_PIXELS)
     smoothed = colour.copy()
-    smoothed[near] = blurred[near] / np.maximum(share[near], 1e-6)[:, None]
+    smoothed[box][near] = blurred[near] / np.maximum(share[near], 1e-6)[:, None]
     return smoothed
 
 
