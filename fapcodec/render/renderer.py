@@ -209,8 +209,12 @@ class Renderer:
         # The texture's level of detail must not jump as a surface turns: the analysis reads
         # such steps as motion. Single-sampled, isotropic trilinear filtering jumps and
         # anisotropic filtering does not; multisampled, trilinear does not either, where
-        # anisotropic filtering would double the draw time on llvmpipe.
-        self._texture.anisotropy = 1.0 if self._samples > 1 else 8.0
+        # anisotropic filtering would double the draw time on llvmpipe. Under a photo the
+        # texture shows only in the mouth's interior, whose own colour is smoothed by a
+        # pixel's Gaussian after the draw (_smoothed_interior): no anisotropic detail
+        # survives there, and the shader samples it at every pixel of the head.
+        sharp = self._samples <= 1 and photo is None
+        self._texture.anisotropy = 8.0 if sharp else 1.0
         self._texture.repeat_x = self._texture.repeat_y = False
         corners = self.triangles.reshape(-1)
         uv = (model.basis.N @ model.texture_coordinates)[corners].astype("f4")
