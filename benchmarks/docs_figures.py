@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import re
+import statistics
 import sys
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -358,32 +359,58 @@ def _setting(value) -> str:
 
 
 def render_presets(results: Results) -> str:
-    """README and docs/ANALYSIS.md: the analysis presets side by side (presets.json)."""
+    """README and docs/ANALYSIS.md: the analysis presets side by side (presets.json): per
+    preset its speed and synthetic figures and how far its face box falls from
+    ``precise``'s, then every clip's face box and speed under each preset."""
     figures = results["presets.json"]
     presets = figures["presets"]
     clips = sorted({c for p in presets.values() for c in p["clips"]})
+    reference = presets.get("precise", {}).get("clips", {})
     header = ["preset", "changes", "talking head: frames/s", "Table 1", "re-render median"]
-    header += [f"{clip}: frames/s (encode), facial PSNR" for clip in clips]
+    header += ["real clips: frames/s (encode), median", "face box against `precise`: mean, worst"]
     rows = []
     for name, p in presets.items():
         t = p["talking"]
         changes = ", ".join(f"{k}={_setting(v)}" for k, v in p["settings"].items())
-        row = [
-            f"`{name}`",
-            changes or "none (the paper's analysis)",
-            f"{t['frames_per_second']:.2f} ({t['steps_per_frame']:.1f} steps)",
-            f"{t['table1_mean_error_percent']:.3f} %",
-            f"{t['median_psnr_db']:.1f} dB",
-        ]
-        for clip in clips:
+        measured = [p["clips"][c] for c in clips if c in p["clips"]]
+        speed = "-"
+        if measured:
+            analysis = statistics.median([c["analysis_frames_per_second"] for c in measured])
+            encode = statistics.median([c["encode_frames_per_second"] for c in measured])
+            speed = f"{analysis:.2f} ({encode:.2f})"
+        shortfall = {
+            c: p["clips"][c]["facial_psnr_db"] - reference[c]["facial_psnr_db"]
+            for c in clips
+            if c in p["clips"] and c in reference
+        }
+        against = "-"
+        if shortfall and name != "precise":
+            worst = min(shortfall, key=shortfall.get)
+            mean = statistics.fmean(shortfall.values())
+            against = f"{mean:+.2f} dB, {shortfall[worst]:+.2f} dB ({worst})"
+        rows.append(
+            [
+                f"`{name}`",
+                changes or "none (the paper's analysis)",
+                f"{t['frames_per_second']:.2f} ({t['steps_per_frame']:.1f} steps)",
+                f"{t['table1_mean_error_percent']:.3f} %",
+                f"{t['median_psnr_db']:.1f} dB",
+                speed,
+                against,
+            ]
+        )
+    clip_rows = []
+    for clip in clips:
+        row = [clip]
+        for p in presets.values():
             c = p["clips"].get(clip)
             row.append(
-                f"{c['analysis_frames_per_second']:.2f} ({c['encode_frames_per_second']:.2f}), "
-                f"{c['facial_psnr_db']:.2f} dB"
+                f"{c['facial_psnr_db']:.2f} dB, {c['analysis_frames_per_second']:.2f} "
+                f"({c['encode_frames_per_second']:.2f})"
                 if c
                 else "-"
             )
-        rows.append(row)
+        clip_rows.append(row)
     stages = sorted(
         {k for p in presets.values() for k in p["talking"]["seconds_per_frame_by_stage"]}
     )
@@ -392,13 +419,21 @@ def render_presets(results: Results) -> str:
         + [f"{1000 * p['talking']['seconds_per_frame_by_stage'].get(k, 0.0):.0f}" for k in stages]
         for name, p in presets.items()
     ]
-    note = (
-        f"\nTalking head: {figures['talking_frames']} frames at CIF; clips: the first "
-        f"{figures['clip_frames']} frames at CIF 12.5 Hz, analysis frames/s after frame 0, "
-        "encode end to end; facial PSNR: luma in the reference's face box, mean over frames. "
-        "Where the talking head's time goes, ms a frame:\n\n"
+    clip_note = (
+        f"\nTalking head: {figures['talking_frames']} frames at CIF. Real clips: the first "
+        f"{figures['clip_frames']} frames of each at CIF 12.5 Hz; frames/s of the analysis "
+        "after frame 0 and (in brackets) of the encode end to end; facial PSNR: luma in the "
+        "reference's face box, mean over frames. Per clip, face box, frames/s (encode):\n\n"
     )
-    return table(header, rows) + note + table(["preset", *stages], time_rows)
+    time_note = "\nWhere the talking head's time goes, ms a frame:\n\n"
+    clip_header = ["clip", *(f"`{name}`" for name in presets)]
+    return (
+        table(header, rows)
+        + clip_note
+        + table(clip_header, clip_rows)
+        + time_note
+        + table(["preset", *stages], time_rows)
+    )
 
 
 # --- make bench-real's clips (real_video.json)

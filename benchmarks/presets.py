@@ -1,7 +1,8 @@
 """The analysis presets side by side (part of ``make bench``; alone: ``python -m
 benchmarks.presets``): per preset, the talking head's analysis speed at CIF, where its time
-goes, its synthetic figures (Table 1, the re-render median), and on real clips the
-analysis and encode speed and the luma PSNR in the reference's face box.
+goes, its synthetic figures (Table 1, the re-render median), and on every clip of
+../shared/clips the analysis and encode speed and the luma PSNR in the reference's face
+box (which must hold against ``precise``'s on each).
 
 Every preset runs on the same frames, one after the other, so that the machine's load
 weighs on each alike. The clips are the first ``--clip-frames`` frames of each, conformed
@@ -23,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.clip import FPS
-from benchmarks.real_video import DEFAULT_CLIPS
+from benchmarks.real_video import DEFAULT_CLIPS, VIDEO_SUFFIXES
 from fapcodec.analysis.estimator import FrameEstimator
 from fapcodec.analysis.presets import PRESET_NAMES, PRESETS, preset_settings
 from fapcodec.analysis.settings import AnalysisSettings
@@ -37,8 +38,6 @@ from fapcodec.scene import Scene
 from fapcodec.video import CIF, Y4MWriter, open_video, rgb_to_yuv420
 
 RESULTS = Path(__file__).parent / "results"
-# the two real clips of issue 21: a large moving face, and a small one upscaled from QCIF
-CLIPS = ("man_webcam_844.mp4", "suzie_qcif.mp4")
 CLIP_FRAMES = 40  # 3.2 s at 12.5 Hz
 
 
@@ -138,25 +137,26 @@ def print_table(results: dict) -> None:
         f"Analysis presets at CIF (talking head {results['talking_frames']} frames; real clips "
         f"the first {results['clip_frames']} frames at 12.5 Hz)"
     )
-    header = f"{'preset':8} {'talking f/s':>11} {'steps':>5} {'median dB':>9} {'Table 1 %':>9}"
-    for clip in clips:
-        header += f"  {clip[:14]:>14} f/s (enc) facial dB"
-    print(header)
+    print(f"{'preset':8} {'talking f/s':>11} {'steps':>5} {'median dB':>9} {'Table 1 %':>9}")
     for name, p in presets.items():
         t = p["talking"]
-        line = (
+        print(
             f"{name:8} {t['frames_per_second']:11.2f} {t['steps_per_frame']:5.1f} "
             f"{t['median_psnr_db']:9.1f} {t['table1_mean_error_percent']:9.3f}"
         )
-        for clip in clips:
+    print("  per clip: facial dB, analysis f/s (encode f/s)")
+    print(f"  {'clip':22}" + "".join(f" {name:>24}" for name in presets))
+    for clip in clips:
+        cells = []
+        for p in presets.values():
             c = p["clips"].get(clip)
-            line += (
-                f"  {c['analysis_frames_per_second']:14.2f} ({c['encode_frames_per_second']:.2f})"
-                f" {c['facial_psnr_db']:9.2f}"
+            cells.append(
+                f"{c['facial_psnr_db']:6.2f} {c['analysis_frames_per_second']:6.2f} "
+                f"({c['encode_frames_per_second']:5.2f})"
                 if c
-                else f"  {'-':>14}"
+                else "-"
             )
-        print(line)
+        print(f"  {clip[:22]:22}" + "".join(f" {cell:>24}" for cell in cells))
     print("  time per frame on the talking head (ms):")
     for name, p in presets.items():
         stages = p["talking"]["seconds_per_frame_by_stage"]
@@ -164,7 +164,10 @@ def print_table(results: dict) -> None:
 
 
 def default_clips(directory: Path = DEFAULT_CLIPS) -> list[Path]:
-    return [directory / name for name in CLIPS if (directory / name).is_file()]
+    """Every clip of ``directory`` (../shared/clips): a preset's face box must hold on each."""
+    if not directory.is_dir():
+        return []
+    return sorted(p for p in directory.glob("*") if p.suffix.lower() in VIDEO_SUFFIXES)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -175,7 +178,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.presets", description=__doc__)
     parser.add_argument("--talking-frames", type=int, default=TALKING_FRAMES)
     parser.add_argument("--clip-frames", type=int, default=CLIP_FRAMES)
-    parser.add_argument("--clips", type=Path, nargs="*", help=f"[{', '.join(CLIPS)}]")
+    parser.add_argument("--clips", type=Path, nargs="*", help="[every clip of ../shared/clips]")
     parser.add_argument("--results", type=Path, default=RESULTS, help="[benchmarks/results]")
     args = parser.parse_args(argv)
     model = load_model()

@@ -5,8 +5,8 @@ speed), the coding table (rate, decoded PSNR, decoding speed; ``benchmarks/codin
 and the codec comparison (``benchmarks/classic.py``, ``benchmarks/comparison.py``); a
 global-motion-only analysis gives the paper's Figure 4, and ``benchmarks/bound.py`` the
 Cramer-Rao bound of the Table 1 pair next to its errors. The analysis presets are compared
-on the same talking head and on two real clips (``benchmarks/presets.py``; ``precise`` is
-the run above). ``--clip PATH`` (``make bench
+on the same talking head and on every clip of ../shared/clips (``benchmarks/presets.py``;
+``precise`` is the run above on the talking head). ``--clip PATH`` (``make bench
 CLIP=path``) adds the comparison on a real clip conformed to CIF 12.5 Hz, with fapcodec run
 through its CLI (``benchmarks/clip.py``). Prints the tables and the time of each part;
 writes ``benchmarks/results/*.json``, ``figure4.png`` and the R-D plots ``rd_*.png``.

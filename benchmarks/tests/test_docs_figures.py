@@ -142,12 +142,17 @@ def test_the_presets_table_has_a_row_per_preset(tmp_path):
         "fast": {"settings": {"max_iterations": 1, "stall": 0.01}, "talking": talking},
         "precise": {"settings": {}, "talking": talking},
     }
-    for preset in presets.values():
-        preset["clips"] = {"suzie_qcif": clip}
+    lower = {**clip, "facial_psnr_db": 30.75, "analysis_frames_per_second": 9.5}
+    presets["fast"]["clips"] = {"suzie_qcif": lower, "vtc1nw": clip}
+    presets["precise"]["clips"] = {"suzie_qcif": clip, "vtc1nw": clip}
     figures = {"talking_frames": 100, "clip_frames": 40, "presets": presets}
     (tmp_path / "presets.json").write_text(json.dumps(figures))
     body = RENDERERS["presets"](Results(tmp_path))
     rows = [line for line in body.splitlines() if line.startswith("| `")]
     assert [r.split(" | ")[0] for r in rows] == ["| `fast`", "| `precise`"] * 2
-    assert "max_iterations=1, stall=0.01" in rows[0] and "31.25 dB" in rows[0]
-    assert "none (the paper's analysis)" in rows[1] and "0.096 %" in rows[1]
+    assert "max_iterations=1, stall=0.01" in rows[0] and "0.096 %" in rows[1]
+    assert "none (the paper's analysis)" in rows[1]
+    # the median speed over the clips, and the mean and worst shortfall from precise
+    assert "6.00 (2.00)" in rows[0] and "-0.25 dB, -0.50 dB (suzie_qcif)" in rows[0]
+    clip_rows = [line for line in body.splitlines() if line.startswith("| suzie")]
+    assert clip_rows == ["| suzie_qcif | 30.75 dB, 9.50 (2.00) | 31.25 dB, 2.50 (2.00) |"]

@@ -332,7 +332,8 @@ class FrameEstimator:
                 if cost > (1.0 - self.settings.stall) * best_cost:
                     # converged as far as the picture tells
                     return vector, step, candidate.pixel_cost, solver.shown
-                if step == limit and cost < (1.0 - FAR_FROM_CONVERGED) * best_cost:
+                far = cost < (1.0 - FAR_FROM_CONVERGED) * best_cost
+                if step == limit and far and self.settings.extra_steps:
                     limit = min(limit + 1, EXTRA_ITERATIONS * self.settings.max_iterations)
                 best, best_cost, best_pixels = vector, cost, candidate.pixel_cost
                 weights = huber_weights(candidate)
@@ -358,6 +359,11 @@ class FrameEstimator:
             vector = best.copy()
             vector[active] = np.clip(best[active] + update, *self.limits[:, active])
             if np.all(np.abs(update) <= tolerance):
+                return vector, step, best_pixels, solver.shown
+        else:  # out of steps, not given up
+            if not self.settings.judge_last_step:
+                # the last solved step taken unjudged: its render would cost what a step
+                # does; the next stage (or frame) starts from it and judges it
                 return vector, step, best_pixels, solver.shown
         return best, step, best_pixels, solver.shown
 

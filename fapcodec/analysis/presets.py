@@ -20,15 +20,18 @@ from fapcodec.errors import InputError
 PRESETS: dict[str, dict[str, object]] = {
     "fast": {
         "max_iterations": 1,
+        "extra_steps": False,
+        "judge_last_step": False,
         "max_levels": 1,
         "layered_edges": False,
-        "stall": 1e-2,
-        "jacobian_once": True,
     },
     "medium": {"max_iterations": 2, "jacobian_once": True},
     "precise": {},
 }
 PRESET_NAMES = tuple(PRESETS)
+# the frames the encoder's sensitivities are measured at (fapcodec.pipeline.sensitivity),
+# where a preset measures fewer than SAMPLE_FRAMES: each costs a render per coded parameter
+SENSITIVITY_FRAMES = {"fast": 1}
 # the default until another pays for what it costs (docs/ANALYSIS.md, "Presets": medium's
 # speed-up is small and it loses Table 1's accuracy)
 DEFAULT_PRESET = "precise"

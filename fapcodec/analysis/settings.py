@@ -20,6 +20,8 @@ class AnalysisSettings:
     # in fapcodec.analysis.estimator); `python -m benchmarks.sweep max_iterations=...`
     # compares values
     max_iterations: int = 4
+    # ... up to EXTRA_ITERATIONS times as many while a step gains much (False: never more)
+    extra_steps: bool = True
     # a level stops when a step lowers the mean squared difference by less than this part
     stall: float = 1e-3
     global_only: bool = False
@@ -51,6 +53,9 @@ class AnalysisSettings:
     # the vertex Jacobian of a level's stage taken at its first step and kept for its
     # later ones (a chord step for the geometry; the pixels' gradients stay fresh)
     jacobian_once: bool = False
+    # a stage that runs out of steps ends with its last solved step taken without the
+    # render that would judge it (a step that made the fit worse stays undone otherwise)
+    judge_last_step: bool = True
     # the coarse levels' colour drawn at their own size, plus the full-size picture's
     # pyramid's difference from it at the frame's start, instead of the full-size colour
     # drawn and halved at every step (fapcodec.analysis.synthetic)

@@ -29,7 +29,12 @@ from fapcodec.analysis.first_frame import (
 )
 from fapcodec.analysis.landmark_points import LandmarkLocator, as_rgb, count_faces
 from fapcodec.analysis.landmark_rows import LandmarkObserver, last_face_points
-from fapcodec.analysis.presets import DEFAULT_PRESET, check_preset, preset_settings
+from fapcodec.analysis.presets import (
+    DEFAULT_PRESET,
+    SENSITIVITY_FRAMES,
+    check_preset,
+    preset_settings,
+)
 from fapcodec.analysis.pyramid import check_analysable, levels_for_face
 from fapcodec.analysis.reacquire import Reacquirer
 from fapcodec.analysis.sequence import track
@@ -50,7 +55,7 @@ from fapcodec.model import HeadModel
 from fapcodec.model.shape import Shape
 from fapcodec.pipeline.decoder import decoded_shape
 from fapcodec.pipeline.mouth import MouthWatch
-from fapcodec.pipeline.sensitivity import image_sensitivity
+from fapcodec.pipeline.sensitivity import SAMPLE_FRAMES, image_sensitivity
 from fapcodec.pipeline.surround_reach import measured_reach, reach_thousandths
 from fapcodec.quality import psnr
 from fapcodec.render.appearance import Photo, photographed_scene
@@ -287,7 +292,8 @@ def encode_parameters(
     """Quantise and code ``values`` ((frames, parameters) in the scene's layout), with the
     intra picture of a real video, the light of every frame (:func:`light_of`) and the
     pictures of the open mouth if given; the allocation codes the light only where it
-    pays. ``preset``: the analysis preset the stream names (None: it names none).
+    pays. ``preset``: the analysis preset the stream names (None: it names none), which
+    also sets at how many frames the sensitivities are measured (SENSITIVITY_FRAMES).
 
     ``sensitivity`` (per parameter, see ``image_sensitivity``) is measured by rendering
     unless given. The result holds the stream and the exact values a decoder will get.
@@ -301,7 +307,12 @@ def encode_parameters(
         coded_values = mapping_offsets(
             to_micro(values), [parameter_id(c) for c in layout.columns], intra
         )
-        sensitivity = image_sensitivity(scene, values, wanted=np.any(coded_values != 0, axis=0))
+        sensitivity = image_sensitivity(
+            scene,
+            values,
+            SENSITIVITY_FRAMES.get(preset, SAMPLE_FRAMES),
+            wanted=np.any(coded_values != 0, axis=0),
+        )
     if light is not None:
         light = np.asarray(light, dtype=float)
         if light.shape != (len(values), 2) or not np.all(np.isfinite(light)):

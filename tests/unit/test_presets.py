@@ -4,6 +4,7 @@ that names the one a stream was made with (docs/FORMAT.md)."""
 from __future__ import annotations
 
 import dataclasses
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -192,3 +193,57 @@ def test_native_coarse_levels_follow_the_full_size_pyramid(gl, model):
     change = after[1] - at_start[1]
     assert np.abs(change).mean() > 0.5
     assert np.abs(after[0] - after[1]).mean() < 0.5 * np.abs(change).mean()
+
+
+@pytest.mark.slow
+def test_fast_takes_one_system_a_stage_and_its_last_step_unjudged(gl, model, monkeypatch):
+    import fapcodec.analysis.estimator as estimator
+    from fapcodec.analysis.state import AnalysisState
+
+    scene, frames, truth = _frame_pair(model)
+    systems = []
+    original = estimator.FrameEstimator._system
+    monkeypatch.setattr(
+        estimator.FrameEstimator,
+        "_system",
+        lambda self, *a, **k: systems.append(1) or original(self, *a, **k),
+    )
+    one_step = dict(max_iterations=1, extra_steps=False, max_levels=1, layered_edges=False)
+    estimates, counts = {}, {}
+    for judged in (True, False):
+        settings = AnalysisSettings(**one_step, judge_last_step=judged)
+        tracker = estimator.FrameEstimator(scene, settings)
+        systems.clear()
+        estimate, _ = tracker.estimate(frames[1], AnalysisState(truth[0]))
+        estimates[judged], counts[judged] = estimate.params, len(systems)
+    # a global and an all-parameter stage, one system each
+    assert counts == {True: 2, False: 2}
+    # judged, a single step is only ever measured, never taken
+    assert np.array_equal(estimates[True], truth[0])
+    moved = np.abs(truth[1] - truth[0]).sum()
+    assert np.abs(estimates[False] - truth[1]).sum() < 0.7 * moved
+
+
+def test_a_preset_sets_at_how_many_frames_the_sensitivities_are_measured(monkeypatch):
+    import fapcodec.pipeline.encoder as encoder
+    from fapcodec.analysis.presets import SENSITIVITY_FRAMES
+    from fapcodec.camera import Camera
+    from fapcodec.model import load_model
+    from fapcodec.pipeline.sensitivity import SAMPLE_FRAMES
+    from fapcodec.scene import Scene
+
+    model = load_model()
+    scene = Scene(model, Camera.for_size(176, 144))
+    values = np.zeros((10, len(model.layout.columns)))
+    values[:, model.layout.fap_index(3)] = np.linspace(0, 0.3, 10)
+    asked = []
+
+    def measured(scene, values, samples, wanted):
+        asked.append(samples)
+        return np.ones(values.shape[1])
+
+    monkeypatch.setattr(encoder, "image_sensitivity", measured)
+    for preset in ("fast", "precise", None):
+        encoder.encode_parameters(scene, values, Fraction(25, 2), preset=preset)
+    assert asked == [SENSITIVITY_FRAMES["fast"], SAMPLE_FRAMES, SAMPLE_FRAMES]
+    assert SENSITIVITY_FRAMES["fast"] < SAMPLE_FRAMES
