@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/fapcodec fetch-models
 	touch $(STAMP)
 
-.PHONY: help setup demo test test-fast bench bench-real docs-figures lint format bitstreams model
+.PHONY: help setup demo test test-fast bench bench-real bench-retexture docs-figures lint format bitstreams model
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
 
@@ -42,8 +42,11 @@ bench: $(STAMP) ## benchmark tables, fapcodec next to x264/x265/AV1; CLIP=video 
 docs-figures: $(STAMP) ## rewrite the figure tables of README.md and docs/*.md from benchmarks/results/*.json
 	$(BIN)/python -m benchmarks.docs_figures
 
-bench-real: $(STAMP) ## every clip of ../shared/clips (or CLIPS=dir; FACE_POINTS=mesh): fapcodec, the floor, x265, AV1 on one yardstick
-	$(BIN)/python -m benchmarks.real_video $(if $(CLIPS),--clips '$(CLIPS)') $(if $(FACE_POINTS),--face-points $(FACE_POINTS))
+bench-real: $(STAMP) ## every clip of ../shared/clips (or CLIPS=dir; FACE_POINTS=mesh; STREAMS=dir keeps the streams): fapcodec, the floor, x265, AV1 on one yardstick
+	$(BIN)/python -m benchmarks.real_video $(if $(CLIPS),--clips '$(CLIPS)') $(if $(FACE_POINTS),--face-points $(FACE_POINTS)) $(if $(STREAMS),--streams '$(STREAMS)')
+
+bench-retexture: $(STAMP) ## the bound of new pictures of the person, on the streams bench-real kept (STREAMS=dir, required)
+	$(BIN)/python -m benchmarks.retexture '$(STREAMS)' $(if $(CLIPS),--clips '$(CLIPS)')
 
 lint: $(STAMP) ## ruff check and format check
 	$(BIN)/ruff check .

@@ -588,6 +588,33 @@ def render_landmark_rows(results: Results) -> str:
     return table(["clip", "error correlated over (pixels)", "lid gain"], rows)
 
 
+def render_retexture(results: Results) -> str:
+    """docs/ANALYSIS.md: the bound of new pictures of the person (retexture.json), beside
+    x265's and AV1's figures of the same clips (real_video.json)."""
+    real = results["real_video.json"]
+    variants = ("stream", "every 25", "every 5")
+    rows = []
+    for name, r in results["retexture.json"].items():
+        classic = real.get(name, {})
+
+        def cell(figures: dict | None) -> str:
+            if not figures or figures.get("facial_psnr_db") is None:
+                return "-"
+            gain = figures.get("changed_gain_over_floor_db")
+            return f"{figures['facial_psnr_db']:.2f} (+{gain:.1f})" if gain is not None else "-"
+
+        cells = [cell(r.get(v)) for v in variants]
+        rows.append([name, *cells, *(cell(classic.get(c)) for c in LOWEST_RATE)])
+    header = [
+        "clip",
+        "fapcodec's stream",
+        "re-taken every 25 frames (2 s)",
+        "every 5 (0.4 s)",
+        *(f"{c} lowest rate" for c in LOWEST_RATE),
+    ]
+    return table(header, rows)
+
+
 RENDERERS: dict[str, Renderer] = {
     "summary": render_summary,
     "comparison": render_comparison,
@@ -599,6 +626,7 @@ RENDERERS: dict[str, Renderer] = {
     "presets": render_presets,
     "surround_reach": render_surround_reach,
     "landmark_rows": render_landmark_rows,
+    "retexture": render_retexture,
 }
 
 

@@ -356,6 +356,12 @@ def main(argv: list[str] | None = None) -> None:
         default=RESULTS,
         help="where the JSON and the contact sheets go (default: benchmarks/results)",
     )
+    parser.add_argument(
+        "--streams",
+        type=Path,
+        help="keep the streams here, as <clip>.fapc (default: a temporary directory); "
+        "python -m benchmarks.retexture reads them",
+    )
     args = parser.parse_args(argv)
     suffix = "" if args.face_points == "haar" else f"_{args.face_points}"
     clips = sorted(p for p in args.clips.glob("*") if p.suffix.lower() in VIDEO_SUFFIXES)
@@ -365,10 +371,13 @@ def main(argv: list[str] | None = None) -> None:
     results = {}
     sheets = args.results if not suffix else args.results / args.face_points
     sheets.mkdir(exist_ok=True)
+    if args.streams is not None:
+        args.streams.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         for clip in clips:
             start = time.perf_counter()
-            results[clip.stem] = clip_results(clip, Path(tmp), sheets, args.face_points, args.shape)
+            workdir = args.streams or Path(tmp)
+            results[clip.stem] = clip_results(clip, workdir, sheets, args.face_points, args.shape)
             print(f"{clip.stem}: {time.perf_counter() - start:.0f} s", flush=True)
     print()
     print_table(results)

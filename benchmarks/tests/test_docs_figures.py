@@ -156,3 +156,25 @@ def test_the_presets_table_has_a_row_per_preset(tmp_path):
     assert "6.00 (2.00)" in rows[0] and "-0.25 dB, -0.50 dB (suzie_qcif)" in rows[0]
     clip_rows = [line for line in body.splitlines() if line.startswith("| suzie")]
     assert clip_rows == ["| suzie_qcif | 30.75 dB, 9.50 (2.00) | 31.25 dB, 2.50 (2.00) |"]
+
+
+def test_the_retexture_table_sets_the_bound_beside_the_classic_codecs(tmp_path):
+    def figures(facial, gain):
+        return {"facial_psnr_db": facial, "psnr_db": facial, "changed_gain_over_floor_db": gain}
+
+    bound = {
+        "suzie_qcif": {
+            "frames": 10,
+            "floor": figures(20.0, 0.0),
+            "stream": figures(23.5, 4.25),
+            "every 25": figures(24.0, 5.0),
+            "every 5": figures(26.0, 9.0),
+        }
+    }
+    real = {"suzie_qcif": {"x265": figures(28.25, 12.0), "AV1": figures(30.0, 14.5)}}
+    (tmp_path / "retexture.json").write_text(json.dumps(bound))
+    (tmp_path / "real_video.json").write_text(json.dumps(real))
+    body = RENDERERS["retexture"](Results(tmp_path))
+    row = next(line for line in body.splitlines() if line.startswith("| suzie"))
+    cells = ["23.50 (+4.2)", "24.00 (+5.0)", "26.00 (+9.0)", "28.25 (+12.0)", "30.00 (+14.5)"]
+    assert row == "| suzie_qcif | " + " | ".join(cells) + " |"
