@@ -23,6 +23,11 @@ DIVERGENCE_FACTOR, DIVERGENCE_FLOOR, DIVERGENCE_HISTORY = 3.0, 6.0, 25
 # moved, whatever the pixels say (a fast move blurs the picture; a hand or the phone the
 # mesh sees past is not the head)
 EXPLAINED_BY_MOTION = 0.8
+# ... and only a sudden rise: what lifts the residual DIVERGENCE_FACTOR times within two
+# frames lifts it by at least the factor's square root in one of them, from the last
+# trusted frame's; a slower climb is the face changing into what the model cannot show
+# (vtc1nw's laugh), which holding the last estimate does not mend
+SUDDEN_RISE = DIVERGENCE_FACTOR**0.5
 MAX_HELD = 3  # frames in a row
 # re-acquisition: the estimate from the head placed on the detected face replaces the
 # tracked one only where its residual is below this part of it: a lost track's restart
@@ -49,8 +54,9 @@ def track(
     the smaller (REACQUIRED_RESIDUAL) or the first gave up; the divergence guard then
     judges it like any other, and the residual history starts anew from it.
 
-    Divergence guard: a frame whose residual is far above the recent ones (a hand over the
-    face, a cut, a head leaving the picture) that the estimated motion does not explain
+    Divergence guard: a frame whose residual is far above the recent ones and rose
+    suddenly (a hand over the face, a cut, a head leaving the picture; SUDDEN_RISE) that
+    the estimated motion does not explain
     either (the previous frame's estimate fits nearly as well) keeps that estimate, and the
     next frame starts from it again; such frames are marked in their report
     (``gave_up``). A large residual that the estimate clearly lowers (fast motion) is kept.
@@ -92,10 +98,13 @@ def track(
             ):
                 estimate, report = second, dataclasses.replace(second_report, reacquired=True)
         usual = float(np.median(recent)) if recent else np.inf
+        last = recent[-1] if recent else np.inf
         if held >= MAX_HELD and not lost:
             recent, held = [], 0
-        elif report.gave_up == "" and report.residual > max(
-            DIVERGENCE_FACTOR * usual, DIVERGENCE_FLOOR
+        elif (
+            report.gave_up == ""
+            and report.residual > max(DIVERGENCE_FACTOR * usual, DIVERGENCE_FLOOR)
+            and report.residual > SUDDEN_RISE * last
         ):
             holding = estimator.residual(frame, state)
             if report.residual > EXPLAINED_BY_MOTION * holding and not _landmarks_moved(

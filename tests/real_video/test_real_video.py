@@ -636,3 +636,31 @@ def test_a_payload_cap_lowers_the_quality_until_the_stream_fits(gl, model):
         np.abs(capped.values(model.layout) - values).max()
         > np.abs(free.values(model.layout) - values).max()
     )
+
+
+def test_a_residual_that_climbs_frame_by_frame_is_not_held_and_a_jump_is():
+    """The divergence guard holds a sudden rise only: a residual climbing by a quarter a
+    frame past three times its usual value (a face changing into what the model cannot
+    show) keeps every estimate; the same value reached in one frame is held."""
+    from types import SimpleNamespace
+
+    from fapcodec.analysis.estimator import FrameReport
+    from fapcodec.analysis.sequence import DIVERGENCE_FACTOR, SUDDEN_RISE, track
+    from fapcodec.analysis.state import AnalysisState
+
+    def tracked(residuals):
+        estimator = SimpleNamespace(
+            estimate=lambda k, state, landmarks: (
+                AnalysisState(state.params + 1.0, state.light),
+                FrameReport(residual=residuals[k]),
+            ),
+            residual=lambda k, state: residuals[k],  # holding fits no better
+        )
+        _, reports = track(estimator, range(len(residuals)), np.zeros(3))
+        return [bool(r.gave_up) for r in reports]
+
+    climb = [4.0] * 5 + [4.0 * 1.25**k for k in range(1, 9)]
+    assert climb[-1] > DIVERGENCE_FACTOR * 4.0 and 1.25 < SUDDEN_RISE
+    assert not any(tracked(climb))
+    jump = [4.0] * 5 + [climb[-1], 4.0]
+    assert tracked(jump) == [False] * 5 + [True, False]
