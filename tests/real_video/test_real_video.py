@@ -660,7 +660,7 @@ def test_a_residual_that_climbs_frame_by_frame_is_not_held_and_a_jump_is():
         return [bool(r.gave_up) for r in reports]
 
     climb = [4.0] * 5 + [4.0 * 1.25**k for k in range(1, 9)]
-    assert climb[-1] > DIVERGENCE_FACTOR * 4.0 and 1.25 < SUDDEN_RISE
+    assert climb[-1] > DIVERGENCE_FACTOR * 4.0 and SUDDEN_RISE > 1.25
     assert not any(tracked(climb))
     jump = [4.0] * 5 + [climb[-1], 4.0]
     assert tracked(jump) == [False] * 5 + [True, False]
