@@ -58,46 +58,60 @@ def allocate(
     what the packets will code: ``fapcodec.coding.intra.mapping_offsets``) so that the
     predicted quantisation error stays below ``mse`` per frame at the least rate; returned
     in scan order (most often changing first)."""
-    micro = np.asarray(micro, dtype=np.int64)
-    anchors = np.arange(len(micro)) % refresh_interval == 0
-    options = [_options(micro[:, k], spec, anchors) for k, spec in enumerate(layout.specs)]
-    distortion = [o.squared_error * g for o, g in zip(options, sensitivity, strict=True)]
-    budget = mse * len(micro)
-    groups = _mirror_groups(layout, options, np.any(micro != 0, axis=0))
+    return Candidates(micro, layout, refresh_interval).allocate(sensitivity, mse)
 
-    def choose(log_lambda: float) -> tuple[list[int], float]:
-        weight = 10**log_lambda
-        picks = [0] * len(options)
-        for group in groups:
-            cost = sum(options[c].rate + weight * distortion[c] for c in group)
-            for column in group:
-                picks[column] = int(np.argmin(cost))
-        return picks, sum(d[k] for d, k in zip(distortion, picks, strict=True))
 
-    low, high = _LOG_LAMBDA_RANGE
-    picks, total = choose(low)
-    if total > budget:
-        for _ in range(_BISECTIONS):
-            middle = (low + high) / 2
-            if choose(middle)[1] > budget:
-                low = middle
-            else:
-                high = middle
-        picks, _ = choose(high)
-    chosen = [
-        (options[column], k, column)
-        for column, k in enumerate(picks)
-        if options[column].step_index[k] >= 0
-    ]
-    chosen.sort(key=lambda item: (-item[0].changes[item[1]], item[2]))
-    return tuple(
-        CodedParameter(
-            parameter_id(layout.columns[column]),
-            int(o.step_index[k]),
-            PREDICT_LINEAR if o.linear[k] else PREDICT_PREVIOUS,
+class Candidates:
+    """Every parameter's candidate codings of ``micro`` (as ``allocate`` takes it), measured
+    once: their rates and errors do not depend on the error allowed, so one encode that
+    tries several targets (``EncoderSettings.max_payload_kbit_per_s``) measures them once."""
+
+    def __init__(self, micro: np.ndarray, layout: ParameterLayout, refresh_interval: int):
+        micro = np.asarray(micro, dtype=np.int64)
+        anchors = np.arange(len(micro)) % refresh_interval == 0
+        self.layout, self.frames = layout, len(micro)
+        self.options = [_options(micro[:, k], spec, anchors) for k, spec in enumerate(layout.specs)]
+        self.groups = _mirror_groups(layout, self.options, np.any(micro != 0, axis=0))
+
+    def allocate(self, sensitivity: np.ndarray, mse: float) -> tuple[CodedParameter, ...]:
+        """``allocate``'s choice for ``sensitivity`` and ``mse``."""
+        options, groups, layout = self.options, self.groups, self.layout
+        distortion = [o.squared_error * g for o, g in zip(options, sensitivity, strict=True)]
+        budget = mse * self.frames
+
+        def choose(log_lambda: float) -> tuple[list[int], float]:
+            weight = 10**log_lambda
+            picks = [0] * len(options)
+            for group in groups:
+                cost = sum(options[c].rate + weight * distortion[c] for c in group)
+                for column in group:
+                    picks[column] = int(np.argmin(cost))
+            return picks, sum(d[k] for d, k in zip(distortion, picks, strict=True))
+
+        low, high = _LOG_LAMBDA_RANGE
+        picks, total = choose(low)
+        if total > budget:
+            for _ in range(_BISECTIONS):
+                middle = (low + high) / 2
+                if choose(middle)[1] > budget:
+                    low = middle
+                else:
+                    high = middle
+            picks, _ = choose(high)
+        chosen = [
+            (options[column], k, column)
+            for column, k in enumerate(picks)
+            if options[column].step_index[k] >= 0
+        ]
+        chosen.sort(key=lambda item: (-item[0].changes[item[1]], item[2]))
+        return tuple(
+            CodedParameter(
+                parameter_id(layout.columns[column]),
+                int(o.step_index[k]),
+                PREDICT_LINEAR if o.linear[k] else PREDICT_PREVIOUS,
+            )
+            for o, k, column in chosen
         )
-        for o, k, column in chosen
-    )
 
 
 def _mirror_groups(

@@ -41,7 +41,7 @@ from fapcodec.analysis.sequence import track
 from fapcodec.analysis.settings import REAL_VIDEO_SETTINGS, AnalysisSettings
 from fapcodec.camera import Camera
 from fapcodec.coding import EncodedStream, StreamHeader, to_micro, write_stream
-from fapcodec.coding.allocation import allocate, target_mse
+from fapcodec.coding.allocation import Candidates, target_mse
 from fapcodec.coding.header import MAX_REFRESH_INTERVAL, check_header
 from fapcodec.coding.integrity import DEFAULT_CHECK_BITS
 from fapcodec.coding.intra import IntraPicture, mapping_offsets
@@ -323,9 +323,9 @@ def encode_parameters(
     micro = to_micro(values)
     offsets = mapping_offsets(micro, [parameter_id(c) for c in layout.columns], intra)
     quality = settings.quality_db
+    candidates = Candidates(offsets, layout, header.refresh_interval)
     while True:
-        mse = target_mse(quality)
-        coded = allocate(offsets, layout, sensitivity, mse, header.refresh_interval)
+        coded = candidates.allocate(sensitivity, target_mse(quality))
         columns = layout_columns(coded, layout)
         stream = write_stream(
             dataclasses.replace(header, coded=coded), micro[:, columns], intra, preset, mouths

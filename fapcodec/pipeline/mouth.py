@@ -83,8 +83,9 @@ class MouthWatch:
         self.interior: InteriorTexture | None = None  # as the pictures sent painted it
         self._opening = MouthOpening(scene.model)
         self._renderer: Renderer | None = None
-        # the last frame looked at: its number, parameters, interior map and whether it
-        # showed enough of the interior unshown
+        # the last frame looked at: its number, parameters, interior map (None where it
+        # was not rendered: a narrow opening) and whether it showed enough of the
+        # interior unshown
         self._last: tuple[int, np.ndarray, np.ndarray, bool] | None = None
         self._bucket = BUCKET_KBIT * 1000  # bits
         self._fill = RATE_KBIT_PER_S * 1000 / float(video.fps)  # bits a frame
@@ -118,15 +119,19 @@ class MouthWatch:
         if self.interior is None:
             self.interior = InteriorTexture(scene, self.photo)
         vertices = scene.vertices(params)
+        light = self._opening.light(vertices)
+        self._bucket = min(self._bucket + self._fill, BUCKET_KBIT * 1000)
+        self._read_to(frame)
+        if light < MIN_OPENING_LIGHT and (self._last is None or not self._last[3]):
+            # not wide, and no wide frame waits for this one's interior: nothing to render
+            self._last = (frame, np.array(params), None, False)
+            return
         geometry = self._renderer.render(vertices, colour=False)
         interior = interior_map(scene.model, geometry)
-        light = self._opening.light(vertices)
         unshown = self.interior.unshown(geometry, light)
         missing = np.count_nonzero(unshown)
         wide = missing >= max(UNSHOWN_PIXELS, UNSHOWN_SHARE * np.count_nonzero(interior))
         wide &= light >= MIN_OPENING_LIGHT
-        self._bucket = min(self._bucket + self._fill, BUCKET_KBIT * 1000)
-        self._read_to(frame)
         last, self._last = self._last, (frame, np.array(params), interior, wide)
         if last is None or not last[3] or frame + 1 >= self.video.frame_count:
             return
