@@ -217,19 +217,25 @@ class Renderer:
         self._texture.anisotropy = 8.0 if sharp else 1.0
         self._texture.repeat_x = self._texture.repeat_y = False
         corners = self.triangles.reshape(-1)
-        uv = (model.basis.N @ model.texture_coordinates)[corners].astype("f4")
-        shade = baked_shading(model)[corners].astype("f4")
-        self._positions = ctx.buffer(reserve=len(corners) * 12)
+        vertex_count = model.basis.N.shape[0]
+        # The colour pass draws indexed (each vertex shaded once, not once per triangle on
+        # it: half its draw time on llvmpipe, the same pixels); the geometry pass draws
+        # every triangle's own corners, whose order gives the barycentrics and its id
+        uv = (model.basis.N @ model.texture_coordinates).astype("f4")
+        shade = baked_shading(model).astype("f4")
+        self._positions = ctx.buffer(reserve=len(corners) * 12)  # per corner
+        self._vertex_positions = ctx.buffer(reserve=vertex_count * 12)
+        self._corner_index = ctx.buffer(corners.astype("i4").tobytes())
         # With a photo, the mouth's interior shows the model's own colour where frame 0 did
         # not show it (fapcodec.render.appearance): the photo's alpha names the interior
         # object frame 0 shows at each pixel, a vertex attribute the object of the surface
         if photo is None:
-            photo_uv, photo_image = np.zeros((len(corners), 2), "f4"), np.zeros((1, 1, 4), np.uint8)
-            interior, interior_gain = np.zeros(len(corners), "f4"), 1.0
+            photo_uv, photo_image = np.zeros((vertex_count, 2), "f4"), np.zeros((1, 1, 4), np.uint8)
+            interior, interior_gain = np.zeros(vertex_count, "f4"), 1.0
         else:
-            photo_uv = photo.vertex_uv[corners].astype("f4")
+            photo_uv = photo.vertex_uv.astype("f4")
             photo_image = np.ascontiguousarray(np.dstack([photo.image, photo.seen_interior]))
-            interior = photo.vertex_interior[corners].astype("f4")
+            interior = photo.vertex_interior.astype("f4")
             interior_gain = photo.interior_gain
         colour_program = self._programs["colour"]
         colour_program["use_photo"].value = photo is not None
@@ -254,12 +260,14 @@ class Renderer:
             "colour": ctx.vertex_array(
                 colour_program,
                 [
-                    (self._positions, "3f", "in_position"),
+                    (self._vertex_positions, "3f", "in_position"),
                     (self._buffers[0], "2f", "in_uv"),
                     (self._buffers[1], "1f", "in_shade"),
                     (self._buffers[2], "2f", "in_photo_uv"),
                     (self._buffers[3], "1f", "in_interior"),
                 ],
+                index_buffer=self._corner_index,
+                index_element_size=4,
             ),
             "geometry": ctx.vertex_array(
                 self._programs["geometry"], [(self._positions, "3f", "in_position")]
@@ -298,7 +306,8 @@ class Renderer:
             id(f): f for f in (self._colour_drawn, self._colour_resolved, self._geometry)
         }
         owned = [*self._vertex_arrays.values(), *self._programs.values(), *self._buffers]
-        owned += [self._positions, self._texture, self._photo, self._mouth_texture]
+        owned += [self._positions, self._vertex_positions, self._corner_index]
+        owned += [self._texture, self._photo, self._mouth_texture]
         for framebuffer in framebuffers.values():
             owned += [framebuffer, *framebuffer.color_attachments, framebuffer.depth_attachment]
         for gl_object in owned:
@@ -347,7 +356,7 @@ class Renderer:
         if hidden is not None:
             vertices_camera = np.array(vertices_camera, dtype=np.float32)
             vertices_camera[hidden, 2] = -FAR
-        self._upload(vertices_camera)
+        self._upload(vertices_camera, colour=colour, geometry=True)
         self._draw(self._geometry, view="geometry")
         colour = self._read_colour() if colour else None
         w, h = self.camera.width, self.camera.height
@@ -383,9 +392,13 @@ class Renderer:
             light = self._mouth.light(vertices_camera)
             self._programs["colour"]["interior_light"].value = light
 
-    def _upload(self, vertices_camera: np.ndarray) -> None:
+    def _upload(self, vertices_camera: np.ndarray, colour=True, geometry=False) -> None:
+        """The vertices for the passes about to be drawn."""
         v = np.asarray(vertices_camera, dtype=np.float32)
-        self._positions.write(v[self.triangles.reshape(-1)].tobytes())
+        if colour:
+            self._vertex_positions.write(v.tobytes())
+        if geometry:
+            self._positions.write(v[self.triangles.reshape(-1)].tobytes())
 
     def _draw(self, framebuffer, view: str, clear=(0.0, 0.0, 0.0)) -> None:
         import moderngl  # loaded by __init__ already; local for the reason given there
