@@ -31,9 +31,10 @@ class Scene:
         """Control points in the camera frame."""
         return self.placement.to_camera(self.deformer.control_points(params))
 
-    def control_points_and_jacobian(self, params: np.ndarray, active: np.ndarray):
-        """Camera-frame control points and their (C, 3, P) parameter derivatives."""
-        c, J = self.deformer.control_points_and_jacobian(params, active)
+    def control_points_and_jacobian(self, params: np.ndarray, active: np.ndarray, compact=False):
+        """Camera-frame control points and their (C, 3, P) parameter derivatives (with
+        ``compact`` the active parameters' columns only: Deformer.control_points_and_jacobian)."""
+        c, J = self.deformer.control_points_and_jacobian(params, active, compact)
         R = self.placement.rotation
         return self.placement.to_camera(c), np.einsum("ij,njp->nip", R, J)
 

@@ -271,10 +271,14 @@ class FrameEstimator:
         # the rows are in the targets' spreads; the anchor is in luma-noise units, and the
         # landmark rows weigh as in the finest level's steps
         weight = (1.0 / (self.settings.luma_noise * landmark_row_scale(0))) ** 2
+        # the lids' vertices alone, renumbered: their rows need no other vertex
+        alone = LandmarkTargets(np.arange(len(lids.vertices)), lids.pixels, lids.spread)
         for _ in range(LID_STEPS):
             params = self.state_layout.unpack(vector).params
-            vertices, jacobian = vertex_jacobian(self.scene, params, columns, compact=True)
-            A, b = landmark_rows(lids, vertices, jacobian, self.scene.camera, 1.0)
+            vertices, jacobian = vertex_jacobian(
+                self.scene, params, columns, compact=True, rows=lids.vertices
+            )
+            A, b = landmark_rows(alone, vertices, jacobian, self.scene.camera, 1.0)
             normal = A.T @ A + weight * np.diag(anchor)
             right = A.T @ b - weight * anchor * vector[self.lid_mask]
             update = np.linalg.solve(normal + 1e-9 * np.eye(len(normal)), right)

@@ -59,29 +59,40 @@ class Deformer:
                 c[r.indices] = rotate(c[r.indices], r.pivot, r.axis, value * rates)
         return c + params[:first]
 
-    def control_points_and_jacobian(self, params: np.ndarray, active: np.ndarray | None = None):
+    def control_points_and_jacobian(
+        self, params: np.ndarray, active: np.ndarray | None = None, compact: bool = False
+    ):
         """Control points and their derivatives (C, 3, P) with respect to every parameter.
 
         The derivative columns are the ``d_k`` of eq. (5) at the current state, exact: a
         translation FAP's column is its table entry turned by every rotation applied after
         it; a rotation's column is ``rate * axis x (c - pivot)`` at the rotated point, turned
         by the later rotations; the head translation's columns are the identity. Columns of
-        parameters outside ``active`` are left zero.
+        parameters outside ``active`` are left zero; with ``compact`` there are none, only
+        the active parameters' columns, in order (each column is turned on its own, so the
+        others cost nothing).
         """
         params = np.asarray(params, dtype=float)
         first = len(TRANSLATIONS)
         n, P = len(self.model.control_points), len(params)
         active = np.ones(P, bool) if active is None else np.asarray(active, bool)
+        columns = np.flatnonzero(active) if compact else np.arange(P)
+        column_of = {int(p): k for k, p in enumerate(columns)}
         c = self.model.control_points + self._translation @ params[first:]
-        J = np.zeros((n, 3, P))
-        J[:, :, first:] = self._translation * active[first:]
+        J = np.zeros((n, 3, len(columns)))
+        faps = columns >= first
+        J[:, :, faps] = self._translation[:, :, columns[faps] - first] * active[columns[faps]]
         for index, r, rates in self._rotations:
             R = rotation_matrices(r.axis, params[index] * rates)
             c[r.indices] = r.pivot + np.einsum("nij,nj->ni", R, c[r.indices] - r.pivot)
             J[r.indices] = np.einsum("nij,njp->nip", R, J[r.indices])
             if active[index]:
-                J[r.indices, :, index] += rates[:, None] * np.cross(r.axis, c[r.indices] - r.pivot)
-        J[:, :, :first] = np.eye(3)[None] * active[:first]
+                J[r.indices, :, column_of[index]] += rates[:, None] * np.cross(
+                    r.axis, c[r.indices] - r.pivot
+                )
+        for k, p in enumerate(columns):
+            if p < first and active[p]:
+                J[:, p, k] = 1.0
         return c + params[:first], J
 
     def vertices(self, params: np.ndarray) -> np.ndarray:
