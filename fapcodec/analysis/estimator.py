@@ -34,6 +34,7 @@ from fapcodec.analysis.system import build_system, smoothed
 from fapcodec.analysis.timing import StageTimer
 from fapcodec.params import HEAD_ROTATION_FAPS, TRANSLATIONS
 from fapcodec.render.appearance import Photo
+from fapcodec.render.renderer import RenderedFrame
 from fapcodec.scene import Scene
 
 # An update below these is converged: 0.001 mm, 0.001 % of a FAP's range.
@@ -176,6 +177,11 @@ class FrameEstimator:
         ``atlas`` has it (``fapcodec.render.appearance.InteriorTexture``), as the decoder
         does from the frame whose stream sends the picture that painted it."""
         self.synthetic.show_mouth(atlas)
+
+    def kept_render(self, params: np.ndarray) -> RenderedFrame | None:
+        """The finest level's render at ``params`` if the analysis still keeps it (its last
+        ones, SyntheticFrames.level), else None."""
+        return self.synthetic.kept(0, params)
 
     def estimate(
         self,

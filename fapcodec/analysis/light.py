@@ -31,10 +31,29 @@ FLAT_LEVELS = 1.0
 def matched_light(real: np.ndarray, synthetic: np.ndarray) -> tuple[float, float]:
     """The gain and offset (gain - 1, offset in grey levels) that map the grey levels of
     ``synthetic`` onto those of ``real``: the least-squares line through their quantiles."""
-    shown = np.quantile(np.asarray(synthetic, np.float64), QUANTILES)
-    seen = np.quantile(np.asarray(real, np.float64), QUANTILES)
+    shown = quantiles(synthetic, QUANTILES)
+    seen = quantiles(real, QUANTILES)
     spread = shown - shown.mean()
     if shown[-1] - shown[0] < FLAT_LEVELS:
         return 0.0, float(seen.mean() - shown.mean())
     gain = float(spread @ (seen - seen.mean()) / (spread @ spread))
     return gain - 1.0, float(seen.mean() - gain * shown.mean())
+
+
+def quantiles(values: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """``np.quantile(values, q)`` (its linear method), from a histogram where ``values``
+    are 8-bit grey levels (a frame's luma, the decoder's rounded picture): order
+    statistics are counted, not partitioned, and interpolated as numpy does."""
+    flat = np.ravel(values)
+    levels = flat.astype(np.uint8)
+    if not np.array_equal(levels, flat):
+        return np.quantile(np.asarray(flat, np.float64), q)
+    counted = np.cumsum(np.bincount(levels, minlength=256))
+    position = (flat.size - 1) * np.asarray(q, np.float64)
+    below = np.floor(position)
+    gamma = position - below
+    # the value of sorted rank r is the first level whose cumulative count exceeds r
+    a = np.searchsorted(counted, below, side="right").astype(np.float64)
+    b = np.searchsorted(counted, np.minimum(below + 1, flat.size - 1), side="right")
+    difference = b - a
+    return np.where(gamma >= 0.5, b - difference * (1 - gamma), a + difference * gamma)

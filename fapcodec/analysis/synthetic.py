@@ -116,6 +116,11 @@ class SyntheticFrames:
                 del self._rendered[next(iter(self._rendered))]  # the oldest
         return self._rendered[key]
 
+    def kept(self, level: int, params: np.ndarray) -> RenderedFrame | None:
+        """The render of ``level`` at ``params`` if it is still kept (see level), else None."""
+        kept = self._rendered.get((level, np.asarray(params).tobytes()))
+        return None if kept is None else kept[0]
+
     def new_frame(self, params: np.ndarray, vertices: np.ndarray | None) -> None:
         """Forgets the hidden layers (a frame's first finest step draws them anew) and, with
         ``native_coarse``, the coarse levels' corrections: they are taken at the frame's

@@ -126,7 +126,10 @@ class MouthWatch:
             # not wide, and no wide frame waits for this one's interior: nothing to render
             self._last = (frame, np.array(params), None, False)
             return
-        geometry = self._renderer.render(vertices, colour=False)
+        # the analysis' last render is mostly at these parameters: its geometry is this
+        geometry = estimator.kept_render(params)
+        if geometry is None:
+            geometry = self._renderer.render(vertices, colour=False)
         interior = interior_map(scene.model, geometry)
         unshown = self.interior.unshown(geometry, light)
         missing = np.count_nonzero(unshown)

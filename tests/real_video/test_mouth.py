@@ -185,8 +185,12 @@ def test_an_opened_mouth_shows_the_picture_of_it_where_the_model_shows_its_inter
     renderer.release()
 
 
-def test_the_encoder_sends_the_mouth_once_where_its_opening_stops_growing(model, person):
+@pytest.mark.parametrize("kept", [False, True], ids=["own render", "analysis' render"])
+def test_the_encoder_sends_the_mouth_once_where_its_opening_stops_growing(model, person, kept):
+    """Whether the watch renders the geometry itself or takes the analysis' kept render
+    of the same parameters, it sends the same picture."""
     from fapcodec.pipeline.mouth import MouthWatch
+    from fapcodec.render.renderer import Renderer
     from fapcodec.video import ArrayVideo
 
     jaw = [0.0, 0.0, 0.3, 0.6, 0.6, 0.2, 0.0, 0.6, 0.6, 0.0]
@@ -194,8 +198,12 @@ def test_the_encoder_sends_the_mouth_once_where_its_opening_stops_growing(model,
     frames = [person.truth(p) for p in params]
     video = ArrayVideo.of(frames, Fraction(25, 2), "opening mouth")
     shown = []
-    estimator = SimpleNamespace(show_mouth=lambda atlas: shown.append(atlas.copy()))
-    with MouthWatch(person.scene, person.photo, video, crf=40) as watch:
+    analysis = Renderer(model, person.scene.camera, photo=person.photo, backdrop=person.frame0)
+    estimator = SimpleNamespace(
+        show_mouth=lambda atlas: shown.append(atlas.copy()),
+        kept_render=lambda p: analysis.render(person.scene.vertices(p)) if kept else None,
+    )
+    with MouthWatch(person.scene, person.photo, video, crf=40) as watch, analysis:
         after_frame = watch.watching(estimator)
         for k, p in enumerate(params[1:]):
             after_frame(k, p)
@@ -254,7 +262,7 @@ def _watched(model, person, jaw, monkeypatch=None, **constants):
         monkeypatch.setattr(mouth, name, value)
     params = [params_with(model.layout, fap3=value) for value in jaw]
     video = ArrayVideo.of([person.truth(p) for p in params], Fraction(25, 2), "mouth")
-    estimator = SimpleNamespace(show_mouth=lambda atlas: None)
+    estimator = SimpleNamespace(show_mouth=lambda atlas: None, kept_render=lambda _p: None)
     with mouth.MouthWatch(person.scene, person.photo, video, crf=40) as watch:
         after_frame = watch.watching(estimator)
         for k, p in enumerate(params[1:]):
@@ -307,7 +315,9 @@ def test_the_analysis_shows_what_the_decoder_paints_picture_by_picture(model, pe
     params = [params_with(model.layout, fap3=value) for value in jaw]
     video = ArrayVideo.of([person.truth(p) for p in params], Fraction(25, 2), "opening mouth")
     shown = []
-    estimator = SimpleNamespace(show_mouth=lambda atlas: shown.append(atlas.copy()))
+    estimator = SimpleNamespace(
+        show_mouth=lambda atlas: shown.append(atlas.copy()), kept_render=lambda _p: None
+    )
     monkeypatch.setattr(mouth, "BUCKET_KBIT", 40.0)  # room for both
     with mouth.MouthWatch(person.scene, person.photo, video, crf=40) as watch:
         after_frame = watch.watching(estimator)
@@ -333,7 +343,7 @@ def test_the_pictures_keep_to_their_rate(model, person, monkeypatch):
     jaw = [0.0, 0.3, 0.3, 0.0, 0.0, 0.6, 0.6, 0.0]  # a mouth that opens, then wider
     params = [params_with(model.layout, fap3=value) for value in jaw]
     video = ArrayVideo.of([person.truth(p) for p in params], Fraction(25, 2), "opening mouth")
-    estimator = SimpleNamespace(show_mouth=lambda atlas: None)
+    estimator = SimpleNamespace(show_mouth=lambda atlas: None, kept_render=lambda _p: None)
 
     def sent(bucket_kbit: float, rate_kbit_per_s: float) -> list:
         monkeypatch.setattr(mouth, "BUCKET_KBIT", bucket_kbit)

@@ -678,6 +678,25 @@ def test_quantile_light_of_a_head_moved_over_its_background():
     assert offset == pytest.approx(4.0, abs=2.0)
 
 
+def test_quantiles_of_grey_levels_are_numpys():
+    """The histogram's quantiles are np.quantile's, to the bit, on 8-bit grey levels of
+    any count (ties, a single pixel, a frame's size), and values that are not grey levels
+    (fractions, negatives, above 255) go to np.quantile itself."""
+    from fapcodec.analysis.light import QUANTILES, quantiles
+
+    rng = np.random.default_rng(7)
+    for size in (1, 2, 5, 144 * 176):
+        for values in (
+            rng.integers(0, 256, size),
+            np.rint(np.clip(rng.normal(100.0, 3.0, size), 0, 255)),  # many ties
+            np.full(size, 255.0),
+        ):
+            grey = values.astype(np.float32)
+            assert np.array_equal(quantiles(grey, QUANTILES), np.quantile(grey, QUANTILES))
+    for other in (np.arange(10.0) + 0.5, np.arange(-5.0, 5.0), np.arange(250.0, 260.0)):
+        assert np.array_equal(quantiles(other, QUANTILES), np.quantile(other, QUANTILES))
+
+
 def test_quantile_light_of_a_flat_picture_is_an_offset():
     from fapcodec.analysis.light import matched_light
 
