@@ -419,11 +419,24 @@ def render_presets(results: Results) -> str:
         + [f"{1000 * p['talking']['seconds_per_frame_by_stage'].get(k, 0.0):.0f}" for k in stages]
         for name, p in presets.items()
     ]
+    decoding = [
+        c["decode_frames_per_second"]
+        for p in presets.values()
+        for c in p["clips"].values()
+        if "decode_frames_per_second" in c
+    ]
+    decode_note = (
+        f"Decoding these streams to y4m (the same for every preset): median "
+        f"{statistics.median(decoding):.1f} frames/s, slowest {min(decoding):.1f}. "
+        if decoding
+        else ""
+    )
     clip_note = (
         f"\nTalking head: {figures['talking_frames']} frames at CIF. Real clips: the first "
         f"{figures['clip_frames']} frames of each at CIF 12.5 Hz; frames/s of the analysis "
         "after frame 0 and (in brackets) of the encode end to end; facial PSNR: luma in the "
-        "reference's face box, mean over frames. Per clip, face box, frames/s (encode):\n\n"
+        f"reference's face box, mean over frames. {decode_note}Per clip, face box, "
+        "frames/s (encode):\n\n"
     )
     time_note = "\nWhere the talking head's time goes, ms a frame:\n\n"
     clip_header = ["clip", *(f"`{name}`" for name in presets)]

@@ -2,7 +2,8 @@
 benchmarks.presets``): per preset, the talking head's analysis speed at CIF, where its time
 goes, its synthetic figures (Table 1, the re-render median), and on every clip of
 ../shared/clips the analysis and encode speed and the luma PSNR in the reference's face
-box (which must hold against ``precise``'s on each).
+box (which must hold against ``precise``'s on each), and the speed of decoding each
+stream to a y4m.
 
 Every preset runs on the same frames, one after the other, so that the machine's load
 weighs on each alike. The clips are the first ``--clip-frames`` frames of each, conformed
@@ -31,7 +32,7 @@ from fapcodec.analysis.settings import AnalysisSettings
 from fapcodec.coding import read_stream
 from fapcodec.facial_area import face_box
 from fapcodec.model import HeadModel, load_model
-from fapcodec.pipeline.decoder import decoded_pictures
+from fapcodec.pipeline.decoder import decoded_pictures, render_decoded
 from fapcodec.pipeline.encoder import EncodeOptions, encode_video
 from fapcodec.quality import mean_psnr, psnr
 from fapcodec.scene import Scene
@@ -82,11 +83,16 @@ def clip_figures(model: HeadModel, path: Path, name: str) -> dict:
         for Y, picture in zip(reference, decoded_pictures(stream, model), strict=True)
     ]
     estimated = [r for r in encoded.reports if r.estimated]
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        render_decoded(stream, model, Path(tmp) / "decoded.y4m")  # as `fapcodec decode` does
+        decode_seconds = time.perf_counter() - start
     return {
         "frames": len(reference),
         # ticks[0]: frame 0 is the intra picture, the analysis starts after it
         "analysis_frames_per_second": (len(ticks) - 1) / (ticks[-1] - ticks[0]),
         "encode_frames_per_second": len(reference) / encode_seconds,
+        "decode_frames_per_second": len(reference) / decode_seconds,
         "steps_per_frame": float(np.mean([sum(r.iterations) for r in estimated])),
         "facial_psnr_db": mean_psnr(facial),
         "payload_kbit_per_s": encoded.payload_kbit_per_s,
