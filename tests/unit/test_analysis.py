@@ -106,6 +106,27 @@ def test_inactive_jacobian_columns_are_zero(model, scene):
     np.testing.assert_allclose(J[:, :, active], full[:, :, active], rtol=1e-12, atol=1e-12)
 
 
+def test_compact_jacobian_is_the_full_ones_active_columns_and_rows(model, scene):
+    """Computed for the active parameters' columns alone (a head translation, a rotation
+    FAP, a translation FAP) and for chosen vertices alone, the vertex Jacobian is the
+    full one's columns and rows, to the bit; and the compact columns come in order."""
+    from fapcodec.analysis.jacobian import vertex_jacobian
+
+    layout = model.layout
+    p = random_params(layout, np.random.default_rng(5))
+    active = np.zeros(len(layout), bool)
+    active[[1, layout.fap_index(3), layout.fap_index(19), layout.fap_index(49)]] = True
+    _, compact = scene.control_points_and_jacobian(p, active, compact=True)
+    _, full = scene.control_points_and_jacobian(p, active)
+    assert compact.shape[2] == active.sum()
+    assert np.array_equal(compact, full[:, :, active])
+    rows = np.array([40, 7, 3000])
+    vertices, jacobian = vertex_jacobian(scene, p, active, compact=True, rows=rows)
+    all_vertices, all_jacobian = vertex_jacobian(scene, p, active, compact=True)
+    np.testing.assert_allclose(vertices, all_vertices[rows], rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(jacobian, all_jacobian[rows], rtol=1e-13, atol=1e-12)
+
+
 # --- 2: the per-pixel motion of eq. (8) ---------------------------------------------------
 
 
