@@ -426,7 +426,7 @@ def render_presets(results: Results) -> str:
         if "decode_frames_per_second" in c
     ]
     decode_note = (
-        f"Decoding these streams to y4m (the same for every preset): median "
+        f"Decoding these streams to y4m (pooled over every preset's): median "
         f"{statistics.median(decoding):.1f} frames/s, slowest {min(decoding):.1f}. "
         if decoding
         else ""

@@ -45,8 +45,11 @@ def quantiles(values: np.ndarray, q: np.ndarray) -> np.ndarray:
     are 8-bit grey levels (a frame's luma, the decoder's rounded picture): order
     statistics are counted, not partitioned, and interpolated as numpy does."""
     flat = np.ravel(values)
-    levels = flat.astype(np.uint8)
-    if not np.array_equal(levels, flat):
+    grey = flat.dtype == np.uint8 or (
+        flat.size > 0 and np.min(flat) >= 0 and np.max(flat) <= 255
+    )  # false for NaN too, whose comparisons fail
+    levels = flat.astype(np.uint8) if grey else None
+    if not grey or not np.array_equal(levels, flat):
         return np.quantile(np.asarray(flat, np.float64), q)
     counted = np.cumsum(np.bincount(levels, minlength=256))
     position = (flat.size - 1) * np.asarray(q, np.float64)

@@ -86,7 +86,7 @@ class MouthWatch:
         # the last frame looked at: its number, parameters, interior map (None where it
         # was not rendered: a narrow opening) and whether it showed enough of the
         # interior unshown
-        self._last: tuple[int, np.ndarray, np.ndarray, bool] | None = None
+        self._last: tuple[int, np.ndarray, np.ndarray | None, bool] | None = None
         self._bucket = BUCKET_KBIT * 1000  # bits
         self._fill = RATE_KBIT_PER_S * 1000 / float(video.fps)  # bits a frame
         # the bits of a picture the bucket could not take: none is coded again before the
@@ -126,7 +126,9 @@ class MouthWatch:
             # not wide, and no wide frame waits for this one's interior: nothing to render
             self._last = (frame, np.array(params), None, False)
             return
-        # the analysis' last render is mostly at these parameters: its geometry is this
+        # the analysis' last render is mostly at these parameters: the same scene and
+        # camera, and the geometry pass shows neither photo nor backdrop, so its geometry
+        # is this frame's (its vertices equal these up to float32, which the draw takes)
         geometry = estimator.kept_render(params)
         if geometry is None:
             geometry = self._renderer.render(vertices, colour=False)

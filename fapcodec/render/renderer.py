@@ -220,7 +220,9 @@ class Renderer:
         vertex_count = model.basis.N.shape[0]
         # The colour pass draws indexed (each vertex shaded once, not once per triangle on
         # it: half its draw time on llvmpipe, the same pixels); the geometry pass draws
-        # every triangle's own corners, whose order gives the barycentrics and its id
+        # every triangle's own corners, whose order gives the barycentrics and its id.
+        # So the colour shader must not read v_bary or v_triangle (gl_VertexID is then
+        # the vertex's index), and what it reads flat is per vertex already
         uv = (model.basis.N @ model.texture_coordinates).astype("f4")
         shade = baked_shading(model).astype("f4")
         self._positions = ctx.buffer(reserve=len(corners) * 12)  # per corner

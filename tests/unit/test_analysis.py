@@ -123,8 +123,8 @@ def test_compact_jacobian_is_the_full_ones_active_columns_and_rows(model, scene)
     rows = np.array([40, 7, 3000])
     vertices, jacobian = vertex_jacobian(scene, p, active, compact=True, rows=rows)
     all_vertices, all_jacobian = vertex_jacobian(scene, p, active, compact=True)
-    np.testing.assert_allclose(vertices, all_vertices[rows], rtol=1e-13, atol=1e-12)
-    np.testing.assert_allclose(jacobian, all_jacobian[rows], rtol=1e-13, atol=1e-12)
+    assert np.array_equal(vertices, all_vertices[rows])
+    assert np.array_equal(jacobian, all_jacobian[rows])
 
 
 # --- 2: the per-pixel motion of eq. (8) ---------------------------------------------------
@@ -391,6 +391,25 @@ def test_recovers_a_single_fap(gl_checked, model, small_scene, real_frame, fap):
         assert abs(err[column]) < 0.2, (column, err[column])
     for column in ("fap48", "fap49", "fap50"):
         assert abs(err[column]) < 0.005, (column, err[column])
+
+
+def test_the_estimates_render_is_kept_for_the_mouths_watch(
+    gl_checked, model, small_scene, small_renderer, real_frame
+):
+    """With the light from the quantiles, a frame's last render is at its estimate: the
+    estimator keeps it (what the encoder's mouth watch takes instead of drawing the
+    frame again), and its geometry is a plain render's at the estimate."""
+    layout = model.layout
+    truth = params_with(layout, fap3=0.2, fap19=0.1)
+    settings = AnalysisSettings(light_fit="quantiles", max_iterations=2)
+    estimator = FrameEstimator(small_scene, settings)
+    estimate = estimator.estimate(real_frame(truth), AnalysisState(layout.zeros()))[0]
+    kept = estimator.kept_render(estimate.params)
+    assert kept is not None
+    plain = small_renderer.render(small_scene.vertices(estimate.params), colour=False)
+    for name in ("triangle", "barycentric", "depth"):
+        assert np.array_equal(getattr(kept, name), getattr(plain, name)), name
+    assert estimator.kept_render(estimate.params + 0.01) is None
 
 
 @pytest.mark.slow
@@ -712,10 +731,14 @@ def test_quantiles_of_grey_levels_are_numpys():
             np.rint(np.clip(rng.normal(100.0, 3.0, size), 0, 255)),  # many ties
             np.full(size, 255.0),
         ):
-            grey = values.astype(np.float32)
-            assert np.array_equal(quantiles(grey, QUANTILES), np.quantile(grey, QUANTILES))
+            for grey in (values.astype(np.float32), values.astype(np.uint8)):
+                found = quantiles(grey, QUANTILES)
+                expected = np.quantile(grey.astype(np.float64), QUANTILES)
+                assert found.dtype == np.float64 and np.array_equal(found, expected)
     for other in (np.arange(10.0) + 0.5, np.arange(-5.0, 5.0), np.arange(250.0, 260.0)):
         assert np.array_equal(quantiles(other, QUANTILES), np.quantile(other, QUANTILES))
+    with pytest.raises(IndexError):  # as np.quantile: an empty picture has no quantiles
+        quantiles(np.zeros(0, np.float32), QUANTILES)
 
 
 def test_quantile_light_of_a_flat_picture_is_an_offset():

@@ -24,6 +24,8 @@ void main() {
         (1.0 - 2.0 * (intrinsics.w + 0.5) / image_size.y) * z + 2.0 * intrinsics.y / image_size.y * in_position.y,
         (f + n) / (f - n) * z - 2.0 * f * n / (f - n),
         z);
+    // for the geometry pass, drawn one corner a vertex (the colour pass, drawn indexed,
+    // must not read v_bary or v_triangle)
     int corner = gl_VertexID % 3;
     v_bary = vec3(corner == 0, corner == 1, corner == 2);
     v_triangle = gl_VertexID / 3;
