@@ -126,6 +126,14 @@ class Eye(NamedTuple):
 EYES = {"left": Eye("3.1", "3.3", "3.7", "3.11", 19), "right": Eye("3.2", "3.4", "3.8", "3.12", 20)}
 
 
+class Observation(NamedTuple):
+    """One frame's face mesh (None: no face found) and its targets (None: no face, in the
+    frame or in frame 0)."""
+
+    found: Landmarks | None
+    targets: LandmarkTargets | None
+
+
 class LandmarkObserver:
     """The landmark targets of each frame of one video: ``frame0`` (luma or RGB) shows the
     face the head was mapped onto at ``mapping``; later frames are given in order.
@@ -169,11 +177,25 @@ class LandmarkObserver:
 
     def __call__(self, frame: np.ndarray) -> LandmarkTargets | None:
         """The targets of the next frame; None when frame 0 or this frame shows no face."""
+        return self.accept(self.observe(frame))
+
+    def observe(self, frame: np.ndarray) -> Observation:
+        """What the face mesh finds in the next frame, and its targets, without making it
+        the frame given last: frames are observed in order (the mesh tracks its window
+        from frame to frame), one frame ahead of the one accepted at most, which lets
+        the next frame's mesh run while this one is estimated."""
         if self._at_frame0 is None:
-            return None
-        found = self.last = self.landmarker(as_rgb(frame))
-        if found is None:
-            return None
+            return Observation(None, None)
+        found = self.landmarker(as_rgb(frame))
+        return Observation(found, None if found is None else self._targets(found))
+
+    def accept(self, observation: Observation) -> LandmarkTargets | None:
+        """Make ``observation``'s frame the one given last (``last``, ``face_lost``) and
+        return its targets."""
+        self.last = observation.found
+        return observation.targets
+
+    def _targets(self, found: Landmarks) -> LandmarkTargets:
         points = observed_points(found)
         now = np.array([points[n] for n in self.names])
         moved = now - self._at_frame0

@@ -4,12 +4,18 @@ divergence guard and, for real video, re-acquisition of a lost face."""
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
 from fapcodec.analysis.estimator import FrameEstimator, FrameReport
-from fapcodec.analysis.landmark_rows import LandmarkObserver, LandmarkTargets, landmark_misfit
+from fapcodec.analysis.landmark_rows import (
+    LandmarkObserver,
+    LandmarkTargets,
+    Observation,
+    landmark_misfit,
+)
 from fapcodec.analysis.reacquire import Reacquirer
 from fapcodec.analysis.state import FRAME_0_LIGHT, AnalysisState
 
@@ -74,8 +80,9 @@ def track(
     state = AnalysisState(np.asarray(initial, dtype=float), np.array(FRAME_0_LIGHT))
     recent: list[float] = []
     held = 0
-    for k, frame in enumerate(frames):
-        landmarks = observer(frame) if observer else None
+    observed = _observed_ahead(observer, frames) if observer else ((f, None) for f in frames)
+    for k, (frame, observation) in enumerate(observed):
+        landmarks = observer.accept(observation) if observer else None
         lost = observer is not None and observer.face_lost
         restart = None
         if lost:
@@ -131,6 +138,27 @@ def track(
         if progress:
             progress(1)
     return np.array(values), reports
+
+
+def _observed_ahead(
+    observer: LandmarkObserver, frames: Iterable[np.ndarray]
+) -> Iterator[tuple[np.ndarray, Observation]]:
+    """Each frame with ``observer``'s observation of it, the next frame's made on a worker
+    thread while this one is estimated: the face mesh (OpenCV's network, which releases
+    the GIL) runs on the second core beside the analysis. The observations are those of
+    observing the frames in order one by one."""
+    frames = iter(frames)
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="landmarks") as worker:
+        frame = next(frames, None)
+        if frame is None:
+            return
+        pending = worker.submit(observer.observe, frame)
+        for following in frames:
+            # one worker observes in the order submitted: this frame's first
+            ahead = worker.submit(observer.observe, following)
+            yield frame, pending.result()
+            frame, pending = following, ahead
+        yield frame, pending.result()
 
 
 def _landmarks_moved(

@@ -220,3 +220,37 @@ def test_no_lid_gain_is_measured_on_a_frame_0_with_closed_eyes(
             FaceLandmarker(landmark_models),
         )
     assert gain == 1.0
+
+
+def test_the_next_frames_landmarks_are_observed_in_order_while_this_one_is_estimated():
+    import threading
+    import time
+
+    from fapcodec.analysis.landmark_rows import Observation
+    from fapcodec.analysis.sequence import _observed_ahead
+
+    class Recording:
+        def __init__(self):
+            self.observed, self.threads = [], set()
+
+        def observe(self, frame):
+            self.observed.append(int(frame[0, 0]))
+            self.threads.add(threading.current_thread().name)
+            return Observation(found=None, targets=int(frame[0, 0]))
+
+    def observed_by_and_by(count: int) -> bool:
+        give_up = time.monotonic() + 10.0
+        while len(observer.observed) < count and time.monotonic() < give_up:
+            time.sleep(0.001)
+        return len(observer.observed) >= count
+
+    observer = Recording()
+    frames = [np.full((2, 2), k) for k in range(5)]
+    for frame, observation in _observed_ahead(observer, frames):
+        k = int(frame[0, 0])
+        assert observation.targets == k  # each frame with its own observation
+        # the next frame went to the worker before this one came out
+        assert observed_by_and_by(min(k + 2, len(frames)))
+    assert observer.observed == list(range(5))
+    assert threading.current_thread().name not in observer.threads
+    assert list(_observed_ahead(observer, [])) == []
