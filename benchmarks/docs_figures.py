@@ -419,18 +419,27 @@ def render_presets(results: Results) -> str:
         + [f"{1000 * p['talking']['seconds_per_frame_by_stage'].get(k, 0.0):.0f}" for k in stages]
         for name, p in presets.items()
     ]
-    decoding = [
-        c["decode_frames_per_second"]
-        for p in presets.values()
-        for c in p["clips"].values()
-        if "decode_frames_per_second" in c
-    ]
+
+    def decoding(key: str) -> list[float]:
+        return [c[key] for p in presets.values() for c in p["clips"].values() if key in c]
+
+    end_to_end, steady = (
+        decoding("decode_frames_per_second"),
+        decoding("decode_steady_frames_per_second"),
+    )
     decode_note = (
         f"Decoding these streams to y4m (pooled over every preset's): median "
-        f"{statistics.median(decoding):.1f} frames/s, slowest {min(decoding):.1f}. "
-        if decoding
+        f"{statistics.median(end_to_end):.1f} frames/s end to end, slowest "
+        f"{min(end_to_end):.1f}"
+        if end_to_end
         else ""
     )
+    if steady:
+        decode_note += (
+            f"; once the scene is built (its photo, surround and mouth pictures, once a "
+            f"stream), median {statistics.median(steady):.1f}, slowest {min(steady):.1f}"
+        )
+    decode_note += ". " if decode_note else ""
     clip_note = (
         f"\nTalking head: {figures['talking_frames']} frames at CIF. Real clips: the first "
         f"{figures['clip_frames']} frames of each at CIF 12.5 Hz; frames/s of the analysis "

@@ -3,7 +3,7 @@ benchmarks.presets``): per preset, the talking head's analysis speed at CIF, whe
 goes, its synthetic figures (Table 1, the re-render median), and on every clip of
 ../shared/clips the analysis and encode speed and the luma PSNR in the reference's face
 box (which must hold against ``precise``'s on each), and the speed of decoding each
-stream to a y4m.
+stream to a y4m, end to end and once the decoder's scene is built.
 
 Every preset runs on the same frames, one after the other, so that the machine's load
 weighs on each alike. The clips are the first ``--clip-frames`` frames of each, conformed
@@ -83,9 +83,15 @@ def clip_figures(model: HeadModel, path: Path, name: str) -> dict:
         for Y, picture in zip(reference, decoded_pictures(stream, model), strict=True)
     ]
     estimated = [r for r in encoded.reports if r.estimated]
+    decoded: list[float] = []
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
-        render_decoded(stream, model, Path(tmp) / "decoded.y4m")  # as `fapcodec decode` does
+        render_decoded(  # as `fapcodec decode` does
+            stream,
+            model,
+            Path(tmp) / "decoded.y4m",
+            progress=lambda _: decoded.append(time.perf_counter()),
+        )
         decode_seconds = time.perf_counter() - start
     return {
         "frames": len(reference),
@@ -93,6 +99,8 @@ def clip_figures(model: HeadModel, path: Path, name: str) -> dict:
         "analysis_frames_per_second": (len(ticks) - 1) / (ticks[-1] - ticks[0]),
         "encode_frames_per_second": len(reference) / encode_seconds,
         "decode_frames_per_second": len(reference) / decode_seconds,
+        # once the scene is built (photo, surround, mouth pictures: once a stream)
+        "decode_steady_frames_per_second": (len(decoded) - 1) / (decoded[-1] - decoded[0]),
         "steps_per_frame": float(np.mean([sum(r.iterations) for r in estimated])),
         "facial_psnr_db": mean_psnr(facial),
         "payload_kbit_per_s": encoded.payload_kbit_per_s,

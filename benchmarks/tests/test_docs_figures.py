@@ -135,6 +135,7 @@ def test_the_presets_table_has_a_row_per_preset(tmp_path):
         "analysis_frames_per_second": 2.5,
         "encode_frames_per_second": 2.0,
         "decode_frames_per_second": 40.0,
+        "decode_steady_frames_per_second": 55.0,
         "steps_per_frame": 6.0,
         "facial_psnr_db": 31.25,
         "payload_kbit_per_s": 0.4,
@@ -145,6 +146,7 @@ def test_the_presets_table_has_a_row_per_preset(tmp_path):
     }
     lower = {**clip, "facial_psnr_db": 30.75, "analysis_frames_per_second": 9.5}
     lower["decode_frames_per_second"] = 30.0
+    lower["decode_steady_frames_per_second"] = 50.0
     presets["fast"]["clips"] = {"suzie_qcif": lower, "vtc1nw": clip}
     presets["precise"]["clips"] = {"suzie_qcif": clip, "vtc1nw": clip}
     figures = {"talking_frames": 100, "clip_frames": 40, "presets": presets}
@@ -158,8 +160,10 @@ def test_the_presets_table_has_a_row_per_preset(tmp_path):
     assert "6.00 (2.00)" in rows[0] and "-0.25 dB, -0.50 dB (suzie_qcif)" in rows[0]
     clip_rows = [line for line in body.splitlines() if line.startswith("| suzie")]
     assert clip_rows == ["| suzie_qcif | 30.75 dB, 9.50 (2.00) | 31.25 dB, 2.50 (2.00) |"]
-    # decoding, pooled over every preset's streams: the median and the slowest
-    assert "median 40.0 frames/s, slowest 30.0" in body
+    # decoding, pooled over every preset's streams: the median and the slowest, end to end
+    # and once the scene is built
+    assert "median 40.0 frames/s end to end, slowest 30.0" in body
+    assert "once a stream), median 55.0, slowest 50.0." in body
 
 
 def test_the_retexture_table_sets_the_bound_beside_the_classic_codecs(tmp_path):
