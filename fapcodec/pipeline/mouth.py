@@ -29,6 +29,8 @@ from fapcodec.render.appearance import (
 from fapcodec.render.renderer import Renderer
 from fapcodec.scene import Scene
 from fapcodec.video import Video
+from fapcodec.video.base import PlanarVideo
+from fapcodec.video.colour import yuv420_to_rgb
 from fapcodec.video.still import decode_picture, encode_picture
 
 # A picture is sent where the model shows this many pixels of its interior unshown: a
@@ -92,9 +94,12 @@ class MouthWatch:
         # the bits of a picture the bucket could not take: none is coded again before the
         # bucket holds as many (a mouth that stays open would be coded every other frame)
         self._refused_bits = 0
-        # the video's RGB frames, read beside the analysis' luma: the last two of them
+        # the video's frames, read beside the analysis' luma: the last two of them, a
+        # planar video's as its planes, turned into RGB only for a picture sent (few are:
+        # the conversion is what reading them costs), any other's as RGB
         self._frames, self._next = None, 0
-        self._recent: dict[int, np.ndarray] = {}
+        self._recent: dict[int, object] = {}
+        self._planar = isinstance(video, PlanarVideo)
 
     def __enter__(self) -> MouthWatch:
         return self
@@ -152,7 +157,7 @@ class MouthWatch:
         if self._bucket < self._refused_bits:
             return
         box = x, y, w, h = interior_box(interior, MARGIN)
-        rgb = self._recent[taken]
+        rgb = yuv420_to_rgb(*self._recent[taken]) if self._planar else self._recent[taken]
         data = encode_picture(np.ascontiguousarray(rgb[y : y + h, x : x + w]), self.crf)
         mapping = _mouth_mapping(scene, params, box)
         picture = MouthPicture.create(shown_from, mapping, scene.layout, box, data)
@@ -169,9 +174,10 @@ class MouthWatch:
         estimator.show_mouth(self.interior.atlas)
 
     def _read_to(self, frame: int) -> None:
-        """Read the video's RGB frames up to ``frame``, keeping it and the one before."""
+        """Read the video's frames up to ``frame``, keeping it and the one before."""
         if self._frames is None:
-            self._frames = iter(self.video.frames_rgb())
+            video = self.video
+            self._frames = iter(video.frames_yuv() if self._planar else video.frames_rgb())
         while self._next <= frame:
             self._recent[self._next] = next(self._frames)
             self._recent.pop(self._next - 2, None)

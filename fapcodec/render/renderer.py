@@ -365,17 +365,15 @@ class Renderer:
         geometry = self._geometry.read(components=4, dtype="f4")
         geometry = np.frombuffer(geometry, "f4")
         geometry = geometry.reshape(h, w, 4)[::-1]
-        triangle = np.rint(geometry[..., 3]).astype(np.int32) - 1  # cleared to 0: -1 = none
+        # cleared to 0, so the background's barycentrics, depth and triangle (id + 1) are 0
+        triangle = np.rint(geometry[..., 3]).astype(np.int32) - 1
         bary = np.empty((h, w, 3), np.float32)
         bary[..., :2] = geometry[..., :2]
-        bary[..., 2] = 1.0 - geometry[..., 0] - geometry[..., 1]
-        background = triangle < 0
-        bary[background] = 0.0
+        np.subtract(1.0, geometry[..., 0], out=bary[..., 2])
+        bary[..., 2] -= geometry[..., 1]
+        bary[..., 2] *= triangle >= 0
         return RenderedFrame(
-            colour=colour,
-            depth=np.where(background, 0.0, geometry[..., 2]).astype(np.float32),
-            triangle=triangle,
-            barycentric=bary,
+            colour=colour, depth=geometry[..., 2].copy(), triangle=triangle, barycentric=bary
         )
 
     def render_colour(self, vertices_camera: np.ndarray) -> np.ndarray:
