@@ -24,6 +24,7 @@ from fapcodec.analysis.jacobian import vertex_jacobian
 from fapcodec.analysis.synthetic import synthetic_luma
 from fapcodec.analysis.system import (
     GRADIENT_SMOOTHING,
+    ControlPatches,
     build_system,
     occluded_pixels,
     smoothed,
@@ -57,7 +58,7 @@ def visibility(
     layout = model.layout
     scene = Scene(model, Camera.for_size(*size))
     renderer = Renderer(model, scene.camera)
-    patch_corners = model.triangles[model.basis.patch]
+    patches = ControlPatches.of_model(model)
     tracker = FrameEstimator(scene)  # which surface is outer, which shows through it
 
     def luma(p):
@@ -65,15 +66,15 @@ def visibility(
         return frame, synthetic_luma(frame).astype(np.float32)
 
     frame, synthetic = luma(params)
-    used = usable_pixels(frame, patch_corners)
-    occlusion = occluded_pixels(frame, patch_corners) & frame.silhouette
+    used = usable_pixels(frame, patches)
+    occlusion = occluded_pixels(frame, patches) & frame.silhouette
     silhouette = frame.silhouette & ~used & ~occlusion
     active = np.zeros(len(layout), bool)
     for fap in faps:
         active[layout.fap_index(fap)] = True
     order = sorted(faps, key=layout.fap_index)  # the system's columns are in layout order
     _, jacobian = vertex_jacobian(scene, params, active, compact=True)
-    args = (frame, synthetic, synthetic, scene.camera, renderer.triangles, patch_corners)
+    args = (frame, synthetic, synthetic, scene.camera, renderer.triangles, patches)
     system = build_system(*args, jacobian, GRADIENT_SMOOTHING)
     layers = tracker.synthetic.layers(renderer, scene.vertices(params))
     layered = build_system(*args, jacobian, GRADIENT_SMOOTHING, layers)

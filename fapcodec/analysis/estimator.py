@@ -30,7 +30,7 @@ from fapcodec.analysis.settings import AnalysisSettings
 from fapcodec.analysis.solve import ObservableSolver, huber_weights, prior_weights
 from fapcodec.analysis.state import AnalysisState, StateLayout
 from fapcodec.analysis.synthetic import SyntheticFrames
-from fapcodec.analysis.system import build_system, smoothed
+from fapcodec.analysis.system import ControlPatches, build_system, smoothed
 from fapcodec.analysis.timing import StageTimer
 from fapcodec.params import HEAD_ROTATION_FAPS, TRANSLATIONS
 from fapcodec.render.appearance import Photo
@@ -126,7 +126,7 @@ class FrameEstimator:
         self.all_mask = self.global_mask.copy()
         if not settings.global_only:
             vec.params(self.all_mask)[:] = True
-        self.patch_corners = scene.model.triangles[scene.model.basis.patch]
+        self.patches = ControlPatches.of_model(scene.model)
         # the eyeballs' FAPs that turn together, as state indices (settings.gaze_spread)
         self.gaze_pairs = [
             (layout.fap_index(a), layout.fap_index(b))
@@ -409,7 +409,7 @@ class FrameEstimator:
                 real,
                 self.synthetic.cameras[level],
                 self.synthetic.renderers[level].triangles,
-                self.patch_corners,
+                self.patches,
                 jacobian,
                 self.settings.gradient_smoothing,
                 layers,

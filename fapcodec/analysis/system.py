@@ -95,20 +95,43 @@ def gradients(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return gx, gy
 
 
-def _apart(patch_corners: np.ndarray, ta: np.ndarray, tb: np.ndarray) -> np.ndarray:
-    """Rendered triangles whose control patches share no control point."""
-    pa, pb = patch_corners[ta], patch_corners[tb]
-    return ~(pa[:, :, None] == pb[:, None, :]).any(axis=(1, 2))
+class ControlPatches:
+    """Which control patch (control triangle) each rendered triangle lies on, and which
+    patches share a control point: those of two rendered triangles that share none meet
+    at an occlusion edge (``occluded_pixels``), not along the surface."""
+
+    def __init__(self, patch_corners: np.ndarray):
+        """``patch_corners``: (rendered triangles, 3) the control points of each one's patch."""
+        corners, patch = np.unique(np.sort(patch_corners, axis=1), axis=0, return_inverse=True)
+        self.patch = patch.reshape(-1)
+        # patch x control point incidence; two patches touch where they share a point
+        incidence = sp.csr_matrix(
+            (np.ones(corners.size), (np.repeat(np.arange(len(corners)), 3), corners.ravel())),
+            shape=(len(corners), int(corners.max()) + 1),
+        )
+        self.touching = (incidence @ incidence.T).toarray() > 0
+
+    @classmethod
+    def of_model(cls, model) -> ControlPatches:
+        return cls(model.triangles[model.basis.patch])
+
+    def apart(self, ta: np.ndarray, tb: np.ndarray) -> np.ndarray:
+        """Whether the patches of rendered triangles ``ta`` and ``tb`` share no control point."""
+        return self.apart_from_patches(self.patch[ta], tb)
+
+    def apart_from_patches(self, pa: np.ndarray, tb: np.ndarray) -> np.ndarray:
+        """``apart`` of triangles ``tb`` from those lying on patches ``pa``."""
+        return ~self.touching[pa, self.patch[tb]]
 
 
 def occluded_pixels(
-    frame: RenderedFrame, patch_corners: np.ndarray, narrow: np.ndarray | None = None
+    frame: RenderedFrame, patches: ControlPatches, narrow: np.ndarray | None = None
 ) -> np.ndarray:
     """Pixels just behind an occlusion edge: an eyeball next to the lid over it, teeth
     next to a lip, the lower lip where the upper one overlaps it.
 
     Two pixels meet at an occlusion edge when their control patches share no control
-    point (``patch_corners``: the control triangle of each rendered triangle). The edge
+    point (``patches``). The edge
     moves with the front surface, so a pixel with a nearer, non-adjacent surface within
     the reach of the gradient filter sees the edge move over it with the wrong motion and
     is left out; on the front side only the pixels right at the edge go, because the
@@ -125,7 +148,7 @@ def occluded_pixels(
         b = tri[dr:, dc:]
         both = (a >= 0) & (b >= 0) & (a != b)
         cut = np.zeros(a.shape, bool)
-        cut[both] = _apart(patch_corners, a[both], b[both])
+        cut[both] = patches.apart(a[both], b[both])
         edge[: h - dr, : w - dc] |= cut
         edge[dr:, dc:] |= cut
     narrow = np.zeros(tri.shape, bool) if narrow is None else narrow
@@ -134,19 +157,25 @@ def occluded_pixels(
     reach = np.where(narrow[rows, cols], MOUTH_OCCLUSION_REACH, OCCLUSION_REACH)
     front_reach = np.where(narrow[rows, cols], MOUTH_FRONT_REACH, FRONT_REACH)
     occluded = np.zeros(len(rows), bool)
-    own, own_depth = tri[rows, cols], depth[rows, cols]
+    # flat indices into the pictures padded by the reach with no triangle: every
+    # neighbour within it is an index, none falls off the picture
+    stride = w + 2 * r
+    tri_padded = np.pad(tri, r, constant_values=-1).ravel()
+    depth_padded = np.pad(depth, r).ravel()
+    at_pixel = (rows + r) * stride + (cols + r)
+    own, own_depth = tri_padded[at_pixel], depth_padded[at_pixel]
+    own_patch = patches.patch[own]
     for dr in range(-r, r + 1):
         for dc in range(-r, r + 1):
             distance = max(abs(dr), abs(dc))
-            nr, nc = rows + dr, cols + dc
-            inside = (nr >= 0) & (nr < h) & (nc >= 0) & (nc < w)
-            other = np.full(len(rows), -1)
-            other[inside] = tri[nr[inside], nc[inside]]
+            at = at_pixel + (dr * stride + dc)
+            other = tri_padded[at]
             check = (other >= 0) & (other != own) & ~occluded & (distance <= reach)
             far = check & (distance > front_reach)  # beyond it only the far side is cut
-            check[far] = depth[nr[far], nc[far]] < own_depth[far]
-            check[check] = _apart(patch_corners, own[check], other[check])
-            occluded |= check
+            check[far] = depth_padded[at[far]] < own_depth[far]
+            checked = np.flatnonzero(check)
+            apart = patches.apart_from_patches(own_patch[checked], other[checked])
+            occluded[checked[apart]] = True
     out = np.zeros(tri.shape, bool)
     out[rows[occluded], cols[occluded]] = True
     return out
@@ -166,7 +195,7 @@ def silhouette_core(frame: RenderedFrame) -> np.ndarray:
 
 
 def usable_pixels(
-    frame: RenderedFrame, patch_corners: np.ndarray, layers: Layers | None = None
+    frame: RenderedFrame, patches: ControlPatches, layers: Layers | None = None
 ) -> np.ndarray:
     """Pixels whose equations are trusted: inside the silhouette's core and not just behind
     an occlusion edge. With ``layers``, where the view behind the outer surface shows the
@@ -176,7 +205,7 @@ def usable_pixels(
     if layers is not None:
         behind = layers.behind.triangle
         mouth = (behind >= 0) & layers.inner_triangles[np.maximum(behind, 0)]
-    return silhouette_core(frame) & ~occluded_pixels(frame, patch_corners, mouth)
+    return silhouette_core(frame) & ~occluded_pixels(frame, patches, mouth)
 
 
 def build_system(
@@ -185,7 +214,7 @@ def build_system(
     real: np.ndarray,
     camera: Camera,
     triangles: np.ndarray,
-    patch_corners: np.ndarray,
+    patches: ControlPatches,
     vertex_jacobian: np.ndarray,
     smoothing: float = GRADIENT_SMOOTHING,
     layers: Layers | None = None,
@@ -196,9 +225,9 @@ def build_system(
 
     ``vertex_jacobian`` is (V, 3, P): d(camera-frame vertex)/d(parameter) at the current
     estimate. ``synthetic`` and ``real`` are luma images of the camera's size;
-    ``patch_corners`` gives the control triangle of each rendered triangle.
+    ``patches`` tells which rendered triangles meet at occlusion edges.
     """
-    mask = usable_pixels(frame, patch_corners, layers)
+    mask = usable_pixels(frame, patches, layers)
     # both images are pre-smoothed once; gradients and the temporal difference come from
     # the same smoothed images, so I_t holds no detail finer than the gradients can explain
     synthetic, real = smoothed(synthetic, smoothing), smoothed(real, smoothing)

@@ -22,7 +22,13 @@ from fapcodec.analysis.settings import AnalysisSettings
 from fapcodec.analysis.solve import damped_solve
 from fapcodec.analysis.state import AnalysisState
 from fapcodec.analysis.synthetic import synthetic_luma
-from fapcodec.analysis.system import EDGE_MARGIN, build_system, smoothed, usable_pixels
+from fapcodec.analysis.system import (
+    EDGE_MARGIN,
+    ControlPatches,
+    build_system,
+    smoothed,
+    usable_pixels,
+)
 from fapcodec.camera import Camera
 from fapcodec.params import HEAD_ROTATION_FAPS, TRANSLATIONS
 from fapcodec.quality import psnr
@@ -64,8 +70,8 @@ def real_frame(small_scene, small_renderer):
 
 
 @pytest.fixture(scope="module")
-def patch_corners(model):
-    return model.triangles[model.basis.patch]
+def patches(model):
+    return ControlPatches.of_model(model)
 
 
 def random_params(layout, rng, fap=0.3, translation=5.0):
@@ -187,20 +193,18 @@ def neutral_system_parts(gl, model, small_scene, small_renderer):
     return p, frame, synthetic_luma(frame), J
 
 
-def _system(parts, real, small_scene, small_renderer, patch_corners):
+def _system(parts, real, small_scene, small_renderer, patches):
     _, frame, synthetic, J = parts
     return build_system(
-        frame, synthetic, real, small_scene.camera, small_renderer.triangles, patch_corners, J
+        frame, synthetic, real, small_scene.camera, small_renderer.triangles, patches, J
     )
 
 
 def test_system_right_side_is_zero_at_the_truth(
-    gl_checked, model, small_scene, small_renderer, patch_corners, neutral_system_parts
+    gl_checked, model, small_scene, small_renderer, patches, neutral_system_parts
 ):
     _, frame, synthetic, _ = neutral_system_parts
-    system = _system(
-        neutral_system_parts, synthetic.copy(), small_scene, small_renderer, patch_corners
-    )
+    system = _system(neutral_system_parts, synthetic.copy(), small_scene, small_renderer, patches)
     n = len(system.b)
     assert n > 1000
     assert system.A.shape == (n, len(model.layout))
@@ -220,7 +224,7 @@ def test_system_solve_recovers_a_small_global_change(
     model,
     small_scene,
     small_renderer,
-    patch_corners,
+    patches,
     neutral_system_parts,
     real_frame,
     column,
@@ -230,7 +234,7 @@ def test_system_solve_recovers_a_small_global_change(
     p = neutral_system_parts[0]
     k = layout.index(column)
     real = real_frame(p + params_with(layout, **{column: change}))
-    system = _system(neutral_system_parts, real, small_scene, small_renderer, patch_corners)
+    system = _system(neutral_system_parts, real, small_scene, small_renderer, patches)
     assert np.abs(system.b).max() > 0
     (lstsq,), *_ = np.linalg.lstsq(system.A[:, [k]], system.b, rcond=None)
     active = np.zeros(len(layout), bool)
@@ -245,11 +249,22 @@ def test_system_solve_recovers_a_small_global_change(
 # --- 4: which pixels are trusted ----------------------------------------------------------
 
 
+def test_control_patches_are_apart_where_their_corners_share_no_control_point(model, patches):
+    corners = model.triangles[model.basis.patch]
+    rng = np.random.default_rng(3)
+    ta, tb = rng.integers(0, len(corners), (2, 20000))
+    # neighbours along the surface as well as random pairs: both answers are common
+    tb[::2] = np.minimum(ta[::2] + 1, len(corners) - 1)
+    shared = (corners[ta][:, :, None] == corners[tb][:, None, :]).any(axis=(1, 2))
+    assert shared.any() and not shared.all()
+    assert np.array_equal(patches.apart(ta, tb), ~shared)
+
+
 def test_usable_pixels_leave_out_background_silhouette_band_and_eyeball_rim(
-    gl_checked, model, scene, renderer, patch_corners
+    gl_checked, model, scene, renderer, patches
 ):
     frame = renderer.render(scene.vertices(model.layout.zeros()))  # CIF, eyes open
-    mask = usable_pixels(frame, patch_corners)
+    mask = usable_pixels(frame, patches)
     background = ~frame.silhouette
     assert not (mask & background).any()
     # nothing within EDGE_MARGIN pixels (chessboard distance) of the background
@@ -637,7 +652,7 @@ def test_a_slightly_open_mouth_is_fitted_beyond_the_two_layer_rows(
     assert psnr(real, synthetic_luma(renderer.render(scene.vertices(estimate)))) > 62.0
 
 
-def test_two_layer_rows_follow_the_mouths_edge(gl_checked, model, scene, renderer, patch_corners):
+def test_two_layer_rows_follow_the_mouths_edge(gl_checked, model, scene, renderer, patches):
     """At the Table 1 pair's open mouth nearly all of an inner-lip FAP's picture change
     lies along the mouth's opening (benchmarks.edges); there the rows built from the
     render of what the lips hide explain most of it, against central differences of real
@@ -655,7 +670,7 @@ def test_two_layer_rows_follow_the_mouths_edge(gl_checked, model, scene, rendere
     shown = layers.behind.triangle[layers.behind.triangle >= 0]
     assert len(shown) and not np.any(tracker.synthetic.outer_triangles[shown])  # the lips are gone
     synthetic = synthetic_luma(frame)
-    args = (frame, synthetic, synthetic, scene.camera, renderer.triangles, patch_corners, J)
+    args = (frame, synthetic, synthetic, scene.camera, renderer.triangles, patches, J)
     without, with_layers = build_system(*args), build_system(*args, layers=layers)
     used = np.zeros(frame.triangle.shape, bool)
     used[without.rows, without.cols] = True
