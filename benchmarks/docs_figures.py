@@ -358,6 +358,15 @@ def _setting(value) -> str:
     return f"{value:g}" if isinstance(value, float) else str(value)
 
 
+def _fixed_seconds(clip: dict) -> float:
+    """What a clip's encode spends outside its analysed frames (frame 0's fit and intra
+    picture before them; the quantiser's sensitivities, the surround's reach and the
+    coding after them): the encode's time less the analysis' of frames 1 on."""
+    frames = clip["frames"]
+    encode = frames / clip["encode_frames_per_second"]
+    return encode - (frames - 1) / clip["analysis_frames_per_second"]
+
+
 def render_presets(results: Results) -> str:
     """README and docs/ANALYSIS.md: the analysis presets side by side (presets.json): per
     preset its speed and synthetic figures and how far its face box falls from
@@ -367,7 +376,10 @@ def render_presets(results: Results) -> str:
     clips = sorted({c for p in presets.values() for c in p["clips"]})
     reference = presets.get("precise", {}).get("clips", {})
     header = ["preset", "changes", "talking head: frames/s", "Table 1", "re-render median"]
-    header += ["real clips: frames/s (encode), median", "face box against `precise`: mean, worst"]
+    header += [
+        "real clips: frames/s (encode; its fixed cost), median",
+        "face box against `precise`: mean, worst",
+    ]
     rows = []
     for name, p in presets.items():
         t = p["talking"]
@@ -377,7 +389,8 @@ def render_presets(results: Results) -> str:
         if measured:
             analysis = statistics.median([c["analysis_frames_per_second"] for c in measured])
             encode = statistics.median([c["encode_frames_per_second"] for c in measured])
-            speed = f"{analysis:.2f} ({encode:.2f})"
+            fixed = statistics.median([_fixed_seconds(c) for c in measured])
+            speed = f"{analysis:.2f} ({encode:.2f}; {fixed:.1f} s fixed)"
         shortfall = {
             c: p["clips"][c]["facial_psnr_db"] - reference[c]["facial_psnr_db"]
             for c in clips
@@ -443,7 +456,10 @@ def render_presets(results: Results) -> str:
     clip_note = (
         f"\nTalking head: {figures['talking_frames']} frames at CIF. Real clips: the first "
         f"{figures['clip_frames']} frames of each at CIF 12.5 Hz; frames/s of the analysis "
-        "after frame 0 and (in brackets) of the encode end to end; facial PSNR: luma in the "
+        "after frame 0 and (in brackets) of the encode end to end, with what the encode "
+        "spends outside the analysed frames (frame 0's fit and intra picture, the "
+        "quantiser's sensitivities, the surround's reach, the coding): a longer clip "
+        "spends the same; facial PSNR: luma in the "
         f"reference's face box, mean over frames. {decode_note}Per clip, face box, "
         "frames/s (encode):\n\n"
     )

@@ -157,7 +157,8 @@ def test_the_presets_table_has_a_row_per_preset(tmp_path):
     assert "max_iterations=1, stall=0.01" in rows[0] and "0.096 %" in rows[1]
     assert "none (the paper's analysis)" in rows[1]
     # the median speed over the clips, and the mean and worst shortfall from precise
-    assert "6.00 (2.00)" in rows[0] and "-0.25 dB, -0.50 dB (suzie_qcif)" in rows[0]
+    # and the fixed cost: 20 s less 39 frames at 9.5 and at 2.5 frames/s, median 10.1 s
+    assert "6.00 (2.00; 10.1 s fixed)" in rows[0] and "-0.25 dB, -0.50 dB (suzie_qcif)" in rows[0]
     clip_rows = [line for line in body.splitlines() if line.startswith("| suzie")]
     assert clip_rows == ["| suzie_qcif | 30.75 dB, 9.50 (2.00) | 31.25 dB, 2.50 (2.00) |"]
     # decoding, pooled over every preset's streams: the median and the slowest, end to end
