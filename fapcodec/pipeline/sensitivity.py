@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fapcodec.camera import Camera
 from fapcodec.render.renderer import Renderer
 from fapcodec.scene import Scene
 from fapcodec.video.colour import rgb_to_luma
@@ -20,6 +21,9 @@ SAMPLE_FRAMES = 3
 # change whole pixels of an 8-bit rendering, small enough to stay close to linear.
 PROBE_PIXELS = 0.5
 _GEOMETRY_PROBE = 1e-3  # parameter change for the geometric displacement estimate
+# pixels around the moved triangles' footprint: half a pixel holds a pixel's samples, the
+# rest is room for the projection's rounding against the rasteriser's
+_REGION_MARGIN = 2.0
 
 
 def image_sensitivity(
@@ -41,26 +45,55 @@ def image_sensitivity(
 def _sensitivity(
     renderer: Renderer, scene: Scene, values: np.ndarray, frames, wanted: np.ndarray
 ) -> np.ndarray:
+    camera, triangles = scene.camera, scene.model.basis.triangles
     sensitivity = np.zeros(values.shape[1])
     for frame in frames:
         pose = values[frame]
-        base_points = scene.camera.project(scene.vertices(pose))
-        base = _luma(renderer, scene, pose)
+        base_vertices = scene.vertices(pose)
+        base_points = camera.project(base_vertices)
+        base = _luma(renderer.render_colour(base_vertices))
         for k in np.flatnonzero(wanted):
             probe = pose.copy()
             probe[k] += _GEOMETRY_PROBE
-            shift = np.linalg.norm(
-                scene.camera.project(scene.vertices(probe)) - base_points, axis=1
-            )
+            shift = np.linalg.norm(camera.project(scene.vertices(probe)) - base_points, axis=1)
             pixels_per_unit = shift.max() / _GEOMETRY_PROBE
             if pixels_per_unit < 1e-9:
                 continue  # moves nothing: no picture error either
             probe[k] = pose[k] + PROBE_PIXELS / pixels_per_unit
-            change = (_luma(renderer, scene, probe) - base) / (probe[k] - pose[k])
-            sensitivity[k] += np.mean(change**2)
+            vertices = scene.vertices(probe)
+            region = _changed_region(camera, triangles, base_vertices, vertices)
+            if region is None:
+                continue  # what moves is out of the picture
+            x0, y0, x1, y1 = region
+            # the picture changes within the region only: the mean over the whole
+            # picture is the region's sum over the whole picture's size
+            shown = _luma(renderer.render_colour_region(vertices, region))
+            change = (shown - base[y0:y1, x0:x1]) / (probe[k] - pose[k])
+            sensitivity[k] += np.sum(change**2) / base.size
     return sensitivity / len(frames)
 
 
-def _luma(renderer: Renderer, scene: Scene, params: np.ndarray) -> np.ndarray:
+def _changed_region(
+    camera: Camera, triangles: np.ndarray, before: np.ndarray, after: np.ndarray
+) -> tuple[int, int, int, int] | None:
+    """The pixel box (x0, y0, x1, y1) outside which the model's own picture is the same
+    at rendered vertices ``before`` and ``after``: every pixel a triangle with a moved
+    corner covers at either, and a margin. A pixel's colour depends only on the
+    triangles over it (no photo, no backdrop; the shading is baked on the neutral
+    surface), and pixel X's samples lie within X - 0.5 .. X + 0.5. None where the box
+    lies outside the picture."""
+    moved = np.any(before != after, axis=1)[triangles].any(axis=1)
+    corners = triangles[moved].ravel()
+    points = np.vstack([camera.project(before[corners]), camera.project(after[corners])])
+    low = np.floor(points.min(axis=0) - _REGION_MARGIN).astype(int)
+    high = np.ceil(points.max(axis=0) + _REGION_MARGIN).astype(int) + 1
+    x0, y0 = np.maximum(low, 0)
+    x1, y1 = np.minimum(high, (camera.width, camera.height))
+    if x0 >= x1 or y0 >= y1:
+        return None
+    return int(x0), int(y0), int(x1), int(y1)
+
+
+def _luma(rgb: np.ndarray) -> np.ndarray:
     """Luma as the decoded 8-bit video holds it."""
-    return rgb_to_luma(renderer.render_colour(scene.vertices(params))).astype(float)
+    return rgb_to_luma(rgb).astype(float)

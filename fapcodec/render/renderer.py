@@ -49,6 +49,9 @@ INTERIOR_ALPHA = {"own": 0.5, "painted": 0.75}
 INTERIOR_BLUR_PIXELS = 1.0
 
 
+PixelBox = tuple[int, int, int, int]  # x0, y0, x1, y1: columns x0..x1-1, rows y0..y1-1
+
+
 @dataclass(frozen=True)
 class DrawnHead:
     """The head drawn alone over a surround (``Renderer.drawn_head``)."""
@@ -383,6 +386,20 @@ class Renderer:
         self._upload(vertices_camera)
         return np.clip(np.rint(self._read_colour()), 0, 255).astype(np.uint8)
 
+    def render_colour_region(self, vertices_camera: np.ndarray, region: PixelBox) -> np.ndarray:
+        """``render_colour(vertices_camera)[y0:y1, x0:x1]`` for ``region`` = (x0, y0, x1,
+        y1), drawn and read there alone (the scissor test): what a change confined to it
+        costs. Only the model's own colour (no photo, no backdrop), whose every pixel
+        depends on the triangles over it alone."""
+        if self.shows_photo or self._backdrop is not None:
+            raise ValueError("a region is drawn alone only of the model's own colour")
+        x0, y0, x1, y1 = region
+        if not (0 <= x0 < x1 <= self.camera.width and 0 <= y0 < y1 <= self.camera.height):
+            raise ValueError(f"region {region} is not within {self.camera}")
+        self._upload(vertices_camera)
+        colour, _ = self._drawn_colour(region)
+        return np.clip(np.rint(colour), 0, 255).astype(np.uint8)
+
     def _follow_vertices(self, vertices_camera: np.ndarray) -> None:
         # from the vertices as given: hiding a surface must not move the surround or
         # change the light in the mouth
@@ -445,28 +462,39 @@ class Renderer:
         colour, alpha = self._drawn_colour()
         return DrawnHead(rgb_to_luma(colour), seam_weight(alpha > 0), self._anchors_now)
 
-    def _drawn_colour(self) -> tuple[np.ndarray, np.ndarray]:
+    def _drawn_colour(self, region: PixelBox | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The model drawn alone: colour (H, W, 3) float32 in [0, 255] and its coverage
-        (> 0 where it covers the pixel)."""
-        self._draw(
-            self._colour_drawn,
-            view="colour",
-            clear=self.background if self._backdrop is None else (0,) * 3,
-        )
+        (> 0 where it covers the pixel); with a ``region`` (x0, y0, x1, y1), drawn,
+        resolved and read there alone, of its size."""
         w, h, k = self.camera.width, self.camera.height, self._supersampling
+        x0, y0, x1, y1 = region or (0, 0, w, h)
+        # GL's rows count from the bottom; the scissor holds the clear, the draw and the
+        # resolve's blit to the region (none of them writes outside it)
+        scissor = (k * x0, k * (h - y1), k * (x1 - x0), k * (y1 - y0))
+        self._colour_drawn.scissor = scissor if region else None
+        try:
+            self._draw(
+                self._colour_drawn,
+                view="colour",
+                clear=self.background if self._backdrop is None else (0,) * 3,
+            )
+            if self._samples:
+                self._ctx.copy_framebuffer(self._colour_resolved, self._colour_drawn)
+        finally:
+            self._colour_drawn.scissor = None
+        w, h = x1 - x0, y1 - y0
         if self._samples:
-            self._ctx.copy_framebuffer(self._colour_resolved, self._colour_drawn)
             # 8 bits a sample: read as such and summed exactly in 16 bits over each k x k
             # block, by slices; a quarter of the bytes of a float read, and the sum is exact
             # (`python -m benchmarks.draws` times it)
-            drawn = np.frombuffer(self._colour_resolved.read(components=4, dtype="f1"), np.uint8)
-            drawn = drawn.reshape(h * k, w * k, 4)[::-1]
+            read = self._colour_resolved.read(viewport=scissor, components=4, dtype="f1")
+            drawn = np.frombuffer(read, np.uint8).reshape(h * k, w * k, 4)[::-1]
             total = drawn[::k, ::k].astype(np.uint16)
             for i, j in np.ndindex(k, k):
                 if i or j:
                     total += drawn[i::k, j::k]
             return total[..., :3] * np.float32(1.0 / k**2), total[..., 3]
-        rgba = np.frombuffer(self._colour_resolved.read(components=4, dtype="f4"), "f4")
-        rgba = rgba.reshape(h, w, 4)[::-1]
+        read = self._colour_resolved.read(viewport=scissor, components=4, dtype="f4")
+        rgba = np.frombuffer(read, "f4").reshape(h, w, 4)[::-1]
         colour, alpha = rgba[..., :3] * np.float32(255.0), rgba[..., 3]
         return _smoothed_interior(colour, alpha), alpha

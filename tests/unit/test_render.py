@@ -266,6 +266,25 @@ def test_colour_only_render_equals_the_full_render(gl_checked, model, scene, ren
         assert np.array_equal(renderer.render_colour(vertices), full)
 
 
+def test_a_region_drawn_alone_is_that_part_of_the_whole_picture(gl_checked, model, scene, renderer):
+    from fapcodec.synthesis import table1
+
+    before, after = table1(model.layout)
+    whole = renderer.render_colour(scene.vertices(after))
+    height, width = whole.shape[:2]
+    for region in ((0, 0, width, height), (150, 95, 207, 131), (0, 250, 37, height)):
+        x0, y0, x1, y1 = region
+        part = renderer.render_colour_region(scene.vertices(after), region)
+        assert np.array_equal(part, whole[y0:y1, x0:x1]), region
+        # and nothing of the region's draw stays behind: the next picture is whole
+        assert np.array_equal(renderer.render_colour(scene.vertices(after)), whole)
+    frame = renderer.render(scene.vertices(before))
+    assert np.array_equal(frame.colour_uint8(), renderer.render_colour(scene.vertices(before)))
+    for outside in ((0, 0, width + 1, height), (10, 10, 10, 20)):
+        with pytest.raises(ValueError):
+            renderer.render_colour_region(scene.vertices(after), outside)
+
+
 def _gl_objects(value) -> list:
     """The moderngl objects among ``value``'s attributes, in dicts and lists too, but for
     the shared context."""
