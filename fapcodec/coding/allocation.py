@@ -190,13 +190,21 @@ def _residuals(quantised: np.ndarray, anchors: np.ndarray, order: int) -> np.nda
 
 def _entropy_bits(symbols: np.ndarray) -> np.ndarray:
     """Empirical entropy of each column, in bits for the whole column."""
-    bits = np.zeros(symbols.shape[1])
-    if len(symbols) == 0:
+    frames, columns = symbols.shape
+    bits = np.zeros(columns)
+    if frames == 0:
         return bits
-    for k in range(symbols.shape[1]):
-        _, counts = np.unique(symbols[:, k], return_counts=True)
-        p = counts / counts.sum()
-        bits[k] = -np.sum(counts * np.log2(p))
+    # every column's runs of equal symbols once sorted, all columns at once: each run
+    # is one symbol's count, in the order np.unique gives them
+    ordered = np.sort(symbols, axis=0).T
+    starts = np.ones(ordered.shape, bool)
+    starts[:, 1:] = ordered[:, 1:] != ordered[:, :-1]
+    first = np.flatnonzero(starts)
+    counts = np.diff(np.r_[first, ordered.size])
+    terms = counts * np.log2(counts / frames)
+    edges = np.searchsorted(first // frames, np.arange(columns + 1))
+    for k in range(columns):
+        bits[k] = -np.sum(terms[edges[k] : edges[k + 1]])
     return bits
 
 

@@ -742,6 +742,24 @@ def test_the_sensitivity_skips_only_what_no_step_can_err_on(gl_checked, model):
     assert measured.data == given_all.data
 
 
+def test_the_allocations_entropy_is_each_columns_own_to_the_bit():
+    from fapcodec.coding.allocation import _entropy_bits
+
+    def column_by_column(symbols):
+        bits = np.zeros(symbols.shape[1])
+        for k in range(symbols.shape[1] if len(symbols) else 0):
+            _, counts = np.unique(symbols[:, k], return_counts=True)
+            bits[k] = -np.sum(counts * np.log2(counts / counts.sum()))
+        return bits
+
+    rng = np.random.default_rng(5)
+    for frames, columns, spread in ((39, 30, 3.0), (1, 5, 2.0), (0, 4, 1.0), (500, 40, 50.0)):
+        symbols = np.rint(rng.laplace(0.0, spread, (frames, columns))).astype(np.int64)
+        symbols[:, 0] = 0  # a column of one symbol: no bits
+        assert np.array_equal(_entropy_bits(symbols), column_by_column(symbols))
+        assert frames == 0 or _entropy_bits(symbols)[0] == 0.0
+
+
 def test_a_probe_changes_the_picture_only_within_its_region(gl_checked, model):
     """The sensitivity draws each probe in the region its moved triangles cover: the whole
     pictures before and after differ nowhere outside it, for the head's pose, the jaw, a
