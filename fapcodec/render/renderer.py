@@ -132,8 +132,14 @@ def baked_shading(model: HeadModel) -> np.ndarray:
     return AMBIENT + DIFFUSE * np.abs(normals @ light)
 
 
-def _shader(name: str) -> str:
-    return (resources.files("fapcodec.render") / "shaders" / name).read_text()
+def _shader(name: str, with_geometry: bool = False) -> str:
+    """A shader's source; ``with_geometry``: with WITH_GEOMETRY defined (colour.frag.glsl
+    then writes the geometry pass's output as well)."""
+    source = (resources.files("fapcodec.render") / "shaders" / name).read_text()
+    if with_geometry:
+        version, rest = source.split("\n", 1)
+        source = f"{version}\n#define WITH_GEOMETRY\n{rest}"
+    return source
 
 
 class Renderer:
@@ -178,14 +184,23 @@ class Renderer:
         # The photo carries the camera's own antialiasing; multisampling it again blurs the
         # person's texture, so only the model's own colour is antialiased
         self._samples = min(COLOUR_SAMPLES, ctx.max_samples) if photo is None else 0
+        # Single-sampled over a backdrop, the colour and the geometry have one size, one
+        # sample a pixel and one clear (0): one draw gives both (the "both" view, the
+        # colour's shader writing the geometry too), the same pixels as two draws at a
+        # raster pass less
+        self._drawn_together = not self._samples and backdrop is not None
+        views = ("colour", "geometry", "both") if self._drawn_together else ("colour", "geometry")
         # one vertex shader; the colour and the geometry passes each shade only their own
         self._programs = {
             view: ctx.program(
                 vertex_shader=_shader("head.vert.glsl"),
-                fragment_shader=_shader(f"{view}.frag.glsl"),
+                fragment_shader=_shader("colour.frag.glsl", with_geometry=True)
+                if view == "both"
+                else _shader(f"{view}.frag.glsl"),
             )
-            for view in ("colour", "geometry")
+            for view in views
         }
+        self._colour_programs = [p for v, p in self._programs.items() if v != "geometry"]
         k = self._supersampling = SUPERSAMPLING if self._samples else 1
         # pixel centres sit at integers: the k x k block of pixel X is centred at k X + (k-1)/2
         self._views = {
@@ -203,6 +218,7 @@ class Renderer:
                 (k * camera.width, k * camera.height),
             ),
         }
+        self._views["both"] = self._views["geometry"]  # drawn together only where k = 1
         for program in self._programs.values():
             program["depth_range"].value = (NEAR, FAR)
         texture = model.texture
@@ -242,28 +258,29 @@ class Renderer:
             photo_image = np.ascontiguousarray(np.dstack([photo.image, photo.seen_interior]))
             interior = photo.vertex_interior.astype("f4")
             interior_gain = photo.interior_gain
-        colour_program = self._programs["colour"]
-        colour_program["use_photo"].value = photo is not None
-        colour_program["own_alpha"].value = INTERIOR_ALPHA["own"]
-        colour_program["painted_alpha"].value = INTERIOR_ALPHA["painted"]
-        colour_program["interior_gain"].value = interior_gain
-        colour_program["interior_light"].value = 1.0
+        self._set_colour_uniforms(
+            use_photo=photo is not None,
+            own_alpha=INTERIOR_ALPHA["own"],
+            painted_alpha=INTERIOR_ALPHA["painted"],
+            interior_gain=interior_gain,
+            interior_light=1.0,
+            albedo=0,
+            photo=1,
+            mouth=2,
+            use_mouth=False,
+            mouth_layers=len(INTERIOR_OBJECTS),
+        )
         # the model's own interior, shown with a photo, is lit through the lips' opening
         self._mouth = MouthOpening(model) if photo is not None else None
-        colour_program["albedo"].value = 0
-        colour_program["photo"].value = 1
-        colour_program["mouth"].value = 2
         self._photo = self._picture_texture(photo_image)
         # the mouth's interior as pictures of the open mouth painted it (show_mouth)
         self._mouth_texture = self._picture_texture(np.zeros((1, 1, 4), np.uint8))
-        colour_program["use_mouth"].value = False
-        colour_program["mouth_layers"].value = len(INTERIOR_OBJECTS)
         self._photo_size = photo_image.shape[:2]
         arrays = (uv, shade, photo_uv, interior)
         self._buffers = [ctx.buffer(a.tobytes()) for a in arrays]
         self._vertex_arrays = {
             "colour": ctx.vertex_array(
-                colour_program,
+                self._programs["colour"],
                 [
                     (self._vertex_positions, "3f", "in_position"),
                     (self._buffers[0], "2f", "in_uv"),
@@ -278,6 +295,21 @@ class Renderer:
                 self._programs["geometry"], [(self._positions, "3f", "in_position")]
             ),
         }
+        if self._drawn_together:
+            # one corner a vertex, as the geometry pass draws: its attributes per corner
+            self._corner_buffers = [ctx.buffer(a[corners].tobytes()) for a in arrays]
+            self._vertex_arrays["both"] = ctx.vertex_array(
+                self._programs["both"],
+                [
+                    (self._positions, "3f", "in_position"),
+                    (self._corner_buffers[0], "2f", "in_uv"),
+                    (self._corner_buffers[1], "1f", "in_shade"),
+                    (self._corner_buffers[2], "2f", "in_photo_uv"),
+                    (self._corner_buffers[3], "1f", "in_interior"),
+                ],
+            )
+        else:
+            self._corner_buffers = []
         size = (camera.width, camera.height)
         drawn = (k * camera.width, k * camera.height)
         # colour is drawn here, and resolved into the second one when multisampled; 8 bits
@@ -295,6 +327,15 @@ class Renderer:
         self._geometry = ctx.framebuffer(
             [ctx.renderbuffer(size, 4, dtype="f4")], ctx.depth_renderbuffer(size)
         )
+        # drawn together: into the colour's and the geometry's own buffers at once
+        self._both = (
+            ctx.framebuffer(
+                [self._colour_drawn.color_attachments[0], self._geometry.color_attachments[0]],
+                self._colour_drawn.depth_attachment,
+            )
+            if self._drawn_together
+            else None
+        )
 
     def __enter__(self) -> Renderer:
         return self
@@ -311,6 +352,7 @@ class Renderer:
             id(f): f for f in (self._colour_drawn, self._colour_resolved, self._geometry)
         }
         owned = [*self._vertex_arrays.values(), *self._programs.values(), *self._buffers]
+        owned += [*self._corner_buffers, self._both]  # the last's attachments are others'
         owned += [self._positions, self._vertex_positions, self._corner_index]
         owned += [self._texture, self._photo, self._mouth_texture]
         for framebuffer in framebuffers.values():
@@ -330,6 +372,12 @@ class Renderer:
         texture.repeat_x = texture.repeat_y = False
         return texture
 
+    def _set_colour_uniforms(self, **values) -> None:
+        """The colour shader's uniforms, in every program that runs it."""
+        for program in self._colour_programs:
+            for name, value in values.items():
+                program[name].value = value
+
     @property
     def shows_photo(self) -> bool:
         """Whether this renderer shows a person's photo (and can show a mouth picture)."""
@@ -348,7 +396,7 @@ class Renderer:
         # premultiplied by alpha (0 or 255 a texel), so that filtering blends painted
         # texels only (the colour shader divides by the filtered alpha)
         self._mouth_texture = self._picture_texture(np.where(atlas[..., 3:] > 0, atlas, 0))
-        self._programs["colour"]["use_mouth"].value = True
+        self._set_colour_uniforms(use_mouth=True)
 
     def render(
         self, vertices_camera: np.ndarray, colour: bool = True, hidden: np.ndarray | None = None
@@ -361,9 +409,13 @@ class Renderer:
         if hidden is not None:
             vertices_camera = np.array(vertices_camera, dtype=np.float32)
             vertices_camera[hidden, 2] = -FAR
-        self._upload(vertices_camera, colour=colour, geometry=True)
-        self._draw(self._geometry, view="geometry")
-        colour = self._read_colour() if colour else None
+        together = colour and self._drawn_together
+        self._upload(vertices_camera, colour=colour and not together, geometry=True)
+        if together:
+            self._draw(self._both, view="both")
+        else:
+            self._draw(self._geometry, view="geometry")
+        colour = self._read_colour(drawn=together) if colour else None
         w, h = self.camera.width, self.camera.height
         geometry = self._geometry.read(components=4, dtype="f4")
         geometry = np.frombuffer(geometry, "f4")
@@ -407,7 +459,7 @@ class Renderer:
             self._anchors_now = np.asarray(vertices_camera, np.float64)[self._surround.anchors]
         if self._mouth is not None:
             light = self._mouth.light(vertices_camera)
-            self._programs["colour"]["interior_light"].value = light
+            self._set_colour_uniforms(interior_light=light)
 
     def _upload(self, vertices_camera: np.ndarray, colour=True, geometry=False) -> None:
         """The vertices for the passes about to be drawn."""
@@ -429,19 +481,20 @@ class Renderer:
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.disable(moderngl.CULL_FACE)
         framebuffer.clear(*clear, 0.0, depth=1.0)
-        if view == "colour":
+        if view != "geometry":
             self._texture.use(0)
             self._photo.use(1)
             self._mouth_texture.use(2)
         self._vertex_arrays[view].render(moderngl.TRIANGLES)
 
-    def _read_colour(self) -> np.ndarray:
+    def _read_colour(self, drawn: bool = False) -> np.ndarray:
         """Draws the antialiased colour: (H, W, 3) float32 in [0, 255], the background
         filled in where the model covers less than the whole pixel. The flat background is
         the clear colour, so the resolve blends it in with the part of the samples the
         model leaves uncovered; a backdrop (single-sampled: a pixel is covered or not) is
-        filled in where alpha is 0."""
-        colour, alpha = self._drawn_colour()
+        filled in where alpha is 0. ``drawn``: the colour is drawn already (the "both"
+        view), only read."""
+        colour, alpha = self._drawn_colour(drawn=drawn)
         if self._surround is not None:
             surround = self._surround.picture(self._anchors_now)
             weight = seam_weight(alpha > 0)[..., None]
@@ -462,26 +515,30 @@ class Renderer:
         colour, alpha = self._drawn_colour()
         return DrawnHead(rgb_to_luma(colour), seam_weight(alpha > 0), self._anchors_now)
 
-    def _drawn_colour(self, region: PixelBox | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def _drawn_colour(
+        self, region: PixelBox | None = None, drawn: bool = False
+    ) -> tuple[np.ndarray, np.ndarray]:
         """The model drawn alone: colour (H, W, 3) float32 in [0, 255] and its coverage
         (> 0 where it covers the pixel); with a ``region`` (x0, y0, x1, y1), drawn,
-        resolved and read there alone, of its size."""
+        resolved and read there alone, of its size; ``drawn``: only read (single-sampled,
+        drawn with the geometry)."""
         w, h, k = self.camera.width, self.camera.height, self._supersampling
         x0, y0, x1, y1 = region or (0, 0, w, h)
         # GL's rows count from the bottom; the scissor holds the clear, the draw and the
         # resolve's blit to the region (none of them writes outside it)
         scissor = (k * x0, k * (h - y1), k * (x1 - x0), k * (y1 - y0))
-        self._colour_drawn.scissor = scissor if region else None
-        try:
-            self._draw(
-                self._colour_drawn,
-                view="colour",
-                clear=self.background if self._backdrop is None else (0,) * 3,
-            )
-            if self._samples:
-                self._ctx.copy_framebuffer(self._colour_resolved, self._colour_drawn)
-        finally:
-            self._colour_drawn.scissor = None
+        if not drawn:
+            self._colour_drawn.scissor = scissor if region else None
+            try:
+                self._draw(
+                    self._colour_drawn,
+                    view="colour",
+                    clear=self.background if self._backdrop is None else (0,) * 3,
+                )
+                if self._samples:
+                    self._ctx.copy_framebuffer(self._colour_resolved, self._colour_drawn)
+            finally:
+                self._colour_drawn.scissor = None
         w, h = x1 - x0, y1 - y0
         if self._samples:
             # 8 bits a sample: read as such and summed exactly in 16 bits over each k x k

@@ -535,3 +535,26 @@ def test_beyond_frame_0s_edge_the_photo_is_mirrored(gl_checked, model, scene, re
     mirrored = 40.0 + 0.5 * np.abs(row[beyond])
     assert np.abs(shown - mirrored).mean() < 1.5
     assert np.abs(shown - 40.0).mean() > 3.0  # the top row repeated
+
+
+def test_the_photos_colour_and_geometry_drawn_together_are_those_drawn_apart(
+    gl_checked, model, scene, renderer
+):
+    """Over a backdrop, one draw gives the colour and the geometry: the same pixels as the
+    colour pass and the geometry pass each drawn alone, an opening mouth's interior too,
+    and a released renderer frees the draw's objects as well."""
+    mapping = _params(model.layout, fap3=0.3)
+    photographed, _ = _photographed(model, scene, renderer, mapping)
+    with photographed:
+        assert photographed._drawn_together
+        for params in (mapping, _params(model.layout, fap3=0.5, ty=4.0, fap49=0.05)):
+            vertices = scene.vertices(params)
+            together = photographed.render(vertices)
+            geometry = photographed.render(vertices, colour=False)
+            photographed._follow_vertices(vertices)
+            photographed._upload(vertices)
+            assert np.array_equal(together.colour, photographed._read_colour())
+            for name in ("depth", "triangle", "barycentric"):
+                assert np.array_equal(getattr(together, name), getattr(geometry, name)), name
+        owned = _gl_objects(photographed)
+    assert all(type(o.mglo).__name__ == "InvalidObject" for o in owned)

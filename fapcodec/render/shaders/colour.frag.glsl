@@ -25,7 +25,14 @@ centroid in float v_shade;
 centroid in vec2 v_uv;
 in vec2 v_photo_uv;
 flat in int v_interior;
-out vec4 out_colour;
+layout(location = 0) out vec4 out_colour;
+#ifdef WITH_GEOMETRY
+// drawn with the geometry pass's corners: its output too (geometry.frag.glsl's)
+in vec3 v_bary;
+in float v_depth;
+flat in int v_triangle;
+layout(location = 1) out vec4 out_geometry;
+#endif
 // the interior object a picture's alpha names at its nearest pixel, unfiltered: an
 // object's index does not blend
 int seen_in(sampler2D picture, vec2 uv) {
@@ -68,4 +75,7 @@ void main() {
         }
     }
     out_colour = vec4(colour, alpha);
+#ifdef WITH_GEOMETRY
+    out_geometry = vec4(v_bary.x, v_bary.y, v_depth, float(v_triangle + 1));  // 0 = background
+#endif
 }

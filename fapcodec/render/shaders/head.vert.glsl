@@ -25,7 +25,7 @@ void main() {
         (f + n) / (f - n) * z - 2.0 * f * n / (f - n),
         z);
     // for the geometry pass, drawn one corner a vertex (the colour pass, drawn indexed,
-    // must not read v_bary or v_triangle)
+    // must not read v_bary or v_triangle; drawn with the geometry's corners, it may)
     int corner = gl_VertexID % 3;
     v_bary = vec3(corner == 0, corner == 1, corner == 2);
     v_triangle = gl_VertexID / 3;
