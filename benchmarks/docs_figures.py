@@ -367,6 +367,61 @@ def _fixed_seconds(clip: dict) -> float:
     return encode - (frames - 1) / clip["analysis_frames_per_second"]
 
 
+def _against_precise(preset: dict, reference: dict, clips: list[str]) -> str:
+    """The mean and the worst of a preset's face box less ``precise``'s over the clips."""
+    shortfall = {
+        c: preset["clips"][c]["facial_psnr_db"] - reference[c]["facial_psnr_db"]
+        for c in clips
+        if c in preset["clips"] and c in reference
+    }
+    if not shortfall:
+        return "-"
+    worst = min(shortfall, key=shortfall.get)
+    mean = statistics.fmean(shortfall.values())
+    return f"{mean:+.2f} dB, {shortfall[worst]:+.2f} dB ({worst})"
+
+
+def _median_ratio(clips: dict, reference: dict, key: str) -> float:
+    """The median over the clips both measured of ``clips``' figure ``key`` over
+    ``reference``'s."""
+    return statistics.median(clips[c][key] / reference[c][key] for c in clips if c in reference)
+
+
+def render_presets_summary(results: Results) -> str:
+    """README: per preset, its speed on the real clips against ``precise``'s (the median
+    over the clips of each clip's ratio) and its face box's shortfall from it."""
+    presets = results["presets.json"]["presets"]
+    clips = sorted({c for p in presets.values() for c in p["clips"]})
+    reference = presets.get("precise", {}).get("clips", {})
+    header = [
+        "preset",
+        "real clips, frames/s: analysis (encode), median",
+        "times `precise`'s: analysis (encode)",
+        "face box against `precise`: mean, worst",
+    ]
+    rows = []
+    for name, p in presets.items():
+        own = p["clips"]
+        if not own:
+            continue
+        speed = "-"
+        if name != "precise" and any(c in reference for c in own):
+            speed = (
+                f"{_median_ratio(own, reference, 'analysis_frames_per_second'):.1f} "
+                f"({_median_ratio(own, reference, 'encode_frames_per_second'):.1f})"
+            )
+        rows.append(
+            [
+                f"`{name}`",
+                f"{statistics.median(c['analysis_frames_per_second'] for c in own.values()):.2f} "
+                f"({statistics.median(c['encode_frames_per_second'] for c in own.values()):.2f})",
+                speed,
+                _against_precise(p, reference, clips) if name != "precise" else "-",
+            ]
+        )
+    return table(header, rows)
+
+
 def render_presets(results: Results) -> str:
     """README and docs/ANALYSIS.md: the analysis presets side by side (presets.json): per
     preset its speed and synthetic figures and how far its face box falls from
@@ -391,16 +446,7 @@ def render_presets(results: Results) -> str:
             encode = statistics.median([c["encode_frames_per_second"] for c in measured])
             fixed = statistics.median([_fixed_seconds(c) for c in measured])
             speed = f"{analysis:.2f} ({encode:.2f}; {fixed:.1f} s fixed)"
-        shortfall = {
-            c: p["clips"][c]["facial_psnr_db"] - reference[c]["facial_psnr_db"]
-            for c in clips
-            if c in p["clips"] and c in reference
-        }
-        against = "-"
-        if shortfall and name != "precise":
-            worst = min(shortfall, key=shortfall.get)
-            mean = statistics.fmean(shortfall.values())
-            against = f"{mean:+.2f} dB, {shortfall[worst]:+.2f} dB ({worst})"
+        against = _against_precise(p, reference, clips) if name != "precise" else "-"
         rows.append(
             [
                 f"`{name}`",
@@ -662,6 +708,7 @@ RENDERERS: dict[str, Renderer] = {
     "real_video": render_real_video,
     "face_points": render_face_points,
     "presets": render_presets,
+    "presets_summary": render_presets_summary,
     "surround_reach": render_surround_reach,
     "landmark_rows": render_landmark_rows,
     "retexture": render_retexture,

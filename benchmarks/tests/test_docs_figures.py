@@ -165,6 +165,12 @@ def test_the_presets_table_has_a_row_per_preset(tmp_path):
     # and once the scene is built
     assert "median 40.0 frames/s end to end, slowest 30.0" in body
     assert "once a stream), median 55.0, slowest 50.0." in body
+    # the README's summary: fast's speed over precise's, clip by clip (9.5 / 2.5 and 2.5 /
+    # 2.5: median 2.4), and the same shortfall
+    summary = RENDERERS["presets_summary"](Results(tmp_path))
+    rows = [line for line in summary.splitlines() if line.startswith("| `")]
+    assert rows[0] == "| `fast` | 6.00 (2.00) | 2.4 (1.0) | -0.25 dB, -0.50 dB (suzie_qcif) |"
+    assert rows[1] == "| `precise` | 2.50 (2.00) | - | - |"
 
 
 def test_the_retexture_table_sets_the_bound_beside_the_classic_codecs(tmp_path):
