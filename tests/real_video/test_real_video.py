@@ -360,6 +360,7 @@ def test_frames_without_a_face_are_held_however_many_there_are():
     from types import SimpleNamespace
 
     from fapcodec.analysis.estimator import FrameReport
+    from fapcodec.analysis.landmark_rows import Observation
     from fapcodec.analysis.sequence import MAX_HELD, track
     from fapcodec.analysis.state import AnalysisState
 
@@ -374,12 +375,15 @@ def test_frames_without_a_face_are_held_however_many_there_are():
     away = [False, False, True, True, True, True, True, False, False]
     assert sum(away) > MAX_HELD
 
-    class Observer:
+    class Observer:  # frame 0 showed a face; the mesh finds none in the frames away
         face_lost = False
 
-        def __call__(self, frame):
-            self.face_lost = away[frame]
-            return None
+        def observe(self, frame):
+            return Observation(found=None if away[frame] else "a face", targets=None)
+
+        def accept(self, observation):
+            self.face_lost = observation.found is None
+            return observation.targets
 
     values, reports = track(estimator, range(len(away)), np.zeros(3), observer=Observer())
     assert [bool(r.gave_up) for r in reports] == away
