@@ -16,13 +16,15 @@ from fapcodec.analysis.settings import AnalysisSettings
 from fapcodec.errors import InputError
 
 # docs/ANALYSIS.md, "Presets", gives what each costs and measures (make bench). medium
-# keeps the two-layer rows: without them the Table 1 pair's large lip change is not found
+# keeps the two-layer rows: without them the Table 1 pair's large lip change is not found.
+# fast keeps two levels (the pose found at half size first): on the finest alone, a real
+# clip's face box fell more than 0.3 dB below precise's (docs/ANALYSIS.md, "Presets")
 PRESETS: dict[str, dict[str, object]] = {
     "fast": {
         "max_iterations": 1,
         "extra_steps": False,
         "judge_last_step": False,
-        "max_levels": 1,
+        "max_levels": 2,
         "layered_edges": False,
     },
     "medium": {"max_iterations": 2, "jacobian_once": True},
