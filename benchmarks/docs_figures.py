@@ -381,6 +381,13 @@ def _against_precise(preset: dict, reference: dict, clips: list[str]) -> str:
     return f"{mean:+.2f} dB, {shortfall[worst]:+.2f} dB ({worst})"
 
 
+def _median_speeds(clips: dict) -> tuple[float, float]:
+    """The analysis' and the encode's frames/s, each the median over the clips."""
+    analysis = statistics.median(c["analysis_frames_per_second"] for c in clips.values())
+    encode = statistics.median(c["encode_frames_per_second"] for c in clips.values())
+    return analysis, encode
+
+
 def _median_ratio(clips: dict, reference: dict, key: str) -> float:
     """The median over the clips both measured of ``clips``' figure ``key`` over
     ``reference``'s."""
@@ -413,8 +420,7 @@ def render_presets_summary(results: Results) -> str:
         rows.append(
             [
                 f"`{name}`",
-                f"{statistics.median(c['analysis_frames_per_second'] for c in own.values()):.2f} "
-                f"({statistics.median(c['encode_frames_per_second'] for c in own.values()):.2f})",
+                "{:.2f} ({:.2f})".format(*_median_speeds(own)),
                 speed,
                 _against_precise(p, reference, clips) if name != "precise" else "-",
             ]
@@ -439,12 +445,10 @@ def render_presets(results: Results) -> str:
     for name, p in presets.items():
         t = p["talking"]
         changes = ", ".join(f"{k}={_setting(v)}" for k, v in p["settings"].items())
-        measured = [p["clips"][c] for c in clips if c in p["clips"]]
         speed = "-"
-        if measured:
-            analysis = statistics.median([c["analysis_frames_per_second"] for c in measured])
-            encode = statistics.median([c["encode_frames_per_second"] for c in measured])
-            fixed = statistics.median([_fixed_seconds(c) for c in measured])
+        if p["clips"]:
+            fixed = statistics.median(_fixed_seconds(c) for c in p["clips"].values())
+            analysis, encode = _median_speeds(p["clips"])
             speed = f"{analysis:.2f} ({encode:.2f}; {fixed:.1f} s fixed)"
         against = _against_precise(p, reference, clips) if name != "precise" else "-"
         rows.append(

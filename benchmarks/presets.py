@@ -83,14 +83,14 @@ def clip_figures(model: HeadModel, path: Path, name: str) -> dict:
         for Y, picture in zip(reference, decoded_pictures(stream, model), strict=True)
     ]
     estimated = [r for r in encoded.reports if r.estimated]
-    decoded: list[float] = []
+    decode_ticks: list[float] = []
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
         render_decoded(  # as `fapcodec decode` does
             stream,
             model,
             Path(tmp) / "decoded.y4m",
-            progress=lambda _: decoded.append(time.perf_counter()),
+            progress=lambda _: decode_ticks.append(time.perf_counter()),
         )
         decode_seconds = time.perf_counter() - start
     return {
@@ -100,7 +100,8 @@ def clip_figures(model: HeadModel, path: Path, name: str) -> dict:
         "encode_frames_per_second": len(reference) / encode_seconds,
         "decode_frames_per_second": len(reference) / decode_seconds,
         # once the scene is built (photo, surround, mouth pictures: once a stream)
-        "decode_steady_frames_per_second": (len(decoded) - 1) / (decoded[-1] - decoded[0]),
+        "decode_steady_frames_per_second": (len(decode_ticks) - 1)
+        / (decode_ticks[-1] - decode_ticks[0]),
         "steps_per_frame": float(np.mean([sum(r.iterations) for r in estimated])),
         "facial_psnr_db": mean_psnr(facial),
         "payload_kbit_per_s": encoded.payload_kbit_per_s,

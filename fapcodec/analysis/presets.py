@@ -17,8 +17,8 @@ from fapcodec.errors import InputError
 
 # docs/ANALYSIS.md, "Presets", gives what each costs and measures (make bench). medium
 # keeps the two-layer rows: without them the Table 1 pair's large lip change is not found.
-# fast keeps two levels (the pose found at half size first): on the finest alone, a real
-# clip's face box fell more than 0.3 dB below precise's (docs/ANALYSIS.md, "Presets")
+# fast keeps two levels, the pose found at half size first: on the finest alone a real
+# clip's face box fell further below precise's than a preset may (docs/ANALYSIS.md)
 PRESETS: dict[str, dict[str, object]] = {
     "fast": {
         "max_iterations": 1,

@@ -3,6 +3,7 @@ divergence guard and, for real video, re-acquisition of a lost face."""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ThreadPoolExecutor
@@ -81,62 +82,64 @@ def track(
     recent: list[float] = []
     held = 0
     observed = _observed_ahead(observer, frames) if observer else ((f, None) for f in frames)
-    for k, (frame, observation) in enumerate(observed):
-        landmarks = observer.accept(observation) if observer else None
-        lost = observer is not None and observer.face_lost
-        restart = None
-        if lost:
-            # nothing for the head to follow, for as long as it lasts: what the pixels
-            # make of an empty picture is no head, so no estimate is made of it
-            estimate = state
-            report = FrameReport(
-                residual=estimator.residual(frame, state),
-                gave_up="the face mesh finds no face in the frame",
-            )
-        else:
-            estimate, report = estimator.estimate(frame, state, landmarks)
-            restart = reacquirer.restart(frame, estimate.params) if reacquirer else None
-        if restart is not None:
-            # a lost track's light has absorbed the misplaced face, so the restart takes
-            # frame 0's
-            second, second_report = estimator.estimate(frame, AnalysisState(restart), landmarks)
-            if not second_report.gave_up and (
-                report.gave_up or second_report.residual < REACQUIRED_RESIDUAL * report.residual
-            ):
-                estimate, report = second, dataclasses.replace(second_report, reacquired=True)
-        usual = float(np.median(recent)) if recent else np.inf
-        last = recent[-1] if recent else np.inf
-        if held >= MAX_HELD and not lost:
-            recent, held = [], 0
-        elif (
-            report.gave_up == ""
-            and report.residual > max(DIVERGENCE_FACTOR * usual, DIVERGENCE_FLOOR)
-            and report.residual > SUDDEN_RISE * last
-        ):
-            holding = estimator.residual(frame, state)
-            if report.residual > EXPLAINED_BY_MOTION * holding and not _landmarks_moved(
-                estimator, landmarks, estimate, state
-            ):
-                report.gave_up = (
-                    f"residual {report.residual:.1f} against {usual:.1f} usually and "
-                    f"{holding:.1f} holding the previous estimate"
+    # closed with the loop, however it ends: the observations' worker ends with it
+    with contextlib.closing(observed):
+        for k, (frame, observation) in enumerate(observed):
+            landmarks = observer.accept(observation) if observer else None
+            lost = observer is not None and observer.face_lost
+            restart = None
+            if lost:
+                # nothing for the head to follow, for as long as it lasts: what the pixels
+                # make of an empty picture is no head, so no estimate is made of it
+                estimate = state
+                report = FrameReport(
+                    residual=estimator.residual(frame, state),
+                    gave_up="the face mesh finds no face in the frame",
                 )
-        if report.gave_up:
-            report.gain, report.offset = 1.0 + float(state.light[0]), float(state.light[1])
-            report.reacquired = False  # not kept either
-            held += 1
-        else:
-            held = 0
-            state = estimate
-            # the residuals of a lost track say nothing about the found one
-            recent = [] if report.reacquired else recent
-            recent = [*recent, report.residual][-DIVERGENCE_HISTORY:]
-        values.append(state.params)
-        reports.append(report)
-        if after_frame:
-            after_frame(k, state.params)
-        if progress:
-            progress(1)
+            else:
+                estimate, report = estimator.estimate(frame, state, landmarks)
+                restart = reacquirer.restart(frame, estimate.params) if reacquirer else None
+            if restart is not None:
+                # a lost track's light has absorbed the misplaced face, so the restart takes
+                # frame 0's
+                second, second_report = estimator.estimate(frame, AnalysisState(restart), landmarks)
+                if not second_report.gave_up and (
+                    report.gave_up or second_report.residual < REACQUIRED_RESIDUAL * report.residual
+                ):
+                    estimate, report = second, dataclasses.replace(second_report, reacquired=True)
+            usual = float(np.median(recent)) if recent else np.inf
+            last = recent[-1] if recent else np.inf
+            if held >= MAX_HELD and not lost:
+                recent, held = [], 0
+            elif (
+                report.gave_up == ""
+                and report.residual > max(DIVERGENCE_FACTOR * usual, DIVERGENCE_FLOOR)
+                and report.residual > SUDDEN_RISE * last
+            ):
+                holding = estimator.residual(frame, state)
+                if report.residual > EXPLAINED_BY_MOTION * holding and not _landmarks_moved(
+                    estimator, landmarks, estimate, state
+                ):
+                    report.gave_up = (
+                        f"residual {report.residual:.1f} against {usual:.1f} usually and "
+                        f"{holding:.1f} holding the previous estimate"
+                    )
+            if report.gave_up:
+                report.gain, report.offset = 1.0 + float(state.light[0]), float(state.light[1])
+                report.reacquired = False  # not kept either
+                held += 1
+            else:
+                held = 0
+                state = estimate
+                # the residuals of a lost track say nothing about the found one
+                recent = [] if report.reacquired else recent
+                recent = [*recent, report.residual][-DIVERGENCE_HISTORY:]
+            values.append(state.params)
+            reports.append(report)
+            if after_frame:
+                after_frame(k, state.params)
+            if progress:
+                progress(1)
     return np.array(values), reports
 
 

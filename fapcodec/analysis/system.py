@@ -33,6 +33,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from fapcodec.camera import Camera
+from fapcodec.model.assets import HeadModel
 from fapcodec.render.renderer import RenderedFrame
 
 # pixels: pre-smoothing of both images before differentiating (the default; the analysis'
@@ -112,7 +113,7 @@ class ControlPatches:
         self.touching = (incidence @ incidence.T).toarray() > 0
 
     @classmethod
-    def of_model(cls, model) -> ControlPatches:
+    def of_model(cls, model: HeadModel) -> ControlPatches:
         return cls(model.triangles[model.basis.patch])
 
     def apart(self, ta: np.ndarray, tb: np.ndarray) -> np.ndarray:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from fapcodec.camera import Camera
-from fapcodec.render.renderer import Renderer
+from fapcodec.render.renderer import NEAR, PixelBox, Renderer
 from fapcodec.scene import Scene
 from fapcodec.video.colour import rgb_to_luma
 
@@ -65,25 +65,33 @@ def _sensitivity(
             if region is None:
                 continue  # what moves is out of the picture
             x0, y0, x1, y1 = region
-            # the picture changes within the region only: the mean over the whole
-            # picture is the region's sum over the whole picture's size
+            # the picture changes within the region only: the whole picture's change is
+            # the region's and 0 elsewhere, its mean as over a whole render
             shown = _luma(renderer.render_colour_region(vertices, region))
-            change = (shown - base[y0:y1, x0:x1]) / (probe[k] - pose[k])
-            sensitivity[k] += np.sum(change**2) / base.size
+            change = np.zeros_like(base)
+            change[y0:y1, x0:x1] = (shown - base[y0:y1, x0:x1]) / (probe[k] - pose[k])
+            sensitivity[k] += np.mean(change**2)
     return sensitivity / len(frames)
 
 
 def _changed_region(
     camera: Camera, triangles: np.ndarray, before: np.ndarray, after: np.ndarray
-) -> tuple[int, int, int, int] | None:
+) -> PixelBox | None:
     """The pixel box (x0, y0, x1, y1) outside which the model's own picture is the same
     at rendered vertices ``before`` and ``after``: every pixel a triangle with a moved
     corner covers at either, and a margin. A pixel's colour depends only on the
     triangles over it (no photo, no backdrop; the shading is baked on the neutral
-    surface), and pixel X's samples lie within X - 0.5 .. X + 0.5. None where the box
-    lies outside the picture."""
+    surface), and pixel X's samples lie within X - 0.5 .. X + 0.5. None where no
+    triangle moves or the box lies outside the picture; the whole picture where a moved
+    corner is not in front of the near plane, whose triangle the corners do not bound
+    once clipped."""
     moved = np.any(before != after, axis=1)[triangles].any(axis=1)
-    corners = triangles[moved].ravel()
+    if not moved.any():
+        return None
+    corners = np.unique(triangles[moved])
+    depths = np.concatenate([before[corners, 2], after[corners, 2]])
+    if not np.all(depths > NEAR):
+        return 0, 0, camera.width, camera.height
     points = np.vstack([camera.project(before[corners]), camera.project(after[corners])])
     low = np.floor(points.min(axis=0) - _REGION_MARGIN).astype(int)
     high = np.ceil(points.max(axis=0) + _REGION_MARGIN).astype(int) + 1

@@ -16,7 +16,8 @@ still move in steps of a quarter of the edge's contrast; the colour is therefore
 twice the picture's size, 4 samples a pixel there, and each 2x2 block averaged: 16 samples
 a pixel (docs/ANALYSIS.md compares the sample counts; `python -m benchmarks.sweep`
 measures them). The geometry (triangle, barycentrics, depth) is of one point per pixel, its
-centre, and comes from a second, single-sampled pass.
+centre, and comes from a second, single-sampled pass; single-sampled itself (a person's
+photo over frame 0), the colour is drawn with it, in one pass writing both.
 
 A renderer holds GL objects: ``release`` (or a ``with`` block) frees them.
 """
@@ -191,6 +192,7 @@ class Renderer:
         self._drawn_together = not self._samples and backdrop is not None
         views = ("colour", "geometry", "both") if self._drawn_together else ("colour", "geometry")
         # one vertex shader; the colour and the geometry passes each shade only their own
+        # (drawn together, the colour's shader writes both)
         self._programs = {
             view: ctx.program(
                 vertex_shader=_shader("head.vert.glsl"),
@@ -415,7 +417,7 @@ class Renderer:
             self._draw(self._both, view="both")
         else:
             self._draw(self._geometry, view="geometry")
-        colour = self._read_colour(drawn=together) if colour else None
+        colour = self._read_colour(already_drawn=together) if colour else None
         w, h = self.camera.width, self.camera.height
         geometry = self._geometry.read(components=4, dtype="f4")
         geometry = np.frombuffer(geometry, "f4")
@@ -487,14 +489,14 @@ class Renderer:
             self._mouth_texture.use(2)
         self._vertex_arrays[view].render(moderngl.TRIANGLES)
 
-    def _read_colour(self, drawn: bool = False) -> np.ndarray:
+    def _read_colour(self, already_drawn: bool = False) -> np.ndarray:
         """Draws the antialiased colour: (H, W, 3) float32 in [0, 255], the background
         filled in where the model covers less than the whole pixel. The flat background is
         the clear colour, so the resolve blends it in with the part of the samples the
         model leaves uncovered; a backdrop (single-sampled: a pixel is covered or not) is
-        filled in where alpha is 0. ``drawn``: the colour is drawn already (the "both"
+        filled in where alpha is 0. ``already_drawn``: the colour is drawn (the "both"
         view), only read."""
-        colour, alpha = self._drawn_colour(drawn=drawn)
+        colour, alpha = self._drawn_colour(already_drawn=already_drawn)
         if self._surround is not None:
             surround = self._surround.picture(self._anchors_now)
             weight = seam_weight(alpha > 0)[..., None]
@@ -516,18 +518,18 @@ class Renderer:
         return DrawnHead(rgb_to_luma(colour), seam_weight(alpha > 0), self._anchors_now)
 
     def _drawn_colour(
-        self, region: PixelBox | None = None, drawn: bool = False
+        self, region: PixelBox | None = None, already_drawn: bool = False
     ) -> tuple[np.ndarray, np.ndarray]:
         """The model drawn alone: colour (H, W, 3) float32 in [0, 255] and its coverage
         (> 0 where it covers the pixel); with a ``region`` (x0, y0, x1, y1), drawn,
-        resolved and read there alone, of its size; ``drawn``: only read (single-sampled,
-        drawn with the geometry)."""
+        resolved and read there alone, of its size; ``already_drawn``: only read
+        (single-sampled, drawn with the geometry)."""
         w, h, k = self.camera.width, self.camera.height, self._supersampling
         x0, y0, x1, y1 = region or (0, 0, w, h)
         # GL's rows count from the bottom; the scissor holds the clear, the draw and the
         # resolve's blit to the region (none of them writes outside it)
         scissor = (k * x0, k * (h - y1), k * (x1 - x0), k * (y1 - y0))
-        if not drawn:
+        if not already_drawn:
             self._colour_drawn.scissor = scissor if region else None
             try:
                 self._draw(
@@ -539,19 +541,19 @@ class Renderer:
                     self._ctx.copy_framebuffer(self._colour_resolved, self._colour_drawn)
             finally:
                 self._colour_drawn.scissor = None
-        w, h = x1 - x0, y1 - y0
+        columns, rows = x1 - x0, y1 - y0
         if self._samples:
             # 8 bits a sample: read as such and summed exactly in 16 bits over each k x k
             # block, by slices; a quarter of the bytes of a float read, and the sum is exact
             # (`python -m benchmarks.draws` times it)
             read = self._colour_resolved.read(viewport=scissor, components=4, dtype="f1")
-            drawn = np.frombuffer(read, np.uint8).reshape(h * k, w * k, 4)[::-1]
-            total = drawn[::k, ::k].astype(np.uint16)
+            resolved = np.frombuffer(read, np.uint8).reshape(rows * k, columns * k, 4)[::-1]
+            total = resolved[::k, ::k].astype(np.uint16)
             for i, j in np.ndindex(k, k):
                 if i or j:
-                    total += drawn[i::k, j::k]
+                    total += resolved[i::k, j::k]
             return total[..., :3] * np.float32(1.0 / k**2), total[..., 3]
         read = self._colour_resolved.read(viewport=scissor, components=4, dtype="f4")
-        rgba = np.frombuffer(read, "f4").reshape(h, w, 4)[::-1]
+        rgba = np.frombuffer(read, "f4").reshape(rows, columns, 4)[::-1]
         colour, alpha = rgba[..., :3] * np.float32(255.0), rgba[..., 3]
         return _smoothed_interior(colour, alpha), alpha

@@ -760,35 +760,6 @@ def test_the_allocations_entropy_is_each_columns_own_to_the_bit():
         assert frames == 0 or _entropy_bits(symbols)[0] == 0.0
 
 
-def test_a_probe_changes_the_picture_only_within_its_region(gl_checked, model):
-    """The sensitivity draws each probe in the region its moved triangles cover: the whole
-    pictures before and after differ nowhere outside it, for the head's pose, the jaw, a
-    lid and a lip, and for a head half out of the picture."""
-    from fapcodec.pipeline.sensitivity import _changed_region
-    from fapcodec.render.renderer import Renderer
-
-    scene = Scene(model, Camera.for_size(176, 144))
-    layout = model.layout
-    triangles = model.basis.triangles
-    for shifted in (0.0, 60.0):
-        pose = layout.zeros()
-        pose[layout.index("tx")] = shifted  # mm: the head half out of the picture
-        with Renderer(model, scene.camera) as renderer:
-            before = scene.vertices(pose)
-            base = renderer.render_colour(before).astype(int)
-            for column, step in (("fap49", 0.01), ("fap3", 0.05), ("fap19", 0.1), ("fap52", 0.1)):
-                probe = pose.copy()
-                probe[layout.index(column)] += step
-                after = scene.vertices(probe)
-                x0, y0, x1, y1 = region = _changed_region(scene.camera, triangles, before, after)
-                changed = renderer.render_colour(after).astype(int) != base
-                assert changed.any(), column
-                changed[y0:y1, x0:x1] = False
-                assert not changed.any(), (column, shifted, region)
-                if column != "fap49":  # the yaw moves the head; the others a part of it
-                    assert (x1 - x0) * (y1 - y0) < 0.25 * base.shape[0] * base.shape[1]
-
-
 def test_allocation_codes_a_fap_and_its_mirror_together(model):
     """A blink whose right lid shows less than the left: chosen apart, the left lid alone
     would be coded (a wink); chosen together, both are, at one step."""

@@ -254,3 +254,28 @@ def test_the_next_frames_landmarks_are_observed_in_order_while_this_one_is_estim
     assert observer.observed == list(range(5))
     assert threading.current_thread().name not in observer.threads
     assert list(_observed_ahead(observer, [])) == []
+
+
+def test_a_failing_observation_surfaces_with_its_frame_and_the_worker_ends():
+    import threading
+
+    from fapcodec.analysis.landmark_rows import Observation
+    from fapcodec.analysis.sequence import _observed_ahead
+
+    class Failing:
+        def observe(self, frame):
+            if int(frame[0, 0]) == 2:
+                raise RuntimeError("no network")
+            return Observation(found=None, targets=int(frame[0, 0]))
+
+    frames = [np.full((2, 2), k) for k in range(5)]
+    seen = []
+    with pytest.raises(RuntimeError, match="no network"):
+        for _frame, observation in _observed_ahead(Failing(), frames):
+            seen.append(observation.targets)
+    assert seen == [0, 1]  # the frames before it, each with its own
+    # a loop left early closes the generator: its worker thread ends with it
+    early = _observed_ahead(Failing(), frames)
+    assert next(early)[1].targets == 0
+    early.close()
+    assert not [t for t in threading.enumerate() if t.name.startswith("landmarks")]

@@ -208,16 +208,18 @@ def test_fast_takes_one_system_a_stage_and_its_last_step_unjudged(gl, model, mon
         "_system",
         lambda self, *a, **k: systems.append(1) or original(self, *a, **k),
     )
-    one_step = dict(max_iterations=1, extra_steps=False, max_levels=1, layered_edges=False)
+    fast = preset_settings(AnalysisSettings(), "fast")
     estimates, counts = {}, {}
     for judged in (True, False):
-        settings = AnalysisSettings(**one_step, judge_last_step=judged)
+        settings = dataclasses.replace(fast, judge_last_step=judged)
         tracker = estimator.FrameEstimator(scene, settings)
+        assert tracker.levels == 2
         systems.clear()
         estimate, _ = tracker.estimate(frames[1], AnalysisState(truth[0]))
         estimates[judged], counts[judged] = estimate.params, len(systems)
-    # a global and an all-parameter stage, one system each
-    assert counts == {True: 2, False: 2}
+    # the global and the all-parameter stage at half size, all parameters at full size:
+    # one system each
+    assert counts == {True: 3, False: 3}
     # judged, a single step is only ever measured, never taken
     assert np.array_equal(estimates[True], truth[0])
     moved = np.abs(truth[1] - truth[0]).sum()

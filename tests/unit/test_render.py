@@ -12,6 +12,7 @@ from fapcodec.camera import Camera, Placement
 from fapcodec.errors import RenderError
 from fapcodec.render.appearance import INTERIOR_OBJECTS, MouthOpening, opening_light
 from fapcodec.render.context import gl_context
+from fapcodec.scene import Scene
 from fapcodec.synthesis import table1
 from fapcodec.video import rgb_to_luma
 
@@ -544,17 +545,98 @@ def test_the_photos_colour_and_geometry_drawn_together_are_those_drawn_apart(
     colour pass and the geometry pass each drawn alone, an opening mouth's interior too,
     and a released renderer frees the draw's objects as well."""
     mapping = _params(model.layout, fap3=0.3)
-    photographed, _ = _photographed(model, scene, renderer, mapping)
+    photographed, photo = _photographed(model, scene, renderer, mapping)
+    height, width = photo.image.shape[:2]
+    painted = np.random.default_rng(2).integers(0, 256, (len(INTERIOR_OBJECTS) * height, width, 4))
+    painted[..., 3] = 255
+    opened = _params(model.layout, fap3=0.5, ty=4.0, fap49=0.05)
+    shown = {}
     with photographed:
         assert photographed._drawn_together
-        for params in (mapping, _params(model.layout, fap3=0.5, ty=4.0, fap49=0.05)):
-            vertices = scene.vertices(params)
-            together = photographed.render(vertices)
-            geometry = photographed.render(vertices, colour=False)
-            photographed._follow_vertices(vertices)
-            photographed._upload(vertices)
-            assert np.array_equal(together.colour, photographed._read_colour())
-            for name in ("depth", "triangle", "barycentric"):
-                assert np.array_equal(getattr(together, name), getattr(geometry, name)), name
+        # then with a picture of the open mouth shown, which both programs take
+        for atlas in (None, painted.astype(np.uint8)):
+            if atlas is not None:
+                photographed.show_mouth(atlas)
+            for params in (mapping, opened):
+                vertices = scene.vertices(params)
+                together = photographed.render(vertices)
+                geometry = photographed.render(vertices, colour=False)
+                photographed._follow_vertices(vertices)
+                photographed._upload(vertices)
+                assert np.array_equal(together.colour, photographed._read_colour())
+                for name in ("depth", "triangle", "barycentric"):
+                    assert np.array_equal(getattr(together, name), getattr(geometry, name))
+            shown[atlas is not None] = together.colour
         owned = _gl_objects(photographed)
+    assert not np.array_equal(shown[False], shown[True])  # the picture shows in the mouth
     assert all(type(o.mglo).__name__ == "InvalidObject" for o in owned)
+
+
+# --- the quantiser's sensitivities, each probe drawn where it changes the picture -----------
+
+
+def test_a_probe_changes_the_picture_only_within_its_region(gl_checked, model):
+    """The sensitivity draws each probe in the box its moved triangles cover: the whole
+    pictures before and after differ nowhere outside it, for the head's yaw, the jaw, a lid
+    and a lip, with the head in the picture and with it half out (the box clipped at the
+    picture's edge)."""
+    from fapcodec.pipeline.sensitivity import _changed_region
+    from fapcodec.render.renderer import Renderer
+
+    scene = Scene(model, Camera.for_size(176, 144))
+    layout, triangles = model.layout, model.basis.triangles
+    for shifted in (0.0, 200.0):  # mm sideways: the head's centre near the picture's edge
+        pose = layout.zeros()
+        pose[layout.index("tx")] = shifted
+        with Renderer(model, scene.camera) as renderer:
+            before = scene.vertices(pose)
+            base = renderer.render_colour(before).astype(int)
+            background = tuple(base[0, base.shape[1] // 2])  # above the head
+            if shifted:
+                edges = base[:, [0, -1]]
+                assert (edges != background).any(axis=2).any(), "the head is not cut"
+            for column, step in (("fap49", 0.01), ("fap3", 0.05), ("fap19", 0.1), ("fap52", 0.1)):
+                probe = pose.copy()
+                probe[layout.index(column)] += step
+                after = scene.vertices(probe)
+                region = _changed_region(scene.camera, triangles, before, after)
+                changed = renderer.render_colour(after).astype(int) != base
+                # the shifted head's lid or lip may be out of the picture: no change there
+                assert changed.any() or (shifted and column != "fap49"), column
+                if region is None:
+                    assert not changed.any(), column
+                    continue
+                x0, y0, x1, y1 = region
+                changed[y0:y1, x0:x1] = False
+                assert not changed.any(), (column, shifted, region)
+                if column != "fap49":  # the yaw moves the head; the others a part of it
+                    assert (x1 - x0) * (y1 - y0) < 0.25 * base.shape[0] * base.shape[1]
+                if shifted and column == "fap49":
+                    # clipped at the picture's edge
+                    assert x0 == 0 or x1 == base.shape[1], region
+    nothing = _changed_region(scene.camera, triangles, before, before)
+    assert nothing is None
+
+
+def test_the_sensitivities_are_those_of_whole_pictures_to_the_bit(gl_checked, model, monkeypatch):
+    """Drawn in their regions, the probes give the sensitivities that whole renders give."""
+    from fapcodec.pipeline import sensitivity
+    from fapcodec.render.renderer import Renderer
+
+    scene = Scene(model, Camera.for_size(176, 144))
+    layout = model.layout
+    values = np.zeros((3, len(layout)))
+    values[:, layout.fap_index(3)] = [0.0, 0.2, 0.1]
+    values[:, layout.index("ty")] = [0.0, 3.0, -2.0]
+    wanted = np.zeros(len(layout), bool)
+    for column in ("ty", "fap3", "fap19", "fap49", "fap52"):
+        wanted[layout.index(column)] = True
+    regions = sensitivity.image_sensitivity(scene, values, wanted=wanted)
+
+    def whole_then_cut(self, vertices, region):
+        x0, y0, x1, y1 = region
+        return self.render_colour(vertices)[y0:y1, x0:x1]
+
+    monkeypatch.setattr(Renderer, "render_colour_region", whole_then_cut)
+    whole = sensitivity.image_sensitivity(scene, values, wanted=wanted)
+    assert np.all(regions[wanted] > 0) and np.array_equal(regions, whole)
