@@ -98,7 +98,7 @@ class MouthWatch:
         # planar video's as its planes, turned into RGB only for a picture sent (few are:
         # the conversion is what reading them costs), any other's as RGB
         self._frames, self._next = None, 0
-        self._recent: dict[int, object] = {}
+        self._recent: dict[int, np.ndarray | tuple[np.ndarray, ...]] = {}  # planes or RGB
         self._planar = isinstance(video, PlanarVideo)
 
     def __enter__(self) -> MouthWatch:

@@ -280,16 +280,19 @@ class Renderer:
         self._photo_size = photo_image.shape[:2]
         arrays = (uv, shade, photo_uv, interior)
         self._buffers = [ctx.buffer(a.tobytes()) for a in arrays]
+
+        def colour_attributes(positions, buffers) -> list:
+            """The colour shader's inputs: positions, then ``arrays``' buffers in order."""
+            formats = [("2f", "in_uv"), ("1f", "in_shade"), ("2f", "in_photo_uv")]
+            formats.append(("1f", "in_interior"))
+            return [(positions, "3f", "in_position")] + [
+                (buffer, *format_) for buffer, format_ in zip(buffers, formats, strict=True)
+            ]
+
         self._vertex_arrays = {
             "colour": ctx.vertex_array(
                 self._programs["colour"],
-                [
-                    (self._vertex_positions, "3f", "in_position"),
-                    (self._buffers[0], "2f", "in_uv"),
-                    (self._buffers[1], "1f", "in_shade"),
-                    (self._buffers[2], "2f", "in_photo_uv"),
-                    (self._buffers[3], "1f", "in_interior"),
-                ],
+                colour_attributes(self._vertex_positions, self._buffers),
                 index_buffer=self._corner_index,
                 index_element_size=4,
             ),
@@ -297,21 +300,15 @@ class Renderer:
                 self._programs["geometry"], [(self._positions, "3f", "in_position")]
             ),
         }
+        # drawn together: one corner a vertex, as the geometry pass draws, its attributes
+        # per corner
+        self._corner_buffers = (
+            [ctx.buffer(a[corners].tobytes()) for a in arrays] if self._drawn_together else []
+        )
         if self._drawn_together:
-            # one corner a vertex, as the geometry pass draws: its attributes per corner
-            self._corner_buffers = [ctx.buffer(a[corners].tobytes()) for a in arrays]
             self._vertex_arrays["both"] = ctx.vertex_array(
-                self._programs["both"],
-                [
-                    (self._positions, "3f", "in_position"),
-                    (self._corner_buffers[0], "2f", "in_uv"),
-                    (self._corner_buffers[1], "1f", "in_shade"),
-                    (self._corner_buffers[2], "2f", "in_photo_uv"),
-                    (self._corner_buffers[3], "1f", "in_interior"),
-                ],
+                self._programs["both"], colour_attributes(self._positions, self._corner_buffers)
             )
-        else:
-            self._corner_buffers = []
         size = (camera.width, camera.height)
         drawn = (k * camera.width, k * camera.height)
         # colour is drawn here, and resolved into the second one when multisampled; 8 bits
