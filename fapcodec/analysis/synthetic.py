@@ -111,7 +111,7 @@ class SyntheticFrames:
         ``vertices``) and its synthetic luma."""
         key = (level, params.tobytes())
         if key not in self._rendered:
-            self._rendered[key] = self._render(level, vertices)
+            self._rendered[key] = self._render(level, vertices, self.kept(0, params))
             if len(self._rendered) > RENDERS_KEPT:
                 del self._rendered[next(iter(self._rendered))]  # the oldest
         return self._rendered[key]
@@ -157,7 +157,12 @@ class SyntheticFrames:
                 self._corrections[level] = pyramid(full, level + 1)[level] - own
         return self._corrections[level]
 
-    def _render(self, level: int, vertices: np.ndarray) -> tuple[RenderedFrame, np.ndarray]:
+    def _render(
+        self, level: int, vertices: np.ndarray, finest: RenderedFrame | None
+    ) -> tuple[RenderedFrame, np.ndarray]:
+        """``level``'s render at ``vertices``; ``finest``, the finest level's there if it
+        is kept, gives a coarser level its full-size colour undrawn (a frame's first
+        coarse step starts where the previous frame's last render was)."""
         if level and self.native_coarse:
             with self.timer("render"):
                 frame = self.renderers[level].render(vertices)
@@ -165,9 +170,12 @@ class SyntheticFrames:
         with self.timer("render"):
             # on coarser levels the full-size colour only feeds the synthetic image
             frame = self.renderers[level].render(vertices, colour=level == 0)
-            colour = (
-                frame.colour_uint8() if level == 0 else self.renderers[0].render_colour(vertices)
-            )
+            if level == 0:
+                colour = frame.colour_uint8()
+            elif finest is not None:
+                colour = finest.colour_uint8()
+            else:
+                colour = self.renderers[0].render_colour(vertices)
         # The synthetic image goes through the same pyramid as the real one, so that at the
         # true parameters the two agree on every level; only the geometry is rendered at
         # the level's own resolution.
