@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fapcodec.analysis.jacobian import vertex_jacobian
+from fapcodec.analysis.jacobian import VertexJacobian, vertex_jacobian
 from fapcodec.analysis.landmark_rows import LandmarkTargets, landmark_row_scale, landmark_rows
 from fapcodec.analysis.light import matched_light
 from fapcodec.analysis.pyramid import auto_levels, pyramid
@@ -384,7 +384,7 @@ class FrameEstimator:
         vector: np.ndarray,
         active: np.ndarray,
         landmarks: LandmarkTargets | None,
-        jacobian: np.ndarray | None = None,
+        jacobian: VertexJacobian | None = None,
     ):
         """The system of eq. (9) at ``vector`` and the vertex Jacobian it used: the one
         given, else the one at ``vector``."""
@@ -396,7 +396,7 @@ class FrameEstimator:
                 vertices = self.scene.vertices(params)
             else:
                 vertices, jacobian = vertex_jacobian(
-                    self.scene, params, self.state_layout.params(active), compact=True
+                    self.scene, params, self.state_layout.params(active), compact=True, lazy=True
                 )
         frame, synthetic = self.synthetic.level(level, params, vertices)
         layers = None

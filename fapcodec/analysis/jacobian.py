@@ -11,11 +11,36 @@ import numpy as np
 from fapcodec.scene import Scene
 
 
-def vertex_jacobian(scene: Scene, params: np.ndarray, active: np.ndarray, compact=False, rows=None):
+class VertexJacobian:
+    """The vertex Jacobian (V, 3, P), computed for the vertices it is indexed with alone:
+    ``jacobian[vertices]`` (n, 3, P) equals the whole product's rows to the bit (each
+    vertex's row is its own basis row's sum). A system needs only the vertices its pixels
+    show, fewer than half of the mesh's."""
+
+    def __init__(self, basis, control_jacobian: np.ndarray):
+        C, _, P = control_jacobian.shape
+        self._basis = basis
+        self._control = control_jacobian.reshape(C, 3 * P)
+        self.shape = (basis.shape[0], 3, P)
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __getitem__(self, vertices) -> np.ndarray:
+        rows = self._basis[np.asarray(vertices)]
+        return np.asarray(rows @ self._control).reshape(-1, 3, self.shape[2])
+
+
+def vertex_jacobian(
+    scene: Scene, params: np.ndarray, active: np.ndarray, compact=False, rows=None, lazy=False
+):
     """Camera-frame rendered vertices (V, 3) and their derivatives (V, 3, P), zero for
     inactive parameters; with ``compact`` only the active parameters' columns; with
-    ``rows`` (rendered-vertex indices) only those vertices, in that order."""
+    ``rows`` (rendered-vertex indices) only those vertices, in that order; ``lazy``, the
+    derivatives as a :class:`VertexJacobian`, computed for the vertices asked for."""
     control, J = scene.control_points_and_jacobian(params, active, compact)
     C, _, P = J.shape
     N = scene.model.basis.N if rows is None else scene.model.basis.N[rows]
+    if lazy:
+        return N @ control, VertexJacobian(N, J)
     return N @ control, np.asarray(N @ J.reshape(C, 3 * P)).reshape(-1, 3, P)

@@ -225,8 +225,9 @@ def build_system(
     otherwise be left out.
 
     ``vertex_jacobian`` is (V, 3, P): d(camera-frame vertex)/d(parameter) at the current
-    estimate. ``synthetic`` and ``real`` are luma images of the camera's size;
-    ``patches`` tells which rendered triangles meet at occlusion edges.
+    estimate (an array, or a VertexJacobian that computes the rows the pixels need).
+    ``synthetic`` and ``real`` are luma images of the camera's size; ``patches`` tells
+    which rendered triangles meet at occlusion edges.
     """
     mask = usable_pixels(frame, patches, layers)
     # both images are pre-smoothed once; gradients and the temporal difference come from
@@ -272,10 +273,9 @@ class _MotionRows:
     """The left side of eq. (9) at given pixels, for given gradient images and, per pixel,
     the surface point whose motion they follow (triangle, barycentrics, depth)."""
 
-    def __init__(self, camera: Camera, triangles: np.ndarray, vertex_jacobian: np.ndarray):
-        self.camera, self.triangles = camera, triangles
-        V, _, P = vertex_jacobian.shape
-        self.jacobian = vertex_jacobian.reshape(3 * V, P)
+    def __init__(self, camera: Camera, triangles: np.ndarray, vertex_jacobian):
+        # (V, 3, P), an array or anything indexed by vertices as one (VertexJacobian)
+        self.camera, self.triangles, self.jacobian = camera, triangles, vertex_jacobian
 
     def __call__(self, gx, gy, points, rows, cols) -> np.ndarray:
         camera = self.camera
@@ -293,15 +293,23 @@ class _MotionRows:
             axis=1,
         )  # (n, 3): the bracket of eq. (9) per axis of t
         corners = self.triangles[triangle]  # (n, 3) rendered vertices
+        # the Jacobian's rows of the vertices shown alone, renumbered in order
+        shown = np.zeros(len(self.jacobian), bool)
+        shown[corners] = True
+        vertices = np.flatnonzero(shown)
+        number = np.zeros(len(shown), np.int64)
+        number[vertices] = np.arange(len(vertices))
+        jacobian = self.jacobian[vertices]
+        jacobian = jacobian.reshape(3 * len(vertices), jacobian.shape[2])
         lam = barycentric.astype(np.float64)  # (n, 3)
         n = len(rows)
         values = (lam[:, :, None] * g[:, None, :]).reshape(n, 9)
-        columns = (corners[:, :, None] * 3 + np.arange(3)[None, None, :]).reshape(n, 9)
+        columns = (number[corners][:, :, None] * 3 + np.arange(3)[None, None, :]).reshape(n, 9)
         gather = sp.csr_matrix(
             (values.ravel(), columns.ravel(), np.arange(0, 9 * n + 1, 9)),
-            shape=(n, self.jacobian.shape[0]),
+            shape=(n, jacobian.shape[0]),
         )
-        return np.asarray(gather @ self.jacobian)
+        return np.asarray(gather @ jacobian)
 
 
 @dataclass(frozen=True)

@@ -131,6 +131,12 @@ def test_compact_jacobian_is_the_full_ones_active_columns_and_rows(model, scene)
     all_vertices, all_jacobian = vertex_jacobian(scene, p, active, compact=True)
     assert np.array_equal(vertices, all_vertices[rows])
     assert np.array_equal(jacobian, all_jacobian[rows])
+    # computed on demand, the rows asked for (repeated, out of order) are the same bits
+    lazy_vertices, lazy = vertex_jacobian(scene, p, active, compact=True, lazy=True)
+    assert np.array_equal(lazy_vertices, all_vertices)
+    assert lazy.shape == all_jacobian.shape and len(lazy) == len(all_vertices)
+    asked = np.array([3000, 7, 40, 7])
+    assert np.array_equal(lazy[asked], all_jacobian[asked])
 
 
 # --- 2: the per-pixel motion of eq. (8) ---------------------------------------------------
@@ -198,6 +204,20 @@ def _system(parts, real, small_scene, small_renderer, patches):
     return build_system(
         frame, synthetic, real, small_scene.camera, small_renderer.triangles, patches, J
     )
+
+
+def test_system_from_the_jacobian_on_demand_is_the_whole_ones(
+    gl_checked, model, small_scene, small_renderer, patches, neutral_system_parts
+):
+    """The system takes the Jacobian's rows of the vertices its pixels show alone: from a
+    VertexJacobian it is the system of the whole array, to the bit."""
+    p, frame, synthetic, _ = neutral_system_parts
+    _, lazy = vertex_jacobian(small_scene, p, np.ones(len(model.layout), bool), lazy=True)
+    real = np.clip(synthetic + np.random.default_rng(4).normal(0, 3, synthetic.shape), 0, 255)
+    whole = _system(neutral_system_parts, real, small_scene, small_renderer, patches)
+    shown = _system((p, frame, synthetic, lazy), real, small_scene, small_renderer, patches)
+    assert len(whole.b) > 1000
+    assert np.array_equal(whole.A, shown.A) and np.array_equal(whole.b, shown.b)
 
 
 def test_system_right_side_is_zero_at_the_truth(
