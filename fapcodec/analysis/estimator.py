@@ -63,6 +63,9 @@ LID_FAPS = {"3.1": 19, "3.2": 20, "3.3": 21, "3.4": 22}
 # same value (fapcodec.params), so a gaze is the pair equal
 GAZE_PAIRS = ((23, 24), (25, 26))
 LID_STEPS = 3  # Gauss-Newton steps of the lids' fit: the lid points move nearly linearly
+# ... and of the pose's fit to the landmarks (settings.landmark_pose): a frame's pose
+# changes by a few degrees, over which the landmarks move nearly linearly too
+POSE_STEPS = 2
 
 
 @dataclass
@@ -216,12 +219,18 @@ class FrameEstimator:
         at_start = self.scene.vertices(start.params) if self.settings.native_coarse else None
         self.synthetic.new_frame(start.params, at_start)
         lids = self._lid_targets(landmarks)
+        posed = self.settings.landmark_pose and landmarks is not None
+        if posed:
+            # at one pixel's weight, as the landmark rows weigh in the global stage
+            vector = self._fit_to_landmarks(vector, landmarks, self.global_mask, 1.0, POSE_STEPS)
         # with the lids' landmarks, the pixels' rows do not move the lids (LID_FAPS)
         self._pixels_blind = self.lid_mask if lids is not None else None
         for level in reversed(range(self.levels)):
             # the coarsest level finds the global motion first, as in the paper
             coarsest = level == self.levels - 1
-            stages = [(self.global_mask, True)] if coarsest else []
+            # the landmarks' pose stands in for a coarse level's global stage; a single
+            # level keeps it (without, a one-level clip fell behind precise: docs/ANALYSIS.md)
+            stages = [(self.global_mask, True)] if coarsest and not (posed and level) else []
             stages.append((self.all_mask, True))
             if level == 0 and self.synthetic.layered:
                 # the two-layer rows carry a large change of the lips, but their first-order
@@ -248,7 +257,10 @@ class FrameEstimator:
                     hidden = np.flatnonzero(active)[~shown]
                     vector[hidden] = initial[hidden]
         if lids is not None:
-            vector = self._fit_lids(vector, lids)
+            # the landmark rows weigh as in the finest level's steps
+            vector = self._fit_to_landmarks(
+                vector, lids, self.lid_mask, landmark_row_scale(0), LID_STEPS
+            )
         if self.light_from_quantiles:
             vector = self._quantile_light(levels[0], vector)
         estimate = self.state_layout.unpack(vector)
@@ -267,30 +279,37 @@ class FrameEstimator:
             landmarks.vertices[rows], landmarks.pixels[rows], landmarks.spread[rows]
         )
 
-    def _fit_lids(self, vector: np.ndarray, lids: LandmarkTargets) -> np.ndarray:
-        """``vector`` with the lids' FAPs moved so that the lids' feature points fall on
-        their targets at the estimated pose, in the least squares, pulled towards neutral
-        by the expression anchor (where the settings have one) as in every step."""
+    def _fit_to_landmarks(
+        self,
+        vector: np.ndarray,
+        targets: LandmarkTargets,
+        mask: np.ndarray,
+        row_scale: float,
+        steps: int,
+    ) -> np.ndarray:
+        """``vector`` with the unknowns of ``mask`` moved so that the ``targets``' vertices
+        fall on them, in the least squares (``steps`` Gauss-Newton steps), pulled by the
+        anchors as in every step (towards neutral, or for the pose towards where the frame
+        started); the landmark rows weigh ``row_scale`` pixels' rows."""
         vector = vector.copy()
-        columns = self.state_layout.params(self.lid_mask)
-        anchor = self.anchor[self.lid_mask]
-        # the rows are in the targets' spreads; the anchor is in luma-noise units, and the
-        # landmark rows weigh as in the finest level's steps
-        weight = (1.0 / (self.settings.luma_noise * landmark_row_scale(0))) ** 2
-        # the lids' vertices alone, renumbered: their rows need no other vertex
-        alone = LandmarkTargets(np.arange(len(lids.vertices)), lids.pixels, lids.spread)
-        for _ in range(LID_STEPS):
+        mask = mask.copy()
+        self.state_layout.light(mask)[:] = False  # the light moves no landmark
+        columns = self.state_layout.params(mask)
+        anchor = self.anchor[mask]
+        # the rows are in the targets' spreads; the anchor is in luma-noise units
+        weight = (1.0 / (self.settings.luma_noise * row_scale)) ** 2
+        # the targets' vertices alone, renumbered: their rows need no other vertex
+        alone = LandmarkTargets(np.arange(len(targets.vertices)), targets.pixels, targets.spread)
+        for _ in range(steps):
             params = self.state_layout.unpack(vector).params
             vertices, jacobian = vertex_jacobian(
-                self.scene, params, columns, compact=True, rows=lids.vertices
+                self.scene, params, columns, compact=True, rows=targets.vertices
             )
             A, b = landmark_rows(alone, vertices, jacobian, self.scene.camera, 1.0)
             normal = A.T @ A + weight * np.diag(anchor)
-            right = A.T @ b - weight * anchor * vector[self.lid_mask]
+            right = A.T @ b - weight * anchor * (vector - self.centre)[mask]
             update = np.linalg.solve(normal + 1e-9 * np.eye(len(normal)), right)
-            vector[self.lid_mask] = np.clip(
-                vector[self.lid_mask] + update, *self.limits[:, self.lid_mask]
-            )
+            vector[mask] = np.clip(vector[mask] + update, *self.limits[:, mask])
         return vector
 
     def _quantile_light(self, real: np.ndarray, vector: np.ndarray) -> np.ndarray:

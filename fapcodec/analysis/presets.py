@@ -17,8 +17,9 @@ from fapcodec.errors import InputError
 
 # docs/ANALYSIS.md, "Presets", gives what each costs and measures (make bench). medium
 # keeps the two-layer rows: without them the Table 1 pair's large lip change is not found.
-# fast keeps two levels, the pose found at half size first: on the finest alone a real
-# clip's face box fell further below precise's than a preset may (docs/ANALYSIS.md)
+# fast keeps two levels: on the finest alone a real clip's face box fell further below
+# precise's than a preset may; it takes the pose from the landmarks, not from a step of
+# its own (docs/ANALYSIS.md)
 PRESETS: dict[str, dict[str, object]] = {
     "fast": {
         "max_iterations": 1,
@@ -26,6 +27,7 @@ PRESETS: dict[str, dict[str, object]] = {
         "judge_last_step": False,
         "max_levels": 2,
         "layered_edges": False,
+        "landmark_pose": True,
     },
     "medium": {"max_iterations": 2, "jacobian_once": True},
     "precise": {},

@@ -25,6 +25,10 @@ class AnalysisSettings:
     # a level stops when a step lowers the mean squared difference by less than this part
     stall: float = 1e-3
     global_only: bool = False
+    # the head's pose fitted to the frame's landmarks alone (no render) before the pixels'
+    # steps, in place of the coarsest level's global stage where a finer level follows
+    # (real video, with landmark_rows; a frame without landmarks keeps the stage)
+    landmark_pose: bool = False
     illumination: bool = True  # estimate a gain and offset of the face's luma per frame
     # how: "rows", as two more unknowns of eq. (9), exact where the model is; "quantiles",
     # from the whole picture's grey levels once the frame's motion is found, which a

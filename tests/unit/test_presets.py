@@ -226,6 +226,51 @@ def test_fast_takes_one_system_a_stage_and_its_last_step_unjudged(gl, model, mon
     assert np.abs(estimates[False] - truth[1]).sum() < 0.7 * moved
 
 
+@pytest.mark.slow
+def test_landmark_pose_takes_the_pose_from_the_landmarks_in_place_of_the_global_stage(
+    gl, model, monkeypatch
+):
+    """With landmarks, fast fits the head's pose to them before its pixels' steps and
+    leaves out the coarse level's global stage (a system and a render fewer); it finds a
+    pose the landmarks show. Without landmarks the stage stays."""
+    import fapcodec.analysis.estimator as estimator
+    from fapcodec.analysis.landmark_rows import LandmarkTargets
+    from fapcodec.analysis.state import AnalysisState
+    from fapcodec.analysis.synthetic import synthetic_luma
+    from fapcodec.render.renderer import Renderer
+
+    scene, _, truth = _frame_pair(model)
+    start, moved = truth[0], truth[0].copy()
+    layout = model.layout
+    moved[0] += 3.0  # mm to the side, and the head turns by a degree
+    moved[layout.fap_index(49)] += 0.06
+    with Renderer(model, scene.camera) as renderer:
+        frame = synthetic_luma(renderer.render(scene.vertices(moved)))
+    vertices = np.array(sorted(model.feature_points.values()))
+    pixels = scene.camera.project(scene.vertices(moved)[vertices])
+    targets = LandmarkTargets(vertices, pixels, np.ones(len(vertices)))
+    systems = []
+    original = estimator.FrameEstimator._system
+    monkeypatch.setattr(
+        estimator.FrameEstimator,
+        "_system",
+        lambda self, *a, **k: systems.append(1) or original(self, *a, **k),
+    )
+    fast = preset_settings(AnalysisSettings(), "fast")
+    assert fast.landmark_pose
+    pose = np.r_[0:3, [layout.fap_index(f) for f in (48, 49, 50)]]
+    counts, errors = {}, {}
+    for given in (targets, None):
+        tracker = estimator.FrameEstimator(scene, fast)
+        systems.clear()
+        estimate, _ = tracker.estimate(frame, AnalysisState(start), given)
+        counts[given is None] = len(systems)
+        errors[given is None] = np.abs(estimate.params[pose] - moved[pose]) / layout.ranges[pose]
+    assert counts == {False: 2, True: 3}
+    moved_by = np.abs(moved[pose] - start[pose]) / layout.ranges[pose]
+    assert errors[False].sum() < 0.1 * moved_by.sum()
+
+
 def test_a_preset_sets_at_how_many_frames_the_sensitivities_are_measured(monkeypatch):
     import fapcodec.pipeline.encoder as encoder
     from fapcodec.analysis.presets import SENSITIVITY_FRAMES
