@@ -428,6 +428,32 @@ def render_presets_summary(results: Results) -> str:
     return table(header, rows)
 
 
+def render_fast_variants(results: Results) -> str:
+    """docs/ANALYSIS.md: ``fast`` and the variants it was chosen over (fast_variants.json),
+    each one's face box against ``precise``'s (presets.json) and its analysis' speed."""
+    variants = results["fast_variants.json"]["variants"]
+    reference = results["presets.json"]["presets"]["precise"]["clips"]
+    header = [
+        "`fast` variant",
+        "renders a frame",
+        "face box against `precise`: mean, worst",
+        "analysis frames/s, median",
+    ]
+    rows = []
+    for name, variant in variants.items():
+        clips = sorted(variant["clips"])
+        analysis, _ = _median_speeds(variant["clips"])
+        rows.append(
+            [
+                name,
+                str(variant["renders_per_frame"]),
+                _against_precise(variant, reference, clips),
+                f"{analysis:.2f}",
+            ]
+        )
+    return table(header, rows)
+
+
 def render_presets(results: Results) -> str:
     """README and docs/ANALYSIS.md: the analysis presets side by side (presets.json): per
     preset its speed and synthetic figures and how far its face box falls from
@@ -713,6 +739,7 @@ RENDERERS: dict[str, Renderer] = {
     "face_points": render_face_points,
     "presets": render_presets,
     "presets_summary": render_presets_summary,
+    "fast_variants": render_fast_variants,
     "surround_reach": render_surround_reach,
     "landmark_rows": render_landmark_rows,
     "retexture": render_retexture,
