@@ -429,29 +429,29 @@ def render_presets_summary(results: Results) -> str:
 
 
 def render_fast_variants(results: Results) -> str:
-    """docs/ANALYSIS.md: ``fast`` and the variants it was chosen over (fast_variants.json),
-    each one's face box against ``precise``'s (presets.json) and its analysis' speed."""
-    variants = results["fast_variants.json"]["variants"]
-    reference = results["presets.json"]["presets"]["precise"]["clips"]
+    """docs/ANALYSIS.md: the variants ``fast`` was chosen over (fast_variants.json) and
+    ``fast`` itself (presets.json), each one's face box against ``precise``'s and its
+    analysis' speed, on clips of one length."""
+    measured = results["fast_variants.json"]
+    presets = results["presets.json"]
+    if measured["clip_frames"] != presets["clip_frames"]:
+        raise ValueError(
+            f"fast_variants.json's clips hold {measured['clip_frames']} frames, "
+            f"presets.json's {presets['clip_frames']}: run both on clips of one length"
+        )
+    reference = presets["presets"]["precise"]["clips"]
+    rows = {**measured["variants"], "`fast`": presets["presets"]["fast"]}
     header = [
         "`fast` variant",
-        "renders a frame",
         "face box against `precise`: mean, worst",
         "analysis frames/s, median",
     ]
-    rows = []
-    for name, variant in variants.items():
-        clips = sorted(variant["clips"])
+    lines = []
+    for name, variant in rows.items():
         analysis, _ = _median_speeds(variant["clips"])
-        rows.append(
-            [
-                name,
-                str(variant["renders_per_frame"]),
-                _against_precise(variant, reference, clips),
-                f"{analysis:.2f}",
-            ]
-        )
-    return table(header, rows)
+        against = _against_precise(variant, reference, sorted(variant["clips"]))
+        lines.append([name, against, f"{analysis:.2f}"])
+    return table(header, lines)
 
 
 def render_presets(results: Results) -> str:

@@ -1,12 +1,13 @@
-"""Why ``fast`` is what it is: it and the variants it was chosen over, side by side on
-every clip of ../shared/clips (``python -m benchmarks.fast_variants``; not part of
-``make bench``: it encodes each clip once per variant, about 12 minutes on two cores).
+"""Why ``fast`` is what it is: the variants it was chosen over, on every clip of
+../shared/clips (``python -m benchmarks.fast_variants``; not part of ``make bench``: it
+encodes each clip once per variant).
 
 Each variant is ``fast`` with the settings of its row of :data:`VARIANTS` replaced; every
-clip is encoded as ``benchmarks.presets`` encodes it (the first ``--clip-frames`` frames,
-conformed to CIF 12.5 Hz), and its face box is set against ``precise``'s from
-``benchmarks/results/presets.json`` (``make bench``), which must hold within 0.3 dB on
-each. Writes ``benchmarks/results/fast_variants.json``; ``make docs-figures`` renders it.
+clip is encoded as ``benchmarks.presets`` encodes a preset (the first ``--clip-frames``
+frames, conformed to CIF 12.5 Hz). ``fast`` itself and ``precise``, whose face box a
+variant is set against, are ``make bench``'s (``benchmarks/results/presets.json``).
+Writes ``benchmarks/results/fast_variants.json``; ``make docs-figures`` renders it
+(docs/ANALYSIS.md, "Presets").
 """
 
 from __future__ import annotations
@@ -22,16 +23,10 @@ from benchmarks.presets import CLIP_FRAMES, RESULTS, clip_figures, conform_to, d
 from fapcodec.analysis import presets
 from fapcodec.model import HeadModel, load_model
 
-# what each variant replaces in fast, and the renders a frame it draws where every frame
-# has landmarks (a coarse render draws the full-size colour unless the finest level's
-# last render, the previous frame's, is at its parameters)
-VARIANTS: dict[str, tuple[dict[str, object], int]] = {
-    "the finest level alone": ({"max_levels": 1, "landmark_pose": False}, 2),
-    "two levels: the global stage, then all parameters at half size": (
-        {"landmark_pose": False},
-        4,
-    ),
-    "two levels: the landmarks' pose, then all parameters at half size (`fast`)": ({}, 3),
+# what each variant replaces in fast
+VARIANTS: dict[str, dict[str, object]] = {
+    "the finest level alone": {"max_levels": 1, "landmark_pose": False},
+    "two levels: the global stage, then all parameters at half size": {"landmark_pose": False},
 }
 
 
@@ -49,14 +44,11 @@ def fast_replaced(changes: dict[str, object]) -> Iterator[None]:
 
 def variant_results(model: HeadModel, clips: list[Path], clip_frames: int, progress=print) -> dict:
     """Every variant's clip figures (``benchmarks.presets.clip_figures``)."""
-    variants = {
-        name: {"changes": changes, "renders_per_frame": renders, "clips": {}}
-        for name, (changes, renders) in VARIANTS.items()
-    }
+    variants = {name: {"changes": changes, "clips": {}} for name, changes in VARIANTS.items()}
     with tempfile.TemporaryDirectory() as tmp:
         for clip in clips:
             conformed = conform_to(clip, clip_frames, Path(tmp))
-            for name, (changes, _) in VARIANTS.items():
+            for name, changes in VARIANTS.items():
                 progress(f"fast variants: {name} on {clip.name}")
                 with fast_replaced(changes):
                     variants[name]["clips"][clip.stem] = clip_figures(model, conformed, "fast")

@@ -21,8 +21,10 @@ def test_a_variant_is_fast_with_its_changes_and_fast_comes_back_after():
     assert PRESETS["fast"] == kept
 
 
-def test_one_variant_is_fast_itself_and_every_change_is_a_setting():
-    assert [changes for changes, _ in VARIANTS.values()].count({}) == 1
+def test_every_variant_changes_fast_and_only_its_settings():
     fields = set(AnalysisSettings.__dataclass_fields__)
-    for changes, renders in VARIANTS.values():
-        assert set(changes) <= fields and renders > 0
+    for changes in VARIANTS.values():
+        assert changes and set(changes) <= fields
+        assert any(
+            PRESETS["fast"].get(k, getattr(AnalysisSettings(), k)) != v for k, v in changes.items()
+        )

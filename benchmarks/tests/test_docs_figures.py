@@ -183,27 +183,29 @@ def test_the_fast_variants_table_sets_each_against_precise(tmp_path):
         }
 
     precise = {"suzie_qcif": clip(24.5, 1.0), "vtc1nw": clip(27.75, 1.0)}
-    presets = {"presets": {"precise": {"settings": {}, "clips": precise}}}
+    fast = {"suzie_qcif": clip(24.75, 8.0), "vtc1nw": clip(27.5, 10.0)}
+    presets = {
+        "clip_frames": 40,
+        "presets": {"precise": {"clips": precise}, "fast": {"clips": fast}},
+    }
     variants = {
         "one level": {
             "changes": {"max_levels": 1},
-            "renders_per_frame": 2,
             "clips": {"suzie_qcif": clip(24.0, 12.0), "vtc1nw": clip(27.75, 14.0)},
-        },
-        "fast": {
-            "changes": {},
-            "renders_per_frame": 3,
-            "clips": {"suzie_qcif": clip(24.75, 8.0), "vtc1nw": clip(27.5, 10.0)},
         },
     }
     (tmp_path / "presets.json").write_text(json.dumps(presets))
-    (tmp_path / "fast_variants.json").write_text(
-        json.dumps({"clip_frames": 40, "variants": variants})
-    )
+    measured = {"clip_frames": 40, "variants": variants}
+    (tmp_path / "fast_variants.json").write_text(json.dumps(measured))
     body = RENDERERS["fast_variants"](Results(tmp_path))
     rows = [line for line in body.splitlines() if line.startswith("| ") and "---" not in line]
-    assert rows[1] == "| one level | 2 | -0.25 dB, -0.50 dB (suzie_qcif) | 13.00 |"
-    assert rows[2] == "| fast | 3 | +0.00 dB, -0.25 dB (vtc1nw) | 9.00 |"
+    assert rows[1] == "| one level | -0.25 dB, -0.50 dB (suzie_qcif) | 13.00 |"
+    # fast's own row is make bench's
+    assert rows[2] == "| `fast` | +0.00 dB, -0.25 dB (vtc1nw) | 9.00 |"
+    # clips of another length are not set against each other
+    (tmp_path / "fast_variants.json").write_text(json.dumps({**measured, "clip_frames": 100}))
+    with pytest.raises(ValueError, match="one length"):
+        RENDERERS["fast_variants"](Results(tmp_path))
 
 
 def test_the_retexture_table_sets_the_bound_beside_the_classic_codecs(tmp_path):

@@ -4,7 +4,8 @@ Starting from the previous estimate: render the model, set up eq. (9) between th
 frame and the synthetic one, solve for the parameter change, move the model and render
 again, until the change is negligible. On the coarsest pyramid level the global motion
 (head rotation about the neck pivot and translation) is estimated first, then all
-parameters; the finer levels refine all parameters. Because every step compares with a
+parameters (with ``landmark_pose`` the frame's landmarks give the pose instead); the finer
+levels refine all parameters. Because every step compares with a
 fresh rendering of the current estimate, errors do not accumulate between frames.
 
 Illumination: real lighting changes (a cloud, automatic exposure) would be read as motion.
@@ -219,18 +220,21 @@ class FrameEstimator:
         at_start = self.scene.vertices(start.params) if self.settings.native_coarse else None
         self.synthetic.new_frame(start.params, at_start)
         lids = self._lid_targets(landmarks)
-        posed = self.settings.landmark_pose and landmarks is not None
-        if posed:
-            # at one pixel's weight, as the landmark rows weigh in the global stage
+        # the landmarks' pose stands in for a coarse level's global stage; a single level
+        # keeps the stage, started where the frame starts (docs/ANALYSIS.md, "Presets")
+        pose_from_landmarks = (
+            self.settings.landmark_pose and landmarks is not None and self.levels > 1
+        )
+        if pose_from_landmarks:
+            # every landmark, at one pixel's weight, as the rows weigh in the global stage
             vector = self._fit_to_landmarks(vector, landmarks, self.global_mask, 1.0, POSE_STEPS)
         # with the lids' landmarks, the pixels' rows do not move the lids (LID_FAPS)
         self._pixels_blind = self.lid_mask if lids is not None else None
         for level in reversed(range(self.levels)):
-            # the coarsest level finds the global motion first, as in the paper
+            # the coarsest level finds the global motion first, as in the paper (unless the
+            # landmarks gave the pose)
             coarsest = level == self.levels - 1
-            # the landmarks' pose stands in for a coarse level's global stage; a single
-            # level keeps it (without, a one-level clip fell behind precise: docs/ANALYSIS.md)
-            stages = [(self.global_mask, True)] if coarsest and not (posed and level) else []
+            stages = [(self.global_mask, True)] if coarsest and not pose_from_landmarks else []
             stages.append((self.all_mask, True))
             if level == 0 and self.synthetic.layered:
                 # the two-layer rows carry a large change of the lips, but their first-order
@@ -415,7 +419,11 @@ class FrameEstimator:
                 vertices = self.scene.vertices(params)
             else:
                 vertices, jacobian = vertex_jacobian(
-                    self.scene, params, self.state_layout.params(active), compact=True, lazy=True
+                    self.scene,
+                    params,
+                    self.state_layout.params(active),
+                    compact=True,
+                    on_demand=True,
                 )
         frame, synthetic = self.synthetic.level(level, params, vertices)
         layers = None

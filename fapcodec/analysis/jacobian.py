@@ -13,9 +13,9 @@ from fapcodec.scene import Scene
 
 class VertexJacobian:
     """The vertex Jacobian (V, 3, P), computed for the vertices it is indexed with alone:
-    ``jacobian[vertices]`` (n, 3, P) equals the whole product's rows to the bit (each
-    vertex's row is its own basis row's sum). A system needs only the vertices its pixels
-    show, fewer than half of the mesh's."""
+    ``jacobian[vertices]`` (n, 3, P), for an index array, equals the whole product's rows
+    to the bit (the basis is CSR: each vertex's row is its own basis row's sum, in the
+    row's order). A system needs only the vertices its pixels show, a part of the mesh's."""
 
     def __init__(self, basis, control_jacobian: np.ndarray):
         C, _, P = control_jacobian.shape
@@ -32,15 +32,15 @@ class VertexJacobian:
 
 
 def vertex_jacobian(
-    scene: Scene, params: np.ndarray, active: np.ndarray, compact=False, rows=None, lazy=False
+    scene: Scene, params: np.ndarray, active: np.ndarray, compact=False, rows=None, on_demand=False
 ):
     """Camera-frame rendered vertices (V, 3) and their derivatives (V, 3, P), zero for
     inactive parameters; with ``compact`` only the active parameters' columns; with
-    ``rows`` (rendered-vertex indices) only those vertices, in that order; ``lazy``, the
+    ``rows`` (rendered-vertex indices) only those vertices, in that order; ``on_demand``, the
     derivatives as a :class:`VertexJacobian`, computed for the vertices asked for."""
     control, J = scene.control_points_and_jacobian(params, active, compact)
     C, _, P = J.shape
     N = scene.model.basis.N if rows is None else scene.model.basis.N[rows]
-    if lazy:
+    if on_demand:
         return N @ control, VertexJacobian(N, J)
     return N @ control, np.asarray(N @ J.reshape(C, 3 * P)).reshape(-1, 3, P)

@@ -29,6 +29,7 @@ from typing import NamedTuple
 import numpy as np
 
 from fapcodec.analysis.first_frame import FacePoints
+from fapcodec.analysis.jacobian import VertexJacobian
 from fapcodec.analysis.landmark_points import as_rgb, face_points
 from fapcodec.camera import Camera
 from fapcodec.landmarks import MESH_FEATURE_POINTS, FaceLandmarker, Landmarks
@@ -283,7 +284,7 @@ def _gap_pixels(upper, lower, start, end) -> float:
 def landmark_rows(
     targets: LandmarkTargets,
     vertices: np.ndarray,
-    vertex_jacobian: np.ndarray,
+    vertex_jacobian: np.ndarray | VertexJacobian,
     camera: Camera,
     weight: float,
 ) -> tuple[np.ndarray, np.ndarray]:

@@ -111,7 +111,8 @@ class SyntheticFrames:
         ``vertices``) and its synthetic luma."""
         key = (level, params.tobytes())
         if key not in self._rendered:
-            self._rendered[key] = self._render(level, vertices, self.kept(0, params))
+            finest = self.kept(0, params) if level else None
+            self._rendered[key] = self._render(level, vertices, finest)
             if len(self._rendered) > RENDERS_KEPT:
                 del self._rendered[next(iter(self._rendered))]  # the oldest
         return self._rendered[key]
@@ -161,8 +162,9 @@ class SyntheticFrames:
         self, level: int, vertices: np.ndarray, finest: RenderedFrame | None
     ) -> tuple[RenderedFrame, np.ndarray]:
         """``level``'s render at ``vertices``; ``finest``, the finest level's there if it
-        is kept, gives a coarser level its full-size colour undrawn (a frame's first
-        coarse step starts where the previous frame's last render was)."""
+        is kept, gives a coarser level its full-size colour undrawn (as where a frame's
+        first coarse step starts at the previous frame's last render). Its vertices are
+        these up to float32, which the draw takes."""
         if level and self.native_coarse:
             with self.timer("render"):
                 frame = self.renderers[level].render(vertices)

@@ -32,6 +32,7 @@ import cv2
 import numpy as np
 import scipy.sparse as sp
 
+from fapcodec.analysis.jacobian import VertexJacobian
 from fapcodec.camera import Camera
 from fapcodec.model.assets import HeadModel
 from fapcodec.render.renderer import RenderedFrame
@@ -216,7 +217,7 @@ def build_system(
     camera: Camera,
     triangles: np.ndarray,
     patches: ControlPatches,
-    vertex_jacobian: np.ndarray,
+    vertex_jacobian: np.ndarray | VertexJacobian,
     smoothing: float = GRADIENT_SMOOTHING,
     layers: Layers | None = None,
 ) -> LinearSystem:
@@ -273,8 +274,9 @@ class _MotionRows:
     """The left side of eq. (9) at given pixels, for given gradient images and, per pixel,
     the surface point whose motion they follow (triangle, barycentrics, depth)."""
 
-    def __init__(self, camera: Camera, triangles: np.ndarray, vertex_jacobian):
-        # (V, 3, P), an array or anything indexed by vertices as one (VertexJacobian)
+    def __init__(
+        self, camera: Camera, triangles: np.ndarray, vertex_jacobian: np.ndarray | VertexJacobian
+    ):
         self.camera, self.triangles, self.jacobian = camera, triangles, vertex_jacobian
 
     def __call__(self, gx, gy, points, rows, cols) -> np.ndarray:
@@ -297,14 +299,14 @@ class _MotionRows:
         shown = np.zeros(len(self.jacobian), bool)
         shown[corners] = True
         vertices = np.flatnonzero(shown)
-        number = np.zeros(len(shown), np.int64)
-        number[vertices] = np.arange(len(vertices))
+        renumbered = np.zeros(len(shown), np.int64)
+        renumbered[vertices] = np.arange(len(vertices))
         jacobian = self.jacobian[vertices]
         jacobian = jacobian.reshape(3 * len(vertices), jacobian.shape[2])
         lam = barycentric.astype(np.float64)  # (n, 3)
         n = len(rows)
         values = (lam[:, :, None] * g[:, None, :]).reshape(n, 9)
-        columns = (number[corners][:, :, None] * 3 + np.arange(3)[None, None, :]).reshape(n, 9)
+        columns = (renumbered[corners][:, :, None] * 3 + np.arange(3)[None, None, :]).reshape(n, 9)
         gather = sp.csr_matrix(
             (values.ravel(), columns.ravel(), np.arange(0, 9 * n + 1, 9)),
             shape=(n, jacobian.shape[0]),

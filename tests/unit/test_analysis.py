@@ -132,11 +132,11 @@ def test_compact_jacobian_is_the_full_ones_active_columns_and_rows(model, scene)
     assert np.array_equal(vertices, all_vertices[rows])
     assert np.array_equal(jacobian, all_jacobian[rows])
     # computed on demand, the rows asked for (repeated, out of order) are the same bits
-    lazy_vertices, lazy = vertex_jacobian(scene, p, active, compact=True, lazy=True)
-    assert np.array_equal(lazy_vertices, all_vertices)
-    assert lazy.shape == all_jacobian.shape and len(lazy) == len(all_vertices)
+    shown_vertices, on_demand = vertex_jacobian(scene, p, active, compact=True, on_demand=True)
+    assert np.array_equal(shown_vertices, all_vertices)
+    assert on_demand.shape == all_jacobian.shape and len(on_demand) == len(all_vertices)
     asked = np.array([3000, 7, 40, 7])
-    assert np.array_equal(lazy[asked], all_jacobian[asked])
+    assert np.array_equal(on_demand[asked], all_jacobian[asked])
 
 
 # --- 2: the per-pixel motion of eq. (8) ---------------------------------------------------
@@ -206,18 +206,35 @@ def _system(parts, real, small_scene, small_renderer, patches):
     )
 
 
-def test_system_from_the_jacobian_on_demand_is_the_whole_ones(
-    gl_checked, model, small_scene, small_renderer, patches, neutral_system_parts
+def test_motion_rows_gather_the_shown_vertices_rows_as_the_formula_does(
+    gl_checked, model, small_scene, small_renderer, neutral_system_parts
 ):
-    """The system takes the Jacobian's rows of the vertices its pixels show alone: from a
-    VertexJacobian it is the system of the whole array, to the bit."""
-    p, frame, synthetic, _ = neutral_system_parts
-    _, lazy = vertex_jacobian(small_scene, p, np.ones(len(model.layout), bool), lazy=True)
-    real = np.clip(synthetic + np.random.default_rng(4).normal(0, 3, synthetic.shape), 0, 255)
-    whole = _system(neutral_system_parts, real, small_scene, small_renderer, patches)
-    shown = _system((p, frame, synthetic, lazy), real, small_scene, small_renderer, patches)
-    assert len(whole.b) > 1000
-    assert np.array_equal(whole.A, shown.A) and np.array_equal(whole.b, shown.b)
+    """The rows of eq. (9), from the Jacobian's rows of the vertices the pixels show alone
+    (renumbered), are the formula's over the whole Jacobian; from a VertexJacobian they
+    are the whole array's to the bit."""
+    from fapcodec.analysis.system import _MotionRows
+
+    p, frame, _, J = neutral_system_parts
+    camera = small_scene.camera
+    rng = np.random.default_rng(4)
+    gx, gy = (rng.normal(0, 5, frame.depth.shape).astype(np.float32) for _ in range(2))
+    rows, cols = np.nonzero(frame.silhouette)
+    points = (frame.triangle[rows, cols], frame.barycentric[rows, cols], frame.depth[rows, cols])
+    triangles = small_renderer.triangles
+    A = _MotionRows(camera, triangles, J)(gx, gy, points, rows, cols)
+    # eq. (9): per pixel, the bracket per axis of t, through the corners' Jacobians
+    z = points[2].astype(np.float64)
+    Ix, Iy = gx[rows, cols], gy[rows, cols]
+    Xn, Yn = (cols - camera.X0) / camera.fx, (rows - camera.Y0) / camera.fy
+    g = np.stack(
+        [Ix * camera.fx / z, Iy * camera.fy / z, (Ix * camera.fx * Xn + Iy * camera.fy * Yn) / z], 1
+    )
+    corners = triangles[points[0]]
+    expected = np.einsum("nc,na,ncap->np", points[1].astype(np.float64), g, J[corners])
+    assert len(rows) > 1000 and np.abs(expected).max() > 0
+    np.testing.assert_allclose(A, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+    _, on_demand = vertex_jacobian(small_scene, p, np.ones(len(model.layout), bool), on_demand=True)
+    assert np.array_equal(_MotionRows(camera, triangles, on_demand)(gx, gy, points, rows, cols), A)
 
 
 def test_system_right_side_is_zero_at_the_truth(

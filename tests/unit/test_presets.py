@@ -269,6 +269,35 @@ def test_landmark_pose_takes_the_pose_from_the_landmarks_in_place_of_the_global_
     assert counts == {False: 2, True: 3}
     moved_by = np.abs(moved[pose] - start[pose]) / layout.ranges[pose]
     assert errors[False].sum() < 0.1 * moved_by.sum()
+    # a single level keeps its global stage, started where the frame starts
+    stages = []
+    monkeypatch.setattr(
+        estimator.FrameEstimator,
+        "_system",
+        lambda self, *a, **k: stages.append(int(a[3].sum())) or original(self, *a, **k),
+    )
+    one_level = estimator.FrameEstimator(scene, dataclasses.replace(fast, max_levels=1))
+    one_level.estimate(frame, AnalysisState(start), targets)
+    assert len(stages) == 2 and stages[0] < stages[1]  # the global unknowns, then all
+
+
+@pytest.mark.slow
+def test_a_coarse_level_takes_the_kept_finest_colour_as_drawing_it_would(gl, model):
+    """A coarse level's render at the parameters of a kept finest render takes that
+    render's colour: the same synthetic picture as drawing the full-size colour anew."""
+    from fapcodec.analysis.synthetic import SyntheticFrames
+    from fapcodec.analysis.timing import StageTimer
+
+    scene, _, truth = _frame_pair(model)
+    kept, fresh = (SyntheticFrames(scene, 2, None, None, False, StageTimer()) for _ in range(2))
+    vertices = scene.vertices(truth[1])
+    kept.level(0, truth[1], vertices)
+    drawn = fresh.renderers[0].render_colour
+    calls = []
+    fresh_luma = fresh.level(1, truth[1], vertices)[1]
+    kept.renderers[0].render_colour = lambda *a: calls.append(1) or drawn(*a)
+    assert np.array_equal(kept.level(1, truth[1], vertices)[1], fresh_luma)
+    assert not calls  # not drawn again
 
 
 def test_a_preset_sets_at_how_many_frames_the_sensitivities_are_measured(monkeypatch):
