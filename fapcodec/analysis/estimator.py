@@ -354,8 +354,9 @@ class FrameEstimator:
         while step < limit:
             step += 1
             candidate, jacobian = self._system(level, real, vector, active, landmarks, kept)
-            if self.settings.jacobian_once:
-                kept = jacobian
+            if self.settings.jacobian_once and kept is None:
+                # every vertex's rows once: the stage's later steps show other pixels
+                kept = jacobian.whole()
             cost = candidate.cost
             pixels = len(candidate.b) - candidate.observed
             if pixels < MIN_PIXELS_PER_PARAMETER * int(active.sum()):

@@ -30,6 +30,10 @@ class VertexJacobian:
         rows = self._basis[np.asarray(vertices)]
         return np.asarray(rows @ self._control).reshape(-1, 3, self.shape[2])
 
+    def whole(self) -> np.ndarray:
+        """Every vertex's rows (V, 3, P): what indexing it again and again would repeat."""
+        return np.asarray(self._basis @ self._control).reshape(self.shape)
+
 
 def vertex_jacobian(
     scene: Scene, params: np.ndarray, active: np.ndarray, compact=False, rows=None, on_demand=False

@@ -137,6 +137,7 @@ def test_compact_jacobian_is_the_full_ones_active_columns_and_rows(model, scene)
     assert on_demand.shape == all_jacobian.shape and len(on_demand) == len(all_vertices)
     asked = np.array([3000, 7, 40, 7])
     assert np.array_equal(on_demand[asked], all_jacobian[asked])
+    assert np.array_equal(on_demand.whole(), all_jacobian)
 
 
 # --- 2: the per-pixel motion of eq. (8) ---------------------------------------------------
