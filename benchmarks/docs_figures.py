@@ -430,8 +430,9 @@ def render_presets_summary(results: Results) -> str:
 
 def render_fast_variants(results: Results) -> str:
     """docs/ANALYSIS.md: the variants ``fast`` was chosen over (fast_variants.json) and
-    ``fast`` itself (presets.json), each one's face box against ``precise``'s and its
-    analysis' speed, on clips of one length."""
+    ``fast`` itself (presets.json), each one's face box against ``precise``'s, on clips of
+    one length. No speed: the two files are runs apart, and the machine's load moves a
+    run's frames/s by more than the variants differ (their renders a frame tell)."""
     measured = results["fast_variants.json"]
     presets = results["presets.json"]
     if measured["clip_frames"] != presets["clip_frames"]:
@@ -441,16 +442,11 @@ def render_fast_variants(results: Results) -> str:
         )
     reference = presets["presets"]["precise"]["clips"]
     rows = {**measured["variants"], "`fast`": presets["presets"]["fast"]}
-    header = [
-        "`fast` variant",
-        "face box against `precise`: mean, worst",
-        "analysis frames/s, median",
+    header = ["`fast` variant", "face box against `precise`: mean, worst"]
+    lines = [
+        [name, _against_precise(variant, reference, sorted(variant["clips"]))]
+        for name, variant in rows.items()
     ]
-    lines = []
-    for name, variant in rows.items():
-        analysis, _ = _median_speeds(variant["clips"])
-        against = _against_precise(variant, reference, sorted(variant["clips"]))
-        lines.append([name, against, f"{analysis:.2f}"])
     return table(header, lines)
 
 

@@ -199,9 +199,9 @@ def test_the_fast_variants_table_sets_each_against_precise(tmp_path):
     (tmp_path / "fast_variants.json").write_text(json.dumps(measured))
     body = RENDERERS["fast_variants"](Results(tmp_path))
     rows = [line for line in body.splitlines() if line.startswith("| ") and "---" not in line]
-    assert rows[1] == "| one level | -0.25 dB, -0.50 dB (suzie_qcif) | 13.00 |"
+    assert rows[1] == "| one level | -0.25 dB, -0.50 dB (suzie_qcif) |"
     # fast's own row is make bench's
-    assert rows[2] == "| `fast` | +0.00 dB, -0.25 dB (vtc1nw) | 9.00 |"
+    assert rows[2] == "| `fast` | +0.00 dB, -0.25 dB (vtc1nw) |"
     # clips of another length are not set against each other
     (tmp_path / "fast_variants.json").write_text(json.dumps({**measured, "clip_frames": 100}))
     with pytest.raises(ValueError, match="one length"):
