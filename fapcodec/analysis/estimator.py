@@ -408,10 +408,10 @@ class FrameEstimator:
         vector: np.ndarray,
         active: np.ndarray,
         landmarks: LandmarkTargets | None,
-        jacobian: VertexJacobian | None = None,
+        jacobian: np.ndarray | VertexJacobian | None = None,
     ):
         """The system of eq. (9) at ``vector`` and the vertex Jacobian it used: the one
-        given, else the one at ``vector``."""
+        given (a stage's kept rows), else the one at ``vector``, computed on demand."""
         state = self.state_layout.unpack(vector)
         params, (gain, offset) = state.params, state.light
         with self.timer("model"):

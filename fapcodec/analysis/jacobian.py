@@ -43,8 +43,6 @@ def vertex_jacobian(
     ``rows`` (rendered-vertex indices) only those vertices, in that order; ``on_demand``, the
     derivatives as a :class:`VertexJacobian`, computed for the vertices asked for."""
     control, J = scene.control_points_and_jacobian(params, active, compact)
-    C, _, P = J.shape
     N = scene.model.basis.N if rows is None else scene.model.basis.N[rows]
-    if on_demand:
-        return N @ control, VertexJacobian(N, J)
-    return N @ control, np.asarray(N @ J.reshape(C, 3 * P)).reshape(-1, 3, P)
+    jacobian = VertexJacobian(N, J)
+    return N @ control, jacobian if on_demand else jacobian.whole()

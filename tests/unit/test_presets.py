@@ -195,19 +195,27 @@ def test_native_coarse_levels_follow_the_full_size_pyramid(gl, model):
     assert np.abs(after[0] - after[1]).mean() < 0.5 * np.abs(change).mean()
 
 
+def _recorded_systems(monkeypatch) -> list[int]:
+    """The systems the frame estimator solves from now on, each as its count of unknowns."""
+    import fapcodec.analysis.estimator as estimator
+
+    systems: list[int] = []
+    original = estimator.FrameEstimator._system
+    monkeypatch.setattr(
+        estimator.FrameEstimator,
+        "_system",
+        lambda self, *a, **k: systems.append(int(a[3].sum())) or original(self, *a, **k),
+    )
+    return systems
+
+
 @pytest.mark.slow
 def test_fast_takes_one_system_a_stage_and_its_last_step_unjudged(gl, model, monkeypatch):
     import fapcodec.analysis.estimator as estimator
     from fapcodec.analysis.state import AnalysisState
 
     scene, frames, truth = _frame_pair(model)
-    systems = []
-    original = estimator.FrameEstimator._system
-    monkeypatch.setattr(
-        estimator.FrameEstimator,
-        "_system",
-        lambda self, *a, **k: systems.append(1) or original(self, *a, **k),
-    )
+    systems = _recorded_systems(monkeypatch)
     fast = preset_settings(AnalysisSettings(), "fast")
     estimates, counts = {}, {}
     for judged in (True, False):
@@ -249,13 +257,7 @@ def test_landmark_pose_takes_the_pose_from_the_landmarks_in_place_of_the_global_
     vertices = np.array(sorted(model.feature_points.values()))
     pixels = scene.camera.project(scene.vertices(moved)[vertices])
     targets = LandmarkTargets(vertices, pixels, np.ones(len(vertices)))
-    systems = []
-    original = estimator.FrameEstimator._system
-    monkeypatch.setattr(
-        estimator.FrameEstimator,
-        "_system",
-        lambda self, *a, **k: systems.append(1) or original(self, *a, **k),
-    )
+    systems = _recorded_systems(monkeypatch)
     fast = preset_settings(AnalysisSettings(), "fast")
     assert fast.landmark_pose
     pose = np.r_[0:3, [layout.fap_index(f) for f in (48, 49, 50)]]
@@ -270,15 +272,10 @@ def test_landmark_pose_takes_the_pose_from_the_landmarks_in_place_of_the_global_
     moved_by = np.abs(moved[pose] - start[pose]) / layout.ranges[pose]
     assert errors[False].sum() < 0.1 * moved_by.sum()
     # a single level keeps its global stage, started where the frame starts
-    stages = []
-    monkeypatch.setattr(
-        estimator.FrameEstimator,
-        "_system",
-        lambda self, *a, **k: stages.append(int(a[3].sum())) or original(self, *a, **k),
-    )
+    systems.clear()
     one_level = estimator.FrameEstimator(scene, dataclasses.replace(fast, max_levels=1))
     one_level.estimate(frame, AnalysisState(start), targets)
-    assert len(stages) == 2 and stages[0] < stages[1]  # the global unknowns, then all
+    assert len(systems) == 2 and systems[0] < systems[1]  # the global unknowns, then all
 
 
 @pytest.mark.slow
